@@ -1,0 +1,16 @@
+"""kinsmooth: kinematically smooth path tracking for serial arms.
+
+The method of "Planning for kinematically smooth manipulator trajectories" (DETC2002/MECH-34325):
+the path is held as the constraint of an index-2 DAE ``q' = J^T z, 0 = F(q) - p(t)`` integrated with
+the 2-stage Lobatto IIIA method, generalised to any URDF arm through Pinocchio.
+"""
+
+__version__ = "0.1.0"
+
+from .errors import InputError, KinsmoothError  # noqa: E402
+from .path import Path  # noqa: E402
+from .robot import Robot  # noqa: E402
+from .tracker import TrackResult, TrackStatus, track  # noqa: E402
+
+__all__ = ["Robot", "Path", "track", "TrackResult", "TrackStatus", "KinsmoothError", "InputError",
+           "__version__"]

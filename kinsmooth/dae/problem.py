@@ -1,0 +1,45 @@
+"""The interface of a semi-explicit index-2 DAE."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+class IndexTwoDAE(ABC):
+    """``y' = f(t, y, z)``, ``0 = g(t, y)`` with ``g_y f_z`` invertible.
+
+    ``y`` may live on a manifold: velocities and Newton corrections are tangent vectors of size
+    :attr:`n_v`, applied with :meth:`integrate`. ``g_y`` is the derivative along those tangent vectors.
+    A problem may cache work between :meth:`evaluate` and :meth:`jacobians` at the same ``y`` object.
+
+    Attributes:
+        n_v: size of the tangent space of ``y`` (of ``f``).
+        n_z: number of algebraic variables (of ``z`` and of ``g``).
+        linear_in_z: ``f`` is linear in ``z`` (then the consistent ``z`` is one linear solve).
+    """
+
+    n_v: int
+    n_z: int
+    linear_in_z: bool = False
+
+    @abstractmethod
+    def evaluate(self, t: float, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f(t, y, z), g(t, y))``."""
+
+    @abstractmethod
+    def jacobians(self, t: float, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f_z, g_y)``: shapes (n_v, n_z) and (n_z, n_v)."""
+
+    @abstractmethod
+    def g_t(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Partial derivative of ``g`` with respect to ``t`` at fixed ``y``."""
+
+    def integrate(self, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        """Point reached from ``y`` by the tangent displacement ``dy`` (vector space: ``y + dy``)."""
+        return y + dy
+
+    def difference(self, y0: np.ndarray, y1: np.ndarray) -> np.ndarray:
+        """Tangent displacement from ``y0`` to ``y1`` (vector space: ``y1 - y0``)."""
+        return y1 - y0

@@ -1,0 +1,183 @@
+"""Fixed-step Lobatto IIIA integration of index-2 DAEs with modified Newton iterations."""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+from .problem import IndexTwoDAE
+from .tableau import LOBATTO_IIIA_2, Tableau
+
+#: Newton stops when the largest correction of y, and of h*z, is at most this.
+NEWTON_TOL = 1e-10
+#: Newton iterations allowed per step before the step fails.
+NEWTON_MAXITER = 10
+#: A correction growing by more than this factor between iterations means Newton diverges.
+NEWTON_DIVERGENCE = 2.0
+#: Steps closer than this fraction of |h| to ``t_bound`` land on it exactly.
+T_BOUND_SNAP = 1e-9
+
+
+class StepStatus(enum.Enum):
+    """State of a :class:`LobattoIIIA` solver."""
+
+    RUNNING = "running"
+    FINISHED = "finished"
+    FAILED = "failed"
+
+
+class LobattoIIIA:
+    """Step ``y' = f(t, y, z), 0 = g(t, y)`` from ``t0`` to ``t_bound`` with a fixed step ``h``.
+
+    Each step solves the stage equations of the tableau (paper Eq. 10 for two stages) by modified Newton
+    iterations whose matrix is frozen at the start of the step (paper Eq. 11): ``f_y`` is neglected and
+    ``f_z``, ``g_y`` are taken at ``(t_n, y_n, z_n)``. The linear solves reduce to the n_z x n_z matrix
+    ``g_y f_z``, factored once per step. After a step, ``z`` is either the last stage value ``Z_s`` or,
+    with ``z_correction``, re-solved from the hidden constraint ``g_y f + g_t = 0`` (paper Eq. 7).
+
+    Args:
+        problem: the DAE.
+        t0: initial time.
+        y0: initial point (``g(t0, y0)`` should be zero; the first step projects it otherwise).
+        t_bound: final time; the last step is shortened to land on it.
+        h: step; its sign must point from ``t0`` to ``t_bound``.
+        z0: initial algebraic variables; ``None`` solves them from the hidden constraint.
+        tableau: a Lobatto IIIA tableau.
+        z_correction: re-solve ``z`` from the hidden constraint after every step.
+        newton_tol: see :data:`NEWTON_TOL`.
+        newton_maxiter: see :data:`NEWTON_MAXITER`.
+
+    Attributes:
+        t, y, z: current point. ``stage_z``: last stage ``Z_s`` of the last step (``None`` before).
+        status, message: solver state and the reason of a failure.
+        newton_iterations: iterations of the last step. residual: ``||g(t, y)||`` at the current point.
+        n_steps, nfev, njev, nlu: accepted steps, problem evaluations, Jacobian evaluations, factorizations.
+    """
+
+    def __init__(self, problem: IndexTwoDAE, t0: float, y0: np.ndarray, t_bound: float, h: float,
+                 z0: np.ndarray | None = None, tableau: Tableau = LOBATTO_IIIA_2,
+                 z_correction: bool = True, newton_tol: float = NEWTON_TOL,
+                 newton_maxiter: int = NEWTON_MAXITER):
+        tableau.check()
+        if h == 0 or not np.isfinite(h):
+            raise ValueError(f"step h must be finite and non-zero, got {h}")
+        if (t_bound - t0) * h < 0:
+            raise ValueError(f"step h = {h} points away from t_bound = {t_bound} (t0 = {t0})")
+        self.problem, self.tableau = problem, tableau
+        self.t0, self.t_bound, self.h = float(t0), float(t_bound), float(h)
+        self.z_correction, self.newton_tol, self.newton_maxiter = z_correction, newton_tol, newton_maxiter
+        self._a1 = tableau.A[1:, 0]
+        self._At = tableau.A[1:, 1:]
+        self._At_inv = np.linalg.inv(self._At)
+        self._c = tableau.c[1:]
+        self.n_steps = self.nfev = self.njev = self.nlu = 0
+        self.newton_iterations = 0
+        self.status, self.message = StepStatus.RUNNING, ""
+        self.stage_z: np.ndarray | None = None
+        self.t, self.y = self.t0, np.asarray(y0, dtype=float).copy()
+        self._last_dy: np.ndarray | None = None
+        self._linearize()
+        if z0 is None:
+            z0 = self._consistent_z(np.zeros(problem.n_z))
+        self.z = np.asarray(z0, dtype=float).copy()
+        self.f, g = problem.evaluate(self.t, self.y, self.z)
+        self.nfev += 1
+        self.residual = float(np.linalg.norm(g))
+        if self.t == self.t_bound:
+            self.status = StepStatus.FINISHED
+
+    # -- public ------------------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance one step; sets :attr:`status` (and :attr:`message` on failure)."""
+        if self.status is not StepStatus.RUNNING:
+            raise RuntimeError(f"solver is {self.status.value}; cannot step")
+        success, message = self._step_impl()
+        if not success:
+            self.status, self.message = StepStatus.FAILED, message
+        elif self.t == self.t_bound:
+            self.status = StepStatus.FINISHED
+
+    def consistent_z(self, t: float, y: np.ndarray) -> np.ndarray:
+        """The ``z`` that satisfies the hidden constraint ``g_y f + g_t = 0`` at ``(t, y)``."""
+        saved = self.t, self.y, self._f_z, self._g_y, self._S_inv
+        self.t, self.y = t, y
+        try:
+            self._linearize()
+            return self._consistent_z(np.zeros(self.problem.n_z))
+        finally:
+            self.t, self.y, self._f_z, self._g_y, self._S_inv = saved
+
+    # -- internals ---------------------------------------------------------------------------------
+    def _linearize(self) -> None:
+        """Evaluate and factor the frozen Newton matrix at the current point."""
+        f_z, g_y = self.problem.jacobians(self.t, self.y, getattr(self, "z", None))
+        self.njev += 1
+        S = g_y @ f_z
+        try:
+            self._S_inv = np.linalg.inv(S)
+        except np.linalg.LinAlgError:
+            self._S_inv = np.full_like(S, np.nan)
+        self.nlu += 1
+        self._f_z, self._g_y = f_z, g_y
+
+    def _consistent_z(self, z: np.ndarray) -> np.ndarray:
+        gt = self.problem.g_t(self.t, self.y)
+        for _ in range(1 if self.problem.linear_in_z else self.newton_maxiter):
+            f, _ = self.problem.evaluate(self.t, self.y, z)
+            dz = -self._S_inv @ (self._g_y @ f + gt)
+            z = z + dz
+            if np.max(np.abs(dz)) <= self.newton_tol:
+                break
+        return z
+
+    def _step_impl(self) -> tuple[bool, str]:
+        if not np.all(np.isfinite(self._S_inv)):
+            return False, f"g_y f_z is singular at t = {self.t:.6g}"
+        problem, h = self.problem, self.h
+        t_new = self.t0 + (self.n_steps + 1) * h
+        if (self.t_bound - t_new) * h <= T_BOUND_SNAP * abs(h):
+            t_new = self.t_bound
+        h = t_new - self.t
+        ts = self.t + self._c * h
+        if self._last_dy is None:
+            dY = np.outer(self._c * h, self.f)
+        else:
+            dY = np.outer(self._c * (h / self._last_h), self._last_dy)
+        Z = np.tile(self.z, (len(ts), 1))
+        F = np.empty_like(dY)
+        G = np.empty_like(Z)
+        previous = np.inf
+        for iteration in range(1, self.newton_maxiter + 1):
+            for i, ti in enumerate(ts):
+                F[i], G[i] = problem.evaluate(ti, problem.integrate(self.y, dY[i]), Z[i])
+            self.nfev += len(ts)
+            r = dY - h * (np.outer(self._a1, self.f) + self._At @ F)
+            X = (r @ self._g_y.T - G) @ self._S_inv.T
+            dZ = self._At_inv @ X / h
+            ddY = h * (self._At @ dZ) @ self._f_z.T - r
+            dY += ddY
+            Z += dZ
+            size = max(np.max(np.abs(ddY)), abs(h) * np.max(np.abs(dZ)))
+            if not np.isfinite(size) or size > NEWTON_DIVERGENCE * previous:
+                return False, (f"Newton diverged in the step to t = {t_new:.6g} "
+                               f"(correction {size:.3g} after {iteration} iterations)")
+            if size <= self.newton_tol:
+                break
+            previous = size
+        else:
+            return False, (f"Newton did not converge in {self.newton_maxiter} iterations in the step to "
+                           f"t = {t_new:.6g} (last correction {size:.3g})")
+        self.newton_iterations = iteration
+        y_new = problem.integrate(self.y, dY[-1])
+        self._last_dy, self._last_h = dY[-1].copy(), h
+        self.stage_z = Z[-1].copy()
+        self.t, self.y = t_new, y_new
+        self._linearize()
+        z_new = self._consistent_z(self.stage_z) if self.z_correction else self.stage_z
+        self.f, g = problem.evaluate(t_new, y_new, z_new)
+        self.nfev += 1
+        self.z = z_new
+        self.residual = float(np.linalg.norm(g))
+        self.n_steps += 1
+        return True, ""

@@ -1,0 +1,65 @@
+"""Exceptions of kinsmooth.
+
+Every exception derives from :class:`KinsmoothError`. Problems with what the user gave (files, options,
+start configurations) are :class:`InputError` subclasses: the command line prints their message as one
+line and exits with status 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+class KinsmoothError(Exception):
+    """Base class of every kinsmooth error."""
+
+
+class InputError(KinsmoothError, ValueError):
+    """Something the user supplied is malformed or inconsistent."""
+
+
+class URDFError(InputError):
+    """A robot description file is missing, malformed, or unsupported."""
+
+
+class PathFileError(InputError):
+    """A path file is missing or malformed."""
+
+
+class FrameNotFound(InputError):
+    """The requested end-effector frame does not exist in the model.
+
+    Attributes:
+        frame: the requested name.
+        frames: the frames that do exist.
+    """
+
+    def __init__(self, frame: str, frames: Sequence[str]):
+        self.frame = frame
+        self.frames = list(frames)
+        super().__init__(f"frame '{frame}' not found; the model has: {', '.join(self.frames)}")
+
+
+class StartConfigurationError(InputError):
+    """A start configuration has the wrong size, is not finite, or is not on the path."""
+
+
+class NotWithinConfigurationLimits(StartConfigurationError):
+    """A joint value lies outside its limits.
+
+    Attributes:
+        joint: joint name.
+        value: the offending value [rad or m].
+        lower: lower limit [rad or m].
+        upper: upper limit [rad or m].
+    """
+
+    def __init__(self, joint: str, value: float, lower: float, upper: float):
+        self.joint, self.value, self.lower, self.upper = joint, value, lower, upper
+        super().__init__(
+            f"joint '{joint}' = {value:.6g} is outside its limits [{lower:.6g}, {upper:.6g}]"
+        )
+
+
+class OptionError(InputError):
+    """A command-line or API option has a value that is not accepted."""

@@ -1,0 +1,99 @@
+"""Tables, CSV and JSON outputs of tracked runs.
+
+Files are written atomically: each goes to a temporary file in the target folder and is renamed into
+place only when complete, so an interrupted or failed run never leaves a half-written output.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path as FilePath
+
+import numpy as np
+
+from .tracker import TrackResult
+
+
+def trace_rows(result: TrackResult, every: int = 50) -> list[int]:
+    """Steps shown in a trace table: 0-3, every ``every``-th, and the last two (as in the paper)."""
+    n = result.steps
+    rows = {0, 1, 2, 3, n - 1, n} | set(range(0, n + 1, every))
+    return sorted(k for k in rows if 0 <= k <= n)
+
+
+def trace_table(result: TrackResult, every: int = 50) -> str:
+    """The run in the layout of the paper's Tables 1-2: step, t, q, Z2, z, real position, point on path."""
+    m, nv = len(result.components), len(result.joint_names)
+    head = (f"{'Step':>5} {'t':>8}  " + " ".join(f"{'q' + str(i + 1):>8}" for i in range(nv)) + "  "
+            + " ".join(f"{'Z2_' + str(i + 1):>8}" for i in range(m)) + "  "
+            + " ".join(f"{'z' + str(i + 1):>8}" for i in range(m))
+            + f"  {'Real position':<{9 * m + 1}}  Point on path")
+    lines = [head]
+    for k in trace_rows(result, every):
+        stage = (" ".join(f"{v:8.4f}" for v in result.stage_z[k]) if k else " " * (9 * m - 1))
+        lines.append(f"{k:5d} {result.t[k]:8.4f}  " + " ".join(f"{v:8.4f}" for v in result.joints[k])
+                     + "  " + stage + "  " + " ".join(f"{v:8.4f}" for v in result.z[k]) + "  "
+                     + f"{_point(result.achieved[k]):<{9 * m + 1}}  {_point(result.target[k])}")
+    return "\n".join(lines)
+
+
+def _point(v: Iterable[float]) -> str:
+    return "(" + ",".join(f"{x:.4f}" for x in v) + ")"
+
+
+def trajectory_csv(result: TrackResult) -> str:
+    """``trajectory.csv``: step, t, one column per joint, z1..zm, the achieved task coordinates, residual."""
+    m = len(result.components)
+    header = (["step", "t"] + result.joint_names + [f"z{i + 1}" for i in range(m)]
+              + result.components + ["residual"])
+    table = np.column_stack([np.arange(len(result.t)), result.t, result.joints, result.z,
+                             result.achieved, result.residual])
+    out = io.StringIO()
+    out.write(",".join(header) + "\n")
+    for row in table:
+        out.write(f"{int(row[0])}," + ",".join(f"{v:.12g}" for v in row[1:]) + "\n")
+    return out.getvalue()
+
+
+def write_outputs(folder: str | os.PathLike, files: Mapping[str, str]) -> list[FilePath]:
+    """Write ``{name: text}`` into ``folder`` (created if needed), each file atomically.
+
+    All files are first written to temporary files; only when every one is complete are they renamed.
+    """
+    folder = FilePath(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    staged = []
+    try:
+        for name, text in files.items():
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
+            staged.append((tmp, folder / name))
+            with os.fdopen(fd, "w", newline="") as fh:
+                fh.write(text)
+    except BaseException:
+        for tmp, _ in staged:
+            os.unlink(tmp)
+        raise
+    for tmp, final in staged:
+        os.replace(tmp, final)
+    return [final for _, final in staged]
+
+
+def to_json(data: Mapping) -> str:
+    """JSON text of a report, NaN and infinity written as null."""
+    return json.dumps(_clean(data), indent=2) + "\n"
+
+
+def _clean(x):
+    if isinstance(x, Mapping):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x

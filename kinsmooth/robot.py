@@ -1,0 +1,245 @@
+"""A serial arm on Pinocchio: forward kinematics, frame Jacobians, limits and the configuration manifold.
+
+Joint *coordinates* are what a user reads and writes: one number per degree of freedom, an angle [rad] for
+revolute and continuous joints, a length [m] for prismatic ones. Pinocchio's configuration vector ``q``
+stores a continuous joint as (cos, sin), so ``nq`` may exceed ``nv``; :meth:`Robot.to_q` and
+:meth:`Robot.coordinates` convert between the two, and :meth:`Robot.integrate` / :meth:`Robot.difference`
+move on the manifold.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import FrameNotFound, NotWithinConfigurationLimits, StartConfigurationError, URDFError
+
+#: Pinocchio joint models with one coordinate and one velocity (revolute or prismatic, with limits).
+_BOUNDED = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+            "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+#: Continuous joints: stored as (cos, sin), one velocity, no limits.
+_CONTINUOUS = {"JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned"}
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """One degree of freedom of the arm.
+
+    Attributes:
+        name: joint name as in the URDF.
+        idx_q: index of its first entry in Pinocchio's configuration vector.
+        idx_v: index in the velocity vector (and in the joint coordinates).
+        continuous: stored as (cos, sin) with no limits.
+        lower: lower limit [rad or m] (-inf for continuous joints).
+        upper: upper limit [rad or m] (+inf for continuous joints).
+    """
+
+    name: str
+    idx_q: int
+    idx_v: int
+    continuous: bool
+    lower: float
+    upper: float
+
+
+class Robot:
+    """A fixed-base serial arm with one end-effector frame.
+
+    Args:
+        model: a Pinocchio model of a serial chain (revolute, prismatic, continuous joints).
+        frame: name of the end-effector frame; ``None`` picks the last body of the chain's tip.
+        name: a label for reports.
+        source: the file the model came from, if any.
+        package_dirs: folders where ``package://`` mesh paths resolve (used for visual geometry).
+
+    Raises:
+        URDFError: the model has a joint type kinsmooth cannot track.
+        FrameNotFound: ``frame`` is not a frame of the model.
+    """
+
+    def __init__(self, model: pin.Model, frame: str | None = None, name: str = "",
+                 source: str | None = None, package_dirs: Sequence[str] = ()):
+        self.name = name or model.name
+        self.source = source
+        self.package_dirs = list(package_dirs)
+        frame = frame or _default_frame(model)
+        if not model.existFrame(frame):
+            raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"])
+        model = _reduce_to_chain(model, model.getFrameId(frame))
+        self.model = model
+        self.data = model.createData()
+        self.frame_name = frame
+        self.frame_id = model.getFrameId(frame)
+        self.joints = _joint_infos(model)
+        self.nq, self.nv = model.nq, model.nv
+        self._euclidean = model.nq == model.nv
+        self.joint_names = [j.name for j in self.joints]
+        self.lower = np.array([j.lower for j in self.joints])
+        self.upper = np.array([j.upper for j in self.joints])
+        self._bounded_q = np.array([j.idx_q for j in self.joints if not j.continuous], dtype=int)
+        self._bounded_v = np.array([j.idx_v for j in self.joints if not j.continuous], dtype=int)
+        self._continuous = [j for j in self.joints if j.continuous]
+
+    # -- loading -------------------------------------------------------------------------------------
+    @classmethod
+    def from_urdf(cls, urdf: str | FilePath, frame: str | None = None,
+                  package_dirs: Sequence[str] = ()) -> Robot:
+        """Load a fixed-base arm from a URDF file.
+
+        Raises:
+            URDFError: the file is missing, is not well-formed XML, or Pinocchio rejects it.
+        """
+        path = FilePath(urdf)
+        if not path.is_file():
+            raise URDFError(f"{path}: no such URDF file")
+        try:
+            root = ET.parse(path).getroot()
+        except ET.ParseError as exc:
+            line, col = exc.position
+            raise URDFError(f"{path}:{line}:{col}: malformed URDF (not well-formed XML)") from None
+        if root.tag != "robot":
+            raise URDFError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
+        for joint in root.iter("joint"):
+            if joint.find("mimic") is not None:
+                raise URDFError(f"{path}: joint '{joint.get('name')}' is a mimic joint; "
+                                "mimic joints are not supported")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise URDFError(f"{path}: malformed URDF: {reason}") from None
+        if model.nv == 0:
+            raise URDFError(f"{path}: the robot has no movable joint")
+        return cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
+                   package_dirs=package_dirs)
+
+    # -- configurations ------------------------------------------------------------------------------
+    def to_q(self, coordinates: Sequence[float]) -> np.ndarray:
+        """Pinocchio configuration from joint coordinates [rad or m], one per degree of freedom.
+
+        Raises:
+            StartConfigurationError: wrong length or a value that is not finite.
+        """
+        x = np.asarray(coordinates, dtype=float).ravel()
+        if x.size != self.nv:
+            raise StartConfigurationError(
+                f"configuration has {x.size} values, the arm has {self.nv} joints ({', '.join(self.joint_names)})")
+        if not np.all(np.isfinite(x)):
+            raise StartConfigurationError(f"configuration {x.tolist()} has a value that is not finite")
+        q = np.empty(self.nq)
+        q[self._bounded_q] = x[self._bounded_v]
+        for j in self._continuous:
+            q[j.idx_q], q[j.idx_q + 1] = np.cos(x[j.idx_v]), np.sin(x[j.idx_v])
+        return q
+
+    def coordinates(self, q: np.ndarray) -> np.ndarray:
+        """Joint coordinates [rad or m] of a configuration; continuous joints in (-pi, pi]."""
+        x = np.empty(self.nv)
+        x[self._bounded_v] = q[self._bounded_q]
+        for j in self._continuous:
+            x[j.idx_v] = np.arctan2(q[j.idx_q + 1], q[j.idx_q])
+        return x
+
+    def coordinates_along(self, qs: np.ndarray) -> np.ndarray:
+        """Joint coordinates of a sequence of configurations (rows), continuous joints unwrapped."""
+        x = np.array([self.coordinates(q) for q in qs]).reshape(len(qs), self.nv)
+        for j in self._continuous:
+            x[:, j.idx_v] = np.unwrap(x[:, j.idx_v])
+        return x
+
+    def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Configuration reached from ``q`` by the tangent displacement ``v`` [rad or m]."""
+        return q + v if self._euclidean else pin.integrate(self.model, q, v)
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """Tangent displacement from ``q0`` to ``q1`` [rad or m]."""
+        return q1 - q0 if self._euclidean else pin.difference(self.model, q0, q1)
+
+    def neutral_coordinates(self) -> np.ndarray:
+        """Mid-range of the joint limits [rad or m] (0 for continuous joints)."""
+        mid = np.zeros(self.nv)
+        mid[self._bounded_v] = 0.5 * (self.lower[self._bounded_v] + self.upper[self._bounded_v])
+        return mid
+
+    def limit_violation(self, q: np.ndarray, tol: float = 0.0) -> int | None:
+        """Index (in joint coordinates) of the first joint outside its limits by more than ``tol``."""
+        x = q[self._bounded_q]
+        bad = np.flatnonzero((x < self.lower[self._bounded_v] - tol) | (x > self.upper[self._bounded_v] + tol))
+        return int(self._bounded_v[bad[0]]) if bad.size else None
+
+    def check_within_limits(self, q: np.ndarray) -> None:
+        """Raise :class:`NotWithinConfigurationLimits` if a joint is outside its limits."""
+        i = self.limit_violation(q, tol=1e-12)
+        if i is not None:
+            j = self.joints[i]
+            raise NotWithinConfigurationLimits(j.name, float(q[j.idx_q]), j.lower, j.upper)
+
+    # -- kinematics ----------------------------------------------------------------------------------
+    def placement(self, q: np.ndarray) -> pin.SE3:
+        """Pose of the end-effector frame in the world (translation [m])."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.frame_id]
+
+    def placement_and_jacobian(self, q: np.ndarray,
+                               reference: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED
+                               ) -> tuple[pin.SE3, np.ndarray]:
+        """End-effector pose and its 6 x nv frame Jacobian (rows: linear [m/rad], angular [-]).
+
+        ``reference`` is Pinocchio's reference frame for the Jacobian (``LOCAL_WORLD_ALIGNED``: linear
+        velocity of the frame origin and angular velocity, both in world axes).
+        """
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, reference)
+        return self.data.oMf[self.frame_id], J
+
+    def frames(self) -> list[str]:
+        """Names of the frames of the model."""
+        return [f.name for f in self.model.frames if f.name != "universe"]
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.nv}, frame={self.frame_name!r})"
+
+
+def _joint_infos(model: pin.Model) -> list[JointInfo]:
+    infos = []
+    for jid in range(1, model.njoints):
+        joint, name = model.joints[jid], model.names[jid]
+        kind = joint.shortname()
+        if kind in _BOUNDED:
+            lo, up = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            infos.append(JointInfo(name, joint.idx_q, joint.idx_v, False, float(lo), float(up)))
+        elif kind in _CONTINUOUS:
+            infos.append(JointInfo(name, joint.idx_q, joint.idx_v, True, -np.inf, np.inf))
+        else:
+            raise URDFError(f"joint '{name}' is of type {kind}; kinsmooth tracks revolute, continuous "
+                            "and prismatic joints of a fixed-base arm")
+    return infos
+
+
+def _default_frame(model: pin.Model) -> str:
+    """The last body frame attached to the tip joint of the chain."""
+    parents = set(model.parents[1:])
+    leaves = [j for j in range(1, model.njoints) if j not in parents]
+    if not leaves:
+        raise URDFError("the robot has no movable joint")
+    tips = {}
+    for f in model.frames:
+        if f.parentJoint in leaves and f.type == pin.FrameType.BODY:
+            tips[f.parentJoint] = f.name
+    if len(leaves) > 1:
+        raise URDFError("the robot's kinematic tree has several branches; choose the end-effector with "
+                        f"--frame (tip frames: {', '.join(tips[j] for j in leaves if j in tips)})")
+    return tips.get(leaves[0], model.frames[-1].name)
+
+
+def _reduce_to_chain(model: pin.Model, frame_id: int) -> pin.Model:
+    """Lock every joint that does not move ``frame_id`` at its neutral value."""
+    support = set(model.supports[model.frames[frame_id].parentJoint])
+    locked = [j for j in range(1, model.njoints) if j not in support]
+    if not locked:
+        return model
+    return pin.buildReducedModel(model, locked, pin.neutral(model))

@@ -1,0 +1,106 @@
+"""The generic index-2 DAE solver on a problem with a closed-form solution.
+
+    y' = z y + (-y2, y1),   0 = |y|^2 - r(t)^2,   r(t) = exp(sin t)
+
+has the solution y = r(t) (cos t, sin t), z = cos t (differentiate |y|^2 = r^2: 2 z r^2 = 2 r r').
+"""
+
+import numpy as np
+import pytest
+
+from kinsmooth.dae import LOBATTO_IIIA_2, NEWTON_MAXITER, LOBATTO_IIIA_3, IndexTwoDAE, LobattoIIIA, StepStatus
+
+
+class Spiral(IndexTwoDAE):
+    n_v, n_z, linear_in_z = 2, 1, True
+
+    def evaluate(self, t, y, z):
+        f = z[0] * y + np.array([-y[1], y[0]])
+        return f, np.array([y @ y - np.exp(2 * np.sin(t))])
+
+    def jacobians(self, t, y, z):
+        return y.reshape(2, 1), 2 * y.reshape(1, 2)
+
+    def g_t(self, t, y):
+        return np.array([-2 * np.cos(t) * np.exp(2 * np.sin(t))])
+
+
+def exact_y(t):
+    return np.exp(np.sin(t)) * np.array([np.cos(t), np.sin(t)])
+
+
+def global_error(h, tableau, z_correction=True, t_end=1.0):
+    solver = LobattoIIIA(Spiral(), 0.0, exact_y(0.0), t_end, h, tableau=tableau, z_correction=z_correction)
+    err = 0.0
+    while solver.status is StepStatus.RUNNING:
+        solver.step()
+        err = max(err, np.max(np.abs(solver.y - exact_y(solver.t))))
+    assert solver.status is StepStatus.FINISHED and solver.t == t_end
+    return err, solver
+
+
+@pytest.mark.parametrize("z_correction", [True, False])
+def test_trapezoidal_rule_is_second_order_in_y(z_correction):
+    hs = np.array([0.04, 0.02, 0.01, 0.005])
+    errors = np.array([global_error(h, LOBATTO_IIIA_2, z_correction)[0] for h in hs])
+    slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
+    # measured: 2.00 with and without z correction
+    assert 1.9 < slope < 2.1, slope
+
+
+def test_three_stage_lobatto_iiia_is_fourth_order_in_y():
+    hs = np.array([0.04, 0.02, 0.01])
+    errors = np.array([global_error(h, LOBATTO_IIIA_3)[0] for h in hs])
+    slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
+    assert 3.8 < slope < 4.3, slope
+
+
+def test_initial_z_solves_the_hidden_constraint_and_z_corrected_is_exact():
+    _, solver = global_error(0.01, LOBATTO_IIIA_2)
+    assert abs(solver.z[0] - np.cos(solver.t)) < 1e-3
+    fresh = LobattoIIIA(Spiral(), 0.3, exact_y(0.3), 1.0, 0.01)
+    assert fresh.z[0] == pytest.approx(np.cos(0.3), abs=1e-12)
+
+
+def test_constraint_holds_after_every_step_and_counters_add_up():
+    solver = LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 1.0, 0.01)
+    steps = 0
+    while solver.status is StepStatus.RUNNING:
+        solver.step()
+        steps += 1
+        assert solver.residual < 1e-9
+        assert 1 <= solver.newton_iterations < NEWTON_MAXITER
+    assert solver.n_steps == steps == 100
+    assert solver.njev == solver.nlu == steps + 1
+
+
+def test_backward_steps_and_shortened_last_step():
+    solver = LobattoIIIA(Spiral(), 1.0, exact_y(1.0), 0.0, -0.03)
+    while solver.status is StepStatus.RUNNING:
+        solver.step()
+    assert solver.t == 0.0 and solver.n_steps == 34
+    assert np.max(np.abs(solver.y - exact_y(0.0))) < 1e-3
+
+
+class Singular(Spiral):
+    def jacobians(self, t, y, z):
+        return np.zeros((2, 1)), 2 * y.reshape(1, 2)
+
+
+def test_failure_status_when_newton_matrix_is_singular():
+    solver = LobattoIIIA(Singular(), 0.0, exact_y(0.0), 1.0, 0.01, z0=np.zeros(1))
+    solver.step()
+    assert solver.status is StepStatus.FAILED and "singular" in solver.message
+
+
+def test_failure_status_when_newton_does_not_converge():
+    solver = LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 1.0, 0.5, newton_maxiter=1, newton_tol=1e-14)
+    solver.step()
+    assert solver.status is StepStatus.FAILED and "did not converge" in solver.message
+    with pytest.raises(RuntimeError):
+        solver.step()
+
+
+def test_step_pointing_away_is_rejected():
+    with pytest.raises(ValueError):
+        LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 1.0, -0.01)
