@@ -128,7 +128,8 @@ class Robot:
         x = np.asarray(coordinates, dtype=float).ravel()
         if x.size != self.nv:
             raise StartConfigurationError(
-                f"configuration has {x.size} values, the arm has {self.nv} joints ({', '.join(self.joint_names)})")
+                f"configuration has {x.size} values, the arm has {self.nv} joints "
+                f"({', '.join(self.joint_names)})")
         if not np.all(np.isfinite(x)):
             raise StartConfigurationError(f"configuration {x.tolist()} has a value that is not finite")
         q = np.empty(self.nq)
@@ -168,8 +169,8 @@ class Robot:
 
     def limit_violation(self, q: np.ndarray, tol: float = 0.0) -> int | None:
         """Index (in joint coordinates) of the first joint outside its limits by more than ``tol``."""
-        x = q[self._bounded_q]
-        bad = np.flatnonzero((x < self.lower[self._bounded_v] - tol) | (x > self.upper[self._bounded_v] + tol))
+        x, v = q[self._bounded_q], self._bounded_v
+        bad = np.flatnonzero((x < self.lower[v] - tol) | (x > self.upper[v] + tol))
         return int(self._bounded_v[bad[0]]) if bad.size else None
 
     def check_within_limits(self, q: np.ndarray) -> None:

@@ -232,7 +232,8 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
             progress(path.fraction(solver.t))
     q = np.array(rows_q)
     result = TrackResult(
-        status=status, message="", task=task.kind, joint_names=list(robot.joint_names), components=list(task.components),
+        status=status, message="", task=task.kind, joint_names=list(robot.joint_names),
+        components=list(task.components),
         t=np.array(rows_t), q=q, joints=robot.coordinates_along(q), z=np.array(rows_z),
         stage_z=np.array(rows_Z), achieved=np.array([task.achieved(x) for x in q]),
         target=np.array([task.target(t)[0] for t in rows_t]), residual=np.array(rows_res),

@@ -8,7 +8,7 @@ has the solution y = r(t) (cos t, sin t), z = cos t (differentiate |y|^2 = r^2: 
 import numpy as np
 import pytest
 
-from kinsmooth.dae import LOBATTO_IIIA_2, NEWTON_MAXITER, LOBATTO_IIIA_3, IndexTwoDAE, LobattoIIIA, StepStatus
+from kinsmooth.dae import LOBATTO_IIIA_2, LOBATTO_IIIA_3, NEWTON_MAXITER, IndexTwoDAE, LobattoIIIA, StepStatus
 
 
 class Spiral(IndexTwoDAE):
