@@ -84,6 +84,7 @@ class Robot:
         self._bounded_q = np.array([j.idx_q for j in self.joints if not j.continuous], dtype=int)
         self._bounded_v = np.array([j.idx_v for j in self.joints if not j.continuous], dtype=int)
         self._continuous = [j for j in self.joints if j.continuous]
+        self._lower_b, self._upper_b = self.lower[self._bounded_v], self.upper[self._bounded_v]
 
     # -- loading -------------------------------------------------------------------------------------
     @classmethod
@@ -169,9 +170,11 @@ class Robot:
 
     def limit_violation(self, q: np.ndarray, tol: float = 0.0) -> int | None:
         """Index (in joint coordinates) of the first joint outside its limits by more than ``tol``."""
-        x, v = q[self._bounded_q], self._bounded_v
-        bad = np.flatnonzero((x < self.lower[v] - tol) | (x > self.upper[v] + tol))
-        return int(self._bounded_v[bad[0]]) if bad.size else None
+        x = q[self._bounded_q]
+        outside = (x < self._lower_b - tol) | (x > self._upper_b + tol)
+        if not outside.any():
+            return None
+        return int(self._bounded_v[np.flatnonzero(outside)[0]])
 
     def check_within_limits(self, q: np.ndarray) -> None:
         """Raise :class:`NotWithinConfigurationLimits` if a joint is outside its limits."""

@@ -80,12 +80,12 @@ class Task(ABC):
 class PositionTask(Task):
     """Position of the end-effector frame origin: planar (``xy``) or 3-D (``xyz``) [m]."""
 
-    _AXES = {"xy": (0, 1), "xyz": (0, 1, 2)}
+    _AXES = {"xy": slice(0, 2), "xyz": slice(0, 3)}
 
     def __init__(self, robot: Robot, path: Path, kind: str = "xyz"):
         self.kind = kind
         self.components = tuple(kind)
-        self._rows = list(self._AXES[kind])
+        self._rows = self._AXES[kind]
         super().__init__(robot, path)
 
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:

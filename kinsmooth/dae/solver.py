@@ -5,6 +5,8 @@ from __future__ import annotations
 import enum
 
 import numpy as np
+from scipy.linalg.lapack import dgetrf as _getrf
+from scipy.linalg.lapack import dgetri as _getri
 
 from .problem import IndexTwoDAE
 from .tableau import LOBATTO_IIIA_2, Tableau
@@ -15,6 +17,8 @@ NEWTON_TOL = 1e-10
 NEWTON_MAXITER = 10
 #: A correction growing by more than this factor between iterations means Newton diverges.
 NEWTON_DIVERGENCE = 2.0
+#: Steps whose sizes differ by less than this fraction count as equal (for the predictor).
+SAME_STEP = 1e-9
 #: Steps closer than this fraction of |h| to ``t_bound`` land on it exactly.
 T_BOUND_SNAP = 1e-9
 
@@ -76,7 +80,8 @@ class LobattoIIIA:
         self.status, self.message = StepStatus.RUNNING, ""
         self.stage_z: np.ndarray | None = None
         self.t, self.y = self.t0, np.asarray(y0, dtype=float).copy()
-        self._last_dy: np.ndarray | None = None
+        self._last_dy = self._prev_dy = self._last_dZ = self._prev_dZ = None
+        self._last_h = 0.0
         self._linearize()
         if z0 is None:
             z0 = self._consistent_z(np.zeros(problem.n_z))
@@ -113,11 +118,8 @@ class LobattoIIIA:
         """Evaluate and factor the frozen Newton matrix at the current point."""
         f_z, g_y = self.problem.jacobians(self.t, self.y, getattr(self, "z", None))
         self.njev += 1
-        S = g_y @ f_z
-        try:
-            self._S_inv = np.linalg.inv(S)
-        except np.linalg.LinAlgError:
-            self._S_inv = np.full_like(S, np.nan)
+        lu, piv, info = _getrf(g_y @ f_z)
+        self._S_inv = _getri(lu, piv)[0] if info == 0 else np.full((len(g_y), len(g_y)), np.nan)
         self.nlu += 1
         self._f_z, self._g_y = f_z, g_y
 
@@ -125,40 +127,49 @@ class LobattoIIIA:
         gt = self.problem.g_t(self.t, self.y)
         for _ in range(1 if self.problem.linear_in_z else self.newton_maxiter):
             f, _ = self.problem.evaluate(self.t, self.y, z)
-            dz = -self._S_inv @ (self._g_y @ f + gt)
-            z = z + dz
-            if np.max(np.abs(dz)) <= self.newton_tol:
+            dz = self._S_inv @ (self._g_y @ f + gt)
+            z = z - dz
+            if abs(dz).max() <= self.newton_tol:
                 break
         return z
 
     def _step_impl(self) -> tuple[bool, str]:
-        if not np.all(np.isfinite(self._S_inv)):
+        if not np.isfinite(self._S_inv).all():
             return False, f"g_y f_z is singular at t = {self.t:.6g}"
-        problem, h = self.problem, self.h
-        t_new = self.t0 + (self.n_steps + 1) * h
-        if (self.t_bound - t_new) * h <= T_BOUND_SNAP * abs(h):
+        problem, y, c = self.problem, self.y, self._c
+        t_new = self.t0 + (self.n_steps + 1) * self.h
+        if (self.t_bound - t_new) * self.h <= T_BOUND_SNAP * abs(self.h):
             t_new = self.t_bound
         h = t_new - self.t
-        ts = self.t + self._c * h
+        ts = self.t + c * h
+        # Predictors: y's increment and the last stage Z of the previous steps extrapolated (quadratically
+        # when two steps of this size precede), or an Euler step with Z = z at the start.
         if self._last_dy is None:
-            dY = np.outer(self._c * h, self.f)
+            dY, Z = c[:, None] * (h * self.f), np.tile(self.z, (len(c), 1))
+        elif self._prev_dy is not None and abs(h - self._last_h) <= SAME_STEP * abs(h):
+            dY = c[:, None] * (2 * self._last_dy - self._prev_dy)
+            Z = self.stage_z + c[:, None] * (2 * self._last_dZ - self._prev_dZ)
         else:
-            dY = np.outer(self._c * (h / self._last_h), self._last_dy)
-        Z = np.tile(self.z, (len(ts), 1))
-        F = np.empty_like(dY)
-        G = np.empty_like(Z)
+            ratio = h / self._last_h
+            dY = c[:, None] * (ratio * self._last_dy)
+            Z = self.stage_z + c[:, None] * (ratio * self._last_dZ)
+        F, G = np.empty_like(dY), np.empty_like(Z)
+        hf1 = (h * self._a1)[:, None] * self.f
+        S_inv_T, g_y_T, f_z_T, At = self._S_inv.T, self._g_y.T, self._f_z.T, self._At
         previous = np.inf
         for iteration in range(1, self.newton_maxiter + 1):
             for i, ti in enumerate(ts):
-                F[i], G[i] = problem.evaluate(ti, problem.integrate(self.y, dY[i]), Z[i])
+                F[i], G[i] = problem.evaluate(ti, problem.integrate(y, dY[i]), Z[i])
             self.nfev += len(ts)
-            r = dY - h * (np.outer(self._a1, self.f) + self._At @ F)
-            X = (r @ self._g_y.T - G) @ self._S_inv.T
+            # Stage residuals r_i = dY_i - h sum_j a_ij f_j; the frozen system (Eq. 11) reduces to
+            # h (A~ (x) g_y f_z) dZ = g_y r - g, then dY += X f_z^T - r with X = (g_y r - g) (g_y f_z)^-T.
+            r = dY - hf1 - h * (At @ F)
+            X = (r @ g_y_T - G) @ S_inv_T
             dZ = self._At_inv @ X / h
-            ddY = h * (self._At @ dZ) @ self._f_z.T - r
+            ddY = X @ f_z_T - r
             dY += ddY
             Z += dZ
-            size = max(np.max(np.abs(ddY)), abs(h) * np.max(np.abs(dZ)))
+            size = max(abs(ddY).max(), abs(h) * abs(dZ).max())
             if not np.isfinite(size) or size > NEWTON_DIVERGENCE * previous:
                 return False, (f"Newton diverged in the step to t = {t_new:.6g} "
                                f"(correction {size:.3g} after {iteration} iterations)")
@@ -169,14 +180,16 @@ class LobattoIIIA:
             return False, (f"Newton did not converge in {self.newton_maxiter} iterations in the step to "
                            f"t = {t_new:.6g} (last correction {size:.3g})")
         self.newton_iterations = iteration
-        y_new = problem.integrate(self.y, dY[-1])
-        self._last_dy, self._last_h = dY[-1].copy(), h
+        dZ_s = Z[-1] - (self.z if self.stage_z is None else self.stage_z)
         self.stage_z = Z[-1].copy()
-        self.t, self.y = t_new, y_new
+        self.t, self.y = t_new, problem.integrate(y, dY[-1])
         self._linearize()
         z_new = self._consistent_z(self.stage_z) if self.z_correction else self.stage_z
-        self.f, g = problem.evaluate(t_new, y_new, z_new)
+        self.f, g = problem.evaluate(t_new, self.y, z_new)
         self.nfev += 1
+        if abs(h - self._last_h) <= SAME_STEP * abs(h):
+            self._prev_dy, self._prev_dZ = self._last_dy, self._last_dZ
+        self._last_dy, self._last_dZ, self._last_h = dY[-1].copy(), dZ_s, h
         self.z = z_new
         self.residual = float(np.linalg.norm(g))
         self.n_steps += 1
