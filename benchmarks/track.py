@@ -1,0 +1,78 @@
+"""Tracker cost per step as a ratio to one raw ``pinocchio.computeFrameJacobian`` call, measured in one run.
+
+    python benchmarks/track.py [--repeat 5]
+
+Each case tracks a whole path; the per-step time is the best of ``--repeat`` runs divided by the number of
+steps, and the reference is the best timing of the raw Pinocchio call for the same model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import timeit
+from importlib.metadata import distribution
+from pathlib import Path as FilePath
+
+import numpy as np
+import pinocchio as pin
+
+from kinsmooth import Path, Robot, track
+
+ROOT = FilePath(__file__).resolve().parent.parent
+
+
+def erd(relative: str) -> str:
+    return str(distribution("example-robot-data").locate_file(
+        f"cmeel.prefix/share/example-robot-data/robots/{relative}"))
+
+
+def raw_jacobian_time(robot: Robot, q: np.ndarray, number: int = 20000) -> float:
+    """Best time [s] of one raw computeFrameJacobian call on the robot's model."""
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
+    call = lambda: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)  # noqa: E731
+    return min(timeit.repeat(call, number=number, repeat=5)) / number
+
+
+def per_step_time(robot: Robot, path: Path, start, repeat: int, **options) -> tuple[float, int]:
+    """Best wall time per step [s] over ``repeat`` runs, and the number of steps."""
+    best, steps = np.inf, 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        result = track(robot, path, start, **options)
+        best = min(best, (time.perf_counter() - t0) / result.steps)
+        steps = result.steps
+    return best, steps
+
+
+def ur5_line() -> tuple[Robot, Path, np.ndarray]:
+    """UR5 tool0 on a 20 cm straight line from a mid-workspace configuration, xyz task."""
+    robot = Robot.from_urdf(erd("ur_description/urdf/ur5_robot.urdf"), frame="tool0")
+    start = np.array([0.3, -1.2, 1.5, -1.9, -1.6, 0.2])
+    p0 = robot.placement(robot.to_q(start)).translation.copy()
+    t = np.linspace(0.0, 1.0, 5)
+    points = p0 + np.outer(t, [0.0, 0.2, 0.0])
+    return robot, Path(t, points, ("x", "y", "z"), source="ur5 line"), start
+
+
+def cases():
+    planar = Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
+    yield "paper path, planar 3R, xy", planar, Path.from_csv(ROOT / "paths" / "paper_line.csv"), \
+        np.array([0.7615, 0.5989, 0.2234]), {}
+    robot, path, start = ur5_line()
+    yield "UR5 line, xyz", robot, path, start, {"step": 0.001}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args()
+    print(f"{'case':<32} {'steps':>6} {'us/step':>9} {'Jacobian us':>12} {'ratio':>7}")
+    for name, robot, path, start, options in cases():
+        step, steps = per_step_time(robot, path, start, args.repeat, **options)
+        ref = raw_jacobian_time(robot, robot.to_q(start))
+        print(f"{name:<32} {steps:>6} {step * 1e6:>9.1f} {ref * 1e6:>12.2f} {step / ref:>7.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,36 @@
+"""Shared fixtures: the paper's arm and path, and a real arm from example-robot-data."""
+
+from importlib.metadata import distribution
+from pathlib import Path as FilePath
+
+import pytest
+
+from kinsmooth import Path, Robot
+
+ROOT = FilePath(__file__).resolve().parent.parent
+PLANAR3R = ROOT / "robots" / "planar3r.urdf"
+PAPER_PATH = ROOT / "paths" / "paper_line.csv"
+
+
+def erd_urdf(relative: str) -> FilePath:
+    """A URDF shipped by the example-robot-data package."""
+    return FilePath(distribution("example-robot-data").locate_file(
+        f"cmeel.prefix/share/example-robot-data/robots/{relative}"))
+
+
+UR5 = erd_urdf("ur_description/urdf/ur5_robot.urdf")
+
+
+@pytest.fixture(scope="session")
+def planar3r() -> Robot:
+    return Robot.from_urdf(PLANAR3R)
+
+
+@pytest.fixture(scope="session")
+def paper_path() -> Path:
+    return Path.from_csv(PAPER_PATH)
+
+
+@pytest.fixture(scope="session")
+def ur5() -> Robot:
+    return Robot.from_urdf(UR5, frame="tool0")

@@ -1,0 +1,94 @@
+"""The command line, in-process: outputs, verdicts and bad input (one line, exit status 2, no files)."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import PAPER_PATH, PLANAR3R
+
+from kinsmooth.cli import main
+
+BASE = ["--urdf", str(PLANAR3R), "--path", str(PAPER_PATH), "--step", "0.0005"]
+
+
+def test_paper_run_writes_trajectory_and_report(tmp_path, capsys):
+    out = tmp_path / "out"
+    status = main(BASE + ["--start", "0.8030,0.7816,-0.5946", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert status == 1
+    assert "stopped at step 314, t = 3.1430: joint 2 ('joint2')" in text
+    assert "  314   3.1430    0.6968   1.0478  -0.6087" in text
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "joint_limit" and report["steps"] == 314
+    assert report["t_end"] == pytest.approx(3.143)
+    assert report["event"]["kind"] == "joint_limit" and report["event"]["joint"] == "joint2"
+    assert report["event"]["step"] == 314 and report["max_residual"] < 1e-9
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0].startswith("step,t,joint1,joint2,joint3,z1,z2,x,y")
+    assert len(lines) == 1 + 315
+    row = np.array(lines[-1].split(","), dtype=float)
+    assert row[0] == 314 and np.allclose(row[2:5], [0.6968, 1.0478, -0.6088], atol=3e-4)
+    assert sorted(p.name for p in out.iterdir()) == ["report.json", "trajectory.csv"]
+
+
+def test_reaching_the_end_exits_0(tmp_path, capsys):
+    status = main(BASE + ["--start", "0.7615,0.5989,0.2234", "--quiet", "--out", str(tmp_path)])
+    assert status == 0
+    assert capsys.readouterr().out.startswith("OK: reached the end of the path")
+    assert json.loads((tmp_path / "report.json").read_text())["status"] == "reached"
+
+
+def test_no_z_correction_flag(tmp_path, capsys):
+    assert main(BASE + ["--start", "0.8516,0.2157,0.8078", "--no-z-correction", "--out", str(tmp_path)]) == 1
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["z_correction"] is False
+
+
+def bad(tmp_path, name, text):
+    f = tmp_path / name
+    f.write_text(text)
+    return str(f)
+
+
+
+
+def arm(d, path_text):
+    return ["--urdf", str(PLANAR3R), "--path", bad(d, "p.csv", path_text), "--start", "0,0,0"]
+
+
+CASES = {
+    "missing urdf": (lambda d: ["--urdf", str(d / "nope.urdf"), "--path", str(PAPER_PATH),
+                                "--start", "0,0,0"], "no such URDF file"),
+    "malformed urdf": (lambda d: ["--urdf", bad(d, "a.urdf", "<robot><link></robot>"), "--path",
+                                  str(PAPER_PATH), "--start", "0,0,0"], "malformed URDF"),
+    "missing column": (lambda d: arm(d, "t,x\n0,1\n1,2\n"), "cannot tell the task"),
+    "task needs column": (lambda d: arm(d, "t,x,y\n0,1,2\n1,2,3\n") + ["--task", "xyz"], "missing z"),
+    "non-numeric": (lambda d: arm(d, "t,x,y\n0,1,2\n1,a,3\n"), "is not a number"),
+    "nan": (lambda d: arm(d, "t,x,y\n0,1,2\n1,NaN,3\n"), "is not finite"),
+    "one row": (lambda d: arm(d, "t,x,y\n0,1,2\n"), "at least two rows"),
+    "non-monotonic": (lambda d: arm(d, "t,x,y\n0,1,2\n1,1,2\n0.5,1,2\n"), "strictly monotonic"),
+    "start length": (lambda d: BASE + ["--start", "0.8,0.7"], "has 2 values, the arm has 3 joints"),
+    "start text": (lambda d: BASE + ["--start", "0.8,x,0.1"], "--start takes comma-separated numbers"),
+    "start nan": (lambda d: BASE + ["--start", "0.8,nan,0.1"], "finite numbers"),
+    "start outside limits": (lambda d: BASE + ["--start", "0.8030,1.2,-0.5946"],
+                             "joint 'joint2' = 1.2 is outside its limits"),
+    "start off path": (lambda d: BASE + ["--start", "0,0,0"], "from the path's first point"),
+    "unknown frame": (lambda d: BASE + ["--frame", "tool", "--start", "0,0,0"], "frame 'tool' not found"),
+    "bad step": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--step", "-1"], "positive number"),
+    "unknown task": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--task", "xyzw"], "unknown task"),
+    "unknown option": (lambda d: BASE + ["--strat", "0,0,0"], "unrecognized arguments"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_one_line_exit_2_no_files(tmp_path, capsys, case):
+    make, message = CASES[case]
+    out = tmp_path / "out"
+    status = main(make(tmp_path) + ["--out", str(out)])
+    captured = capsys.readouterr()
+    assert status == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("kinsmooth: error: "), captured.err
+    assert message in lines[0]
+    assert "Traceback" not in captured.err
+    assert not out.exists()
