@@ -83,7 +83,7 @@ def _run(args: argparse.Namespace) -> int:
                    z_correction=not args.no_z_correction)
     if not args.quiet:
         print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
-              f"(t = {path.t_start:g} to {path.t_end:g}), task {'/'.join(result.components)}, "
+              f"(t = {path.t_start:g} to {path.t_end:g}), task {result.task}, "
               f"h = {args.step * path.direction:g}")
         print(trace_table(result, every=args.every))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
