@@ -1,7 +1,11 @@
 """The ``kinsmooth`` command line.
 
-Exit status: 0 when the path is tracked to its end, 1 when the run stops early (the verdict says why),
-2 for bad input (one line on stderr, no traceback, no output file written).
+Without ``--start`` it searches for the start: IK candidates at the first path point are tracked, the
+cheapest that reaches the end is refined and reported (:mod:`kinsmooth.search`).
+
+Exit status: 0 when the path is tracked to its end, 1 when the run stops early or, in a search, when no
+candidate reaches the end (the verdict says why), 2 for bad input (one line on stderr, no traceback, no
+output file written).
 """
 
 from __future__ import annotations
@@ -13,10 +17,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import __version__
+from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
 from .path import Path
 from .report import to_json, trace_table, trajectory_csv, write_outputs
 from .robot import Robot
+from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
+from .search_report import ProgressBar, comparison_table, trials_table
 from .tracker import DEFAULT_STEP, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
@@ -47,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", help="end-effector frame (default: the tip of the kinematic chain)")
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z]; t strictly monotonic")
     p.add_argument("--task", help="task kind: xy or xyz (default: from the path's columns)")
-    p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]")
+    p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
+                   "search for the best start")
     p.add_argument("--step", type=float, default=DEFAULT_STEP,
                    help=f"step |h| in path-parameter units (default {DEFAULT_STEP})")
     p.add_argument("--no-z-correction", action="store_true",
@@ -55,7 +63,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
+    _add_search_arguments(p.add_argument_group("start search (without --start)"))
     return p
+
+
+def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--candidates", type=int, default=DEFAULT_CANDIDATES,
+                   help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
+    g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
+    g.add_argument("--cost", default=DEFAULT_COST,
+                   help=f"cost of a run: {', '.join(COSTS)} (default {DEFAULT_COST})")
+    g.add_argument("--checkpoints", type=int, default=DEFAULT_CHECKPOINTS,
+                   help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
+    g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
+                   "(default: mid-range of the joint limits)")
+    g.add_argument("--jobs", type=int, default=1, help="worker processes for the trials (default 1)")
+    g.add_argument("--refine-evaluations", type=int, default=DEFAULT_REFINE_EVALUATIONS,
+                   help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
+                   f"refine; default {DEFAULT_REFINE_EVALUATIONS})")
+    g.add_argument("--compare-at", type=float, action="append", default=[], metavar="T",
+                   help="also compare the configurations at path parameter T (repeatable)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -76,8 +103,7 @@ def _run(args: argparse.Namespace) -> int:
     robot = Robot.from_urdf(args.urdf, frame=args.frame)
     path = Path.from_csv(args.path)
     if args.start is None:
-        raise OptionError("--start is required: give the start joint coordinates, e.g. "
-                          f"--start {','.join('0' for _ in range(robot.nv))}")
+        return _run_search(args, robot, path)
     start = _floats(args.start, "--start")
     result = track(robot, path, start, task=args.task, step=args.step,
                    z_correction=not args.no_z_correction)
@@ -98,6 +124,59 @@ def _run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
+
+
+def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
+    """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
+    if args.jobs < 1:
+        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {args.jobs}")
+    if args.refine_evaluations < 0:
+        raise OptionError(f"--refine-evaluations must be >= 0, got {args.refine_evaluations}")
+    neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
+    cost = make_cost(args.cost, robot, neutral, args.checkpoints)
+    result = search(robot, path, task=args.task, cost=cost, candidates=args.candidates, seed=args.seed,
+                    jobs=args.jobs, refine_evaluations=args.refine_evaluations, step=args.step,
+                    z_correction=not args.no_z_correction, progress=ProgressBar())
+    chosen = result.chosen or result.furthest
+    run = chosen.run
+    if not args.quiet:
+        print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
+              f"(t = {path.t_start:g} to {path.t_end:g}), task {'/'.join(run.components)}, "
+              f"h = {args.step * path.direction:g}")
+        print(f"search: {len(result.trials)} candidate starts at the first point "
+              f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}")
+        print(trials_table(result))
+        print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path")
+    if result.chosen is None:
+        if not args.quiet:
+            print(f"furthest trial #{chosen.index}, start {chosen.q0.round(4).tolist()}:")
+            print(trace_table(run, every=args.every))
+        print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
+              f"furthest, #{chosen.index} from {chosen.q0.round(4).tolist()}, {run.message}")
+    elif not args.quiet:
+        ref = result.refinement
+        if ref is not None:
+            print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
+                  f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
+                  + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
+        print(f"chosen start: {result.chosen.q0.round(6).tolist()} ({result.chosen.origin}), "
+              f"cost {result.chosen.cost:.6f}")
+        print(trace_table(run, every=args.every))
+        print(f"max constraint residual after a step: {run.max_residual:.3g}")
+        print("comparison (paper Table 6):")
+        print(comparison_table(result, getattr(cost, "neutral", robot.neutral_coordinates()),
+                               at=args.compare_at))
+    if result.chosen is not None:
+        print(f"OK: start {result.chosen.q0.round(6).tolist()} (cost {result.chosen.cost:.6g}) {run.message}")
+    if args.out:
+        report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
+                  "step": args.step, "z_correction": not args.no_z_correction,
+                  "joint_names": robot.joint_names, "seed": args.seed, **run.to_dict(), **result.to_dict()}
+        written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run),
+                                           "report.json": to_json(report)})
+        if not args.quiet:
+            print("wrote " + ", ".join(str(w) for w in written))
+    return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
 
 
 if __name__ == "__main__":

@@ -1,0 +1,447 @@
+"""Start-configuration search: which starts admit a kinematically smooth motion, and which is best.
+
+The paper's procedure (sections OPTIMIZATION and EXAMPLE), for any arm:
+
+1. **Candidates**: inverse kinematics at the first path point from many random seeds inside the joint
+   limits (projected Levenberg-Marquardt on the task residual). For a redundant task the solutions
+   spread over the self-motion manifold; for a non-redundant one they are the distinct IK branches.
+   Solutions are deduplicated and thinned to the requested count by farthest-point selection.
+2. **Trials**: every candidate is tracked along the whole path with :func:`kinsmooth.tracker.track`,
+   optionally in parallel processes, and classified by how its run ended.
+3. **Choice and refinement**: the cheapest trial that reached the end is refined by Nelder-Mead over
+   the self-motion manifold at the first point (a null-space displacement projected back onto the
+   path's first point); each refinement evaluation is a full tracked run, runs that do not reach the end
+   are penalised, and the best feasible run seen is kept, so the result is never worse than the best
+   sampled start.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import null_space
+from scipy.optimize import minimize
+
+from .costs import Cost, StartCost, make_cost
+from .errors import InputError, OptionError, StartConfigurationError
+from .path import Path
+from .robot import Robot
+from .tasks import Task, make_task
+from .tracker import DEFAULT_STEP, START_TOLERANCE, TrackResult, track
+
+#: Default number of candidate starts.
+DEFAULT_CANDIDATES = 64
+#: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
+SEEDS_PER_CANDIDATE = 4
+#: IK converged when the task residual norm is below this [m].
+IK_TOL = 1e-12
+#: Largest number of Levenberg-Marquardt iterations per IK solve.
+IK_MAXITER = 100
+#: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
+DEDUP_TOL = 1e-4
+#: Default budget of tracked runs for the refinement.
+DEFAULT_REFINE_EVALUATIONS = 60
+#: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
+REFINE_SIMPLEX = 0.05
+
+Progress = Callable[[int, int, int], None]
+"""Called as ``progress(done, total, reached)`` while trials run."""
+
+
+class UnreachableStart(InputError):
+    """No configuration inside the joint limits puts the end-effector on the path's first point.
+
+    Attributes:
+        point: the first point of the path (task coordinates).
+        closest: the closest point the arm reached inside its limits.
+        distance: their distance [m].
+        reach: an upper bound of the distance from the base the end-effector frame can reach [m].
+    """
+
+    def __init__(self, message: str, point: np.ndarray, closest: np.ndarray, distance: float, reach: float):
+        self.point, self.closest, self.distance, self.reach = point, closest, distance, reach
+        super().__init__(message)
+
+
+@dataclass
+class Trial:
+    """One candidate start and its tracked run.
+
+    Attributes:
+        index: number of the trial (0-based, in the order tracked).
+        q0: start joint coordinates [rad or m].
+        origin: ``sampled`` (IK candidate), ``given`` (an extra start) or ``refined``.
+        run: the tracked run.
+        cost: the search's cost of the run (over the part covered if it stopped early).
+    """
+
+    index: int
+    q0: np.ndarray
+    origin: str
+    run: TrackResult
+    cost: float
+
+    @property
+    def status(self) -> str:
+        return self.run.status.value
+
+    @property
+    def reached(self) -> bool:
+        return self.run.reached
+
+    @property
+    def t_stop(self) -> float:
+        return self.run.t_stop
+
+    @property
+    def fraction(self) -> float:
+        return self.run.fraction
+
+    def to_dict(self) -> dict:
+        """The trial as written to ``report.json``."""
+        return {"q0": self.q0.tolist(), "status": self.status, "t_stop": self.t_stop,
+                "fraction": self.fraction, "cost": self.cost, "origin": self.origin,
+                "event": self.run.event.to_dict() if self.run.event else None, "message": self.run.message}
+
+
+@dataclass
+class Refinement:
+    """What the local optimisation over the self-motion manifold did.
+
+    Attributes:
+        dim: dimension of the self-motion manifold at the start (0: nothing to refine).
+        evaluations: tracked runs spent.
+        initial_cost: cost of the start it began from; ``cost``: cost of the best feasible start found.
+        improved: whether it found a cheaper feasible start.
+    """
+
+    dim: int
+    evaluations: int
+    initial_cost: float
+    cost: float
+    improved: bool
+
+    def to_dict(self) -> dict:
+        return {"dim": self.dim, "evaluations": self.evaluations, "initial_cost": self.initial_cost,
+                "cost": self.cost, "improved": self.improved}
+
+
+@dataclass
+class SearchResult:
+    """Every trial of a search, the best sampled one and the chosen (refined) start.
+
+    Attributes:
+        trials: the candidate starts and their runs, in the order tracked.
+        cost: the cost function used.
+        best: the cheapest trial that reached the end (``None`` if none did).
+        chosen: the start to use: the refined one if refinement found a cheaper feasible start, else
+            ``best``.
+        refinement: what the refinement did (``None`` if it did not run).
+        t0: path parameter of the first point; ``point``: the first point (task coordinates).
+    """
+
+    trials: list[Trial]
+    cost: Cost
+    best: Trial | None
+    chosen: Trial | None
+    refinement: Refinement | None
+    t0: float
+    point: np.ndarray
+
+    @property
+    def feasible(self) -> list[Trial]:
+        """Trials that reached the end of the path."""
+        return [tr for tr in self.trials if tr.reached]
+
+    @property
+    def furthest(self) -> Trial:
+        """The trial that covered most of the path (the cheapest of those that tie)."""
+        return max(self.trials, key=lambda tr: (round(tr.fraction, 12), -tr.cost))
+
+    def to_dict(self) -> dict:
+        """``trials``, ``chosen`` and the search settings, for ``report.json``."""
+        return {"trials": [tr.to_dict() for tr in self.trials],
+                "chosen": ({"q0": self.chosen.q0.tolist(), "cost": self.chosen.cost,
+                            "origin": self.chosen.origin} if self.chosen else None),
+                "best_sampled": ({"q0": self.best.q0.tolist(), "cost": self.best.cost}
+                                 if self.best else None),
+                "refinement": self.refinement.to_dict() if self.refinement else None,
+                "cost_function": self.cost.name, "cost_description": self.cost.describe(),
+                "neutral": getattr(self.cost, "neutral", np.array([])).tolist(),
+                "reached": len(self.feasible), "candidates": len(self.trials)}
+
+
+# -- inverse kinematics ------------------------------------------------------------------------------
+def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
+                       maxiter: int = IK_MAXITER, tol: float = IK_TOL) -> tuple[np.ndarray, float]:
+    """Joint coordinates putting the task on the path at ``t``, from ``seed``, kept inside the limits.
+
+    Projected Levenberg-Marquardt: damped least-squares steps ``dq = -G^T (G G^T + lambda I)^-1 g``,
+    each clipped to the joint limits, with the damping adapted to the progress.
+
+    Returns:
+        The coordinates [rad or m] and the final residual norm ``||g||`` [m] (at most ``tol`` when it
+        converged).
+    """
+    x = np.clip(np.asarray(seed, dtype=float), robot.lower, robot.upper)
+    g, G = task.evaluate(robot.to_q(x), t)
+    err, damping = float(g @ g), 1e-3
+    eye = np.eye(task.dim)
+    for _ in range(maxiter):
+        if err <= tol * tol:
+            break
+        dx = -G.T @ np.linalg.solve(G @ G.T + damping * eye, g)
+        x_new = np.clip(x + dx, robot.lower, robot.upper)
+        g_new, G_new = task.evaluate(robot.to_q(x_new), t)
+        err_new = float(g_new @ g_new)
+        if err_new < err:
+            x, g, G, err = x_new, g_new, G_new, err_new
+            damping = max(damping / 3.0, 1e-12)
+        else:
+            damping *= 5.0
+            if damping > 1e6:
+                break
+    return x, float(np.sqrt(err))
+
+
+def _distances(points: np.ndarray, x: np.ndarray, continuous: np.ndarray) -> np.ndarray:
+    """Max-norm joint distance from each row of ``points`` to ``x``, continuous joints wrapped."""
+    d = points - x
+    d[:, continuous] = (d[:, continuous] + np.pi) % (2 * np.pi) - np.pi
+    return np.max(np.abs(d), axis=1)
+
+
+def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
+                  count: int = DEFAULT_CANDIDATES, seed: int = 0) -> list[np.ndarray]:
+    """Distinct IK solutions inside the joint limits at the path's first point, spread out.
+
+    ``SEEDS_PER_CANDIDATE * count`` seeds drawn uniformly inside the limits (continuous joints in
+    [-pi, pi]) are solved with :func:`inverse_kinematics`; converged solutions are deduplicated and
+    thinned to ``count`` by farthest-point selection, starting from the solution nearest the mid-range.
+
+    Raises:
+        OptionError: ``count`` < 1.
+        UnreachableStart: no seed converged (the message names the point and the reach).
+    """
+    if count < 1:
+        raise OptionError(f"--candidates must be a positive integer, got {count}")
+    if not isinstance(task, Task):
+        task = make_task(robot, path, task)
+    t0 = path.t_start
+    rng = np.random.default_rng(seed)
+    continuous = ~(np.isfinite(robot.lower) & np.isfinite(robot.upper))
+    lo = np.where(continuous, -np.pi, robot.lower)
+    hi = np.where(continuous, np.pi, robot.upper)
+    solutions, closest = [], (np.inf, None)
+    for s in rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv)):
+        x, residual = inverse_kinematics(robot, task, t0, s)
+        if residual <= IK_TOL * 10:
+            solutions.append(x)
+        elif residual < closest[0]:
+            closest = (residual, x)
+    if not solutions:
+        raise _unreachable(robot, task, t0, closest[1])
+    points = np.array(solutions)
+    mid = robot.neutral_coordinates()
+    chosen = [int(np.argmin(_distances(points, mid, continuous)))]
+    nearest = _distances(points, points[chosen[0]], continuous)
+    while len(chosen) < count:
+        k = int(np.argmax(nearest))
+        if nearest[k] <= DEDUP_TOL:
+            break
+        chosen.append(k)
+        nearest = np.minimum(nearest, _distances(points, points[k], continuous))
+    return [points[k] for k in chosen]
+
+
+def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> UnreachableStart:
+    point = task.target(t0)[0]
+    achieved = task.achieved(robot.to_q(closest_x))
+    axes = ["xyz".index(c) for c in task.components if c in "xyz"]
+    model, data = robot.model, robot.model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    origins = [data.oMi[j].translation for j in range(1, model.njoints)]
+    origins.append(data.oMf[robot.frame_id].translation)
+    reach = float(sum(np.linalg.norm(b - a) for a, b in zip(origins[:-1], origins[1:], strict=True)))
+    base = origins[0][axes]
+    fmt = ", ".join
+    distance = float(np.linalg.norm(achieved - point))
+    return UnreachableStart(
+        f"the path's first point ({fmt(f'{v:.4g}' for v in point)}) at t = {t0:g} is out of reach: the "
+        f"closest frame '{robot.frame_name}' gets inside the joint limits is "
+        f"({fmt(f'{v:.4g}' for v in achieved)}), {distance:.4g} m away (the point is "
+        f"{np.linalg.norm(point - base):.4g} m from the base at ({fmt(f'{v:.4g}' for v in base)}); the arm "
+        f"reaches at most about {reach:.4g} m)", point, achieved, distance, reach)
+
+
+def _check_given(robot: Robot, task: Task, t0: float, start: Sequence[float]) -> np.ndarray:
+    """Validate an extra start as :func:`track` would, in this process (errors stay one line)."""
+    q = robot.to_q(start)
+    robot.check_within_limits(q)
+    residual = float(np.linalg.norm(task.evaluate(q, t0)[0]))
+    if residual > START_TOLERANCE:
+        raise StartConfigurationError(f"extra start {list(start)} puts the end-effector {residual:.4g} from "
+                                      f"the path's first point (accepted: {START_TOLERANCE:g})")
+    return robot.coordinates(q)
+
+
+# -- trials ------------------------------------------------------------------------------------------
+_WORKER: dict = {}
+
+
+def _init_worker(robot: Robot, path: Path, task_kind: str, options: dict) -> None:
+    _WORKER.update(robot=robot, path=path, task=make_task(robot, path, task_kind), options=options)
+
+
+def _track_in_worker(start: np.ndarray) -> TrackResult:
+    w = _WORKER
+    return track(w["robot"], w["path"], start, task=w["task"], **w["options"])
+
+
+def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
+               step: float = DEFAULT_STEP, z_correction: bool = True, jobs: int = 1,
+               progress: Progress | None = None) -> list[TrackResult]:
+    """Track ``path`` from every start; ``jobs`` > 1 uses that many worker processes.
+
+    Returns:
+        The runs, in the order of ``starts``.
+
+    Raises:
+        OptionError: ``jobs`` < 1.
+    """
+    if jobs < 1:
+        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
+    if not isinstance(task, Task):
+        task = make_task(robot, path, task)
+    options = {"step": step, "z_correction": z_correction}
+    runs: list[TrackResult | None] = [None] * len(starts)
+    reached = 0
+    if jobs == 1 or len(starts) < 2:
+        for i, s in enumerate(starts):
+            runs[i] = track(robot, path, s, task=task, **options)
+            reached += runs[i].reached
+            if progress:
+                progress(i + 1, len(starts), reached)
+        return runs
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(starts)), initializer=_init_worker,
+                                initargs=(robot, path, task.kind, options)) as pool:
+        futures = {pool.submit(_track_in_worker, s): i for i, s in enumerate(starts)}
+        for done, fut in enumerate(cf.as_completed(futures), start=1):
+            runs[futures[fut]] = fut.result()
+            reached += runs[futures[fut]].reached
+            if progress:
+                progress(done, len(starts), reached)
+    return runs
+
+
+# -- refinement --------------------------------------------------------------------------------------
+def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float = DEFAULT_STEP,
+           z_correction: bool = True, evaluations: int = DEFAULT_REFINE_EVALUATIONS
+           ) -> tuple[Trial | None, Refinement]:
+    """Nelder-Mead over the self-motion manifold at the first point, from a feasible trial.
+
+    A point ``u`` of the null space of the task Jacobian at ``start.q0`` maps to the start found by
+    :func:`inverse_kinematics` from ``start.q0 + N u``; its cost is that of its tracked run, or a penalty
+    above ``start.cost`` if the run does not reach the end. For a cost that depends on the start only,
+    a start no cheaper than the best so far is not tracked (it cannot be chosen).
+
+    Returns:
+        The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
+    """
+    t0 = path.t_start
+    N = null_space(task.evaluate(robot.to_q(start.q0), t0)[1])
+    summary = Refinement(N.shape[1], 0, start.cost, start.cost, False)
+    if N.shape[1] == 0 or evaluations < 1:
+        return None, summary
+    best: list = [start.cost, None]
+    penalty_base = start.cost + abs(start.cost) + 1.0
+    start_only = isinstance(cost, StartCost)
+
+    def objective(u: np.ndarray) -> float:
+        x, residual = inverse_kinematics(robot, task, t0, start.q0 + N @ u)
+        if residual > IK_TOL * 10:
+            return penalty_base + 1.0
+        if start_only:
+            c = cost.evaluate(np.array([t0]), x[None, :], t0, path.t_end)
+            if c >= best[0]:
+                return c
+        summary.evaluations += 1
+        run = track(robot, path, x, task=task, step=step, z_correction=z_correction)
+        if not run.reached:
+            return penalty_base + (1.0 - run.fraction)
+        c = cost(run)
+        if c < best[0]:
+            best[:] = [c, Trial(-1, x, "refined", run, c)]
+        return c
+
+    d = N.shape[1]
+    simplex = np.vstack([np.zeros(d), REFINE_SIMPLEX * np.eye(d)])
+    minimize(objective, np.zeros(d), method="Nelder-Mead",
+             options={"initial_simplex": simplex, "xatol": 1e-7, "fatol": 1e-10, "maxfev": 4 * evaluations,
+                      "maxiter": 4 * evaluations},
+             callback=_budget(summary, evaluations))
+    summary.cost, summary.improved = best[0], best[1] is not None
+    return best[1], summary
+
+
+def _budget(summary: Refinement, evaluations: int) -> Callable:
+    def stop(*_args) -> None:
+        if summary.evaluations >= evaluations:
+            raise StopIteration
+    return stop
+
+
+# -- the whole search --------------------------------------------------------------------------------
+def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost | str | None = None,
+           candidates: int = DEFAULT_CANDIDATES, seed: int = 0, extra_starts: Sequence[Sequence[float]] = (),
+           jobs: int = 1, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+           step: float = DEFAULT_STEP, z_correction: bool = True,
+           progress: Progress | None = None) -> SearchResult:
+    """Find starts that track the whole path, and pick and refine the cheapest.
+
+    Args:
+        robot: the arm.
+        path: the path; candidates are IK solutions at its first point.
+        task: a :class:`Task`, a task kind, or ``None`` for the path's default.
+        cost: a :class:`Cost`, a cost name (:data:`kinsmooth.costs.COSTS`), or ``None`` for the default
+            (``checkpoints`` about the mid-range posture).
+        candidates: number of IK candidates (fewer if the IK has fewer distinct solutions).
+        seed: seed of the random IK seeds (the search is deterministic for a given seed).
+        extra_starts: more starts to try (joint coordinates [rad or m]), tracked after the candidates.
+        jobs: worker processes for the trials.
+        refine_evaluations: tracked runs the refinement may spend (0: no refinement).
+        step: |h| of the tracker; ``z_correction``: as in :func:`track`.
+        progress: called as ``progress(done, total, reached)`` while trials run.
+
+    Raises:
+        UnreachableStart: the first point is out of reach.
+        OptionError: ``candidates`` or ``jobs`` < 1, an unknown cost.
+        StartConfigurationError: an extra start is malformed, outside the limits, or not on the path.
+    """
+    if not isinstance(task, Task):
+        task = make_task(robot, path, task)
+    if not isinstance(cost, Cost):
+        cost = make_cost(cost or "checkpoints", robot)
+    if jobs < 1:
+        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
+    given = [_check_given(robot, task, path.t_start, s) for s in extra_starts]
+    sampled = sample_starts(robot, path, task, candidates, seed)
+    starts = sampled + given
+    runs = run_trials(robot, path, starts, task, step=step, z_correction=z_correction, jobs=jobs,
+                      progress=progress)
+    trials = [Trial(i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run, cost(run))
+              for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
+    feasible = [tr for tr in trials if tr.reached]
+    best = min(feasible, key=lambda tr: tr.cost) if feasible else None
+    chosen, refinement = best, None
+    if best is not None and refine_evaluations > 0:
+        refined, refinement = refine(robot, path, task, cost, best, step=step, z_correction=z_correction,
+                                     evaluations=refine_evaluations)
+        if refined is not None and refined.cost <= best.cost:
+            refined.index = len(trials)
+            chosen = refined
+    return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0])
