@@ -1,0 +1,226 @@
+"""Start-configuration search: the paper's example, a UR5 position path, the command line."""
+
+import importlib.metadata
+import json
+from pathlib import Path as FilePath
+
+import numpy as np
+import pytest
+import yourdfpy
+from scipy.optimize import minimize
+
+from kinsmooth import Path, Robot, TrackStatus
+from kinsmooth.cli import main
+from kinsmooth.costs import make_cost
+from kinsmooth.search import UnreachableStart, refine, run_trials, sample_starts, search
+from kinsmooth.tasks import make_task
+
+ROOT = FilePath(__file__).resolve().parents[1]
+PLANAR = ROOT / "robots" / "planar3r.urdf"
+PAPER_PATH = ROOT / "paths" / "paper_line.csv"
+UR5_PATH = ROOT / "paths" / "ur5_line.csv"
+UR5_URDF = importlib.metadata.distribution("example-robot-data").locate_file(
+    "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
+#: Paper Table 1: the unsuccessful trial, stopped at step 314, t = 3.1430 by joint 2.
+TABLE1_START = [0.8030, 0.7816, -0.5946]
+#: Paper Table 4: the start accepted without optimisation (checked only up to C, t = 3.1225).
+TABLE4_START = [0.8516, 0.2157, 0.8078]
+LIMIT = np.pi / 3
+
+
+def paper_fk(q):
+    """Paper Eq. 12."""
+    q1, q12, q123 = q[0], q[0] + q[1], q[0] + q[1] + q[2]
+    return np.array([4 * np.cos(q1) + 2 * np.cos(q12) + np.cos(q123),
+                     4 * np.sin(q1) + 2 * np.sin(q12) + np.sin(q123)])
+
+
+POINT_A = np.array([3.3, 3.3 * np.sqrt(3)])
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return Robot.from_urdf(PLANAR)
+
+
+@pytest.fixture(scope="module")
+def paper_path():
+    return Path.from_csv(PAPER_PATH)
+
+
+@pytest.fixture(scope="module")
+def paper_search(planar, paper_path):
+    cost = make_cost("start", planar, [0.0, 0.0, 0.0])
+    return search(planar, paper_path, cost=cost, candidates=24, seed=1,
+                  extra_starts=[TABLE1_START, TABLE4_START])
+
+
+def test_candidates_are_distinct_ik_solutions_inside_the_limits(planar, paper_path):
+    starts = sample_starts(planar, paper_path, count=24, seed=1)
+    assert len(starts) == 24
+    for q in starts:
+        assert np.linalg.norm(paper_fk(q) - POINT_A) < 1e-10
+        assert np.all(np.abs(q) <= LIMIT)
+    gaps = [np.max(np.abs(a - b)) for i, a in enumerate(starts) for b in starts[i + 1:]]
+    assert min(gaps) > 1e-3
+    # They spread over the self-motion curve: q3 spans most of [-pi/3, pi/3].
+    q3 = np.array(starts)[:, 2]
+    assert q3.max() - q3.min() > 1.5
+
+
+def test_candidates_are_reproducible_with_the_seed(planar, paper_path):
+    a = sample_starts(planar, paper_path, count=8, seed=3)
+    assert np.array_equal(np.array(a), np.array(sample_starts(planar, paper_path, count=8, seed=3)))
+    assert not np.array_equal(np.array(a), np.array(sample_starts(planar, paper_path, count=8, seed=4)))
+
+
+def test_paper_table1_start_fails_at_joint_2(paper_search):
+    trial = next(tr for tr in paper_search.trials if tr.origin == "given"
+                 and np.allclose(tr.q0, TABLE1_START))
+    assert trial.status == TrackStatus.JOINT_LIMIT.value
+    assert trial.run.event.joint_index == 1
+    assert trial.run.event.step == 314
+    assert trial.t_stop == pytest.approx(3.1430, abs=1e-9)
+    assert trial.fraction == pytest.approx((3.3 - 3.1430) / 0.4, abs=1e-9)
+
+
+def test_paper_table4_start_fails_at_joint_3_after_c(paper_search):
+    trial = next(tr for tr in paper_search.trials if tr.origin == "given"
+                 and np.allclose(tr.q0, TABLE4_START))
+    assert trial.status == TrackStatus.JOINT_LIMIT.value
+    assert trial.run.event.joint_index == 2
+    assert trial.run.joints[-1][2] > LIMIT > trial.run.joints[-2][2]
+    assert trial.t_stop < 3.1225   # it passes the paper's intersection point C, then fails before B
+
+
+def test_paper_search_beats_table6(paper_search, planar):
+    result = paper_search
+    assert result.feasible and result.best is not None
+    chosen = result.chosen
+    assert chosen.reached
+    assert chosen.cost <= 0.9885
+    assert chosen.cost == pytest.approx(float(chosen.q0 @ chosen.q0), abs=1e-12)
+    assert chosen.cost <= result.best.cost
+    assert np.linalg.norm(paper_fk(chosen.q0) - POINT_A) < 1e-10
+    assert all(planar.limit_violation(q) is None for q in chosen.run.q)
+    assert chosen.run.max_residual < 1e-9
+    # An independent computation: the minimum-norm IK point at A (SLSQP on Eq. 12) is feasible, and the
+    # search lands on it; it is close to the paper's optimised start [0.7614, 0.5982, 0.2245].
+    ref = minimize(lambda q: q @ q, [0.76, 0.6, 0.22], method="SLSQP", options={"ftol": 1e-14},
+                   constraints={"type": "eq", "fun": lambda q: paper_fk(q) - POINT_A})
+    assert chosen.cost == pytest.approx(ref.fun, abs=1e-7)
+    assert np.allclose(chosen.q0, [0.7614, 0.5982, 0.2245], atol=2e-3)
+
+
+def test_refinement_never_returns_a_worse_start(planar, paper_path):
+    cost = make_cost("checkpoints", planar)
+    result = search(planar, paper_path, cost=cost, candidates=6, seed=2, refine_evaluations=8)
+    assert result.best is not None
+    assert result.chosen.cost <= result.best.cost
+    # Refining from the refined start (a local minimum) cannot make it worse either.
+    again, summary = refine(planar, paper_path, make_task(planar, paper_path), cost, result.chosen,
+                            evaluations=5)
+    assert summary.cost <= result.chosen.cost
+    assert again is None or again.cost < result.chosen.cost
+
+
+def test_parallel_trials_match_serial(planar, paper_path):
+    starts = sample_starts(planar, paper_path, count=4, seed=5)
+    serial = run_trials(planar, paper_path, starts, jobs=1)
+    parallel = run_trials(planar, paper_path, starts, jobs=2)
+    for a, b in zip(serial, parallel, strict=True):
+        assert a.status is b.status and a.steps == b.steps
+        assert np.array_equal(a.joints, b.joints)
+
+
+def test_unreachable_first_point_names_the_point_and_the_reach(planar, tmp_path):
+    far = tmp_path / "far.csv"
+    far.write_text("t,x,y\n0,8,0\n1,7.5,0\n")
+    with pytest.raises(UnreachableStart, match=r"first point \(8, 0\) at t = 0 is out of reach") as info:
+        sample_starts(planar, Path.from_csv(far), count=4)
+    assert info.value.reach == pytest.approx(7.0)       # links 4 + 2 + 1
+    assert info.value.distance == pytest.approx(1.0, abs=1e-6)
+
+
+# -- UR5 -------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def ur5_search():
+    robot = Robot.from_urdf(str(UR5_URDF), frame="tool0")
+    path = Path.from_csv(UR5_PATH)
+    return robot, path, search(robot, path, candidates=6, seed=0, step=0.002, refine_evaluations=10)
+
+
+def test_ur5_search_finds_distinct_classified_starts(ur5_search):
+    robot, path, result = ur5_search
+    assert len(result.trials) == 6
+    starts = np.array([tr.q0 for tr in result.trials])
+    gaps = [np.max(np.abs(a - b)) for i, a in enumerate(starts) for b in starts[i + 1:]]
+    assert min(gaps) > 0.1
+    for tr in result.trials:
+        assert tr.status in {s.value for s in TrackStatus}
+        assert 0.0 < tr.fraction <= 1.0
+        assert tr.reached == (tr.fraction == pytest.approx(1.0))
+        assert tr.reached or tr.run.event is not None
+
+
+def test_ur5_chosen_run_stays_on_the_path_inside_the_limits(ur5_search):
+    robot, path, result = ur5_search
+    run = result.chosen.run
+    assert run.reached and run.t_stop == pytest.approx(path.t_end)
+    assert result.chosen.cost <= result.best.cost
+    assert run.max_residual < 1e-9
+    assert np.all(run.joints >= robot.lower) and np.all(run.joints <= robot.upper)
+    # Independent forward kinematics (yourdfpy) against the straight line x = 0.4, y = t - 0.2, z = 0.3.
+    urdf = yourdfpy.URDF.load(str(UR5_URDF), load_meshes=False, build_collision_scene_graph=False,
+                              load_collision_meshes=False)
+    for k in list(range(0, run.steps + 1, 20)) + [run.steps]:
+        urdf.update_cfg(dict(zip(robot.joint_names, run.joints[k], strict=True)))
+        position = urdf.get_transform(frame_to="tool0")[:3, 3]
+        assert np.allclose(position, [0.4, run.t[k] - 0.2, 0.3], atol=1e-9)
+
+
+# -- command line ----------------------------------------------------------------------------------
+def test_cli_search_on_the_paper_example(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--cost", "start", "--neutral", "0,0,0",
+                 "--candidates", "12", "--compare-at", "3.1225", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert "comparison (paper Table 6)" in text and "At t = 3.1225 (with optimisation)" in text
+    report = json.loads((out / "report.json").read_text())
+    assert len(report["trials"]) == 12
+    assert set(report["trials"][0]) >= {"q0", "status", "t_stop", "fraction", "cost"}
+    assert report["chosen"]["cost"] <= 0.9885
+    rows = (out / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == 802
+    assert np.allclose([float(v) for v in rows[1].split(",")[2:5]], report["chosen"]["q0"], atol=1e-11)
+
+
+def test_cli_says_when_nothing_is_smooth(tmp_path, capsys):
+    # From A towards the base: below about 5.2 from the base the limits cannot bend the arm enough.
+    short = tmp_path / "inward.csv"
+    short.write_text("t,x,y\n3.3,3.3,5.71576766497729\n2.0,2.0,3.46410161513775\n")
+    code = main(["--urdf", str(PLANAR), "--path", str(short), "--candidates", "6", "--quiet"])
+    text = capsys.readouterr().out
+    assert code == 1
+    assert "NOT SMOOTH: none of the 6 candidate starts tracks the whole path; the furthest" in text
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--neutral", "0,0"], "--neutral takes 3 finite numbers"),
+    (["--cost", "comfort"], "unknown --cost 'comfort'"),
+    (["--jobs", "0"], "--jobs must be a positive integer"),
+    (["--candidates", "0"], "--candidates must be a positive integer"),
+])
+def test_cli_rejects_bad_search_options(capsys, extra, needle):
+    assert main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH)] + extra) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+
+
+def test_cli_rejects_an_unreachable_first_point(tmp_path, capsys):
+    far = tmp_path / "far.csv"
+    far.write_text("t,x,y\n0,8,0\n1,7.5,0\n")
+    assert main(["--urdf", str(PLANAR), "--path", str(far)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "(8, 0)" in err[0] and "reaches at most about 7 m" in err[0]
