@@ -81,6 +81,8 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--refine-evaluations", type=int, default=DEFAULT_REFINE_EVALUATIONS,
                    help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
                    f"refine; default {DEFAULT_REFINE_EVALUATIONS})")
+    g.add_argument("--also-try", action="append", default=[], metavar="Q",
+                   help="also track this start, comma-separated joint coordinates (repeatable)")
     g.add_argument("--compare-at", type=float, action="append", default=[], metavar="T",
                    help="also compare the configurations at path parameter T (repeatable)")
 
@@ -134,7 +136,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
         raise OptionError(f"--refine-evaluations must be >= 0, got {args.refine_evaluations}")
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
+    extra = [_floats(q, "--also-try") for q in args.also_try]
     result = search(robot, path, task=args.task, cost=cost, candidates=args.candidates, seed=args.seed,
+                    extra_starts=extra,
                     jobs=args.jobs, refine_evaluations=args.refine_evaluations, step=args.step,
                     z_correction=not args.no_z_correction, progress=ProgressBar())
     chosen = result.chosen or result.furthest

@@ -26,7 +26,7 @@ import pinocchio as pin
 from scipy.linalg import null_space
 from scipy.optimize import minimize
 
-from .costs import Cost, StartCost, make_cost
+from .costs import DEFAULT_COST, Cost, StartCost, make_cost
 from .errors import InputError, OptionError, StartConfigurationError
 from .path import Path
 from .robot import Robot
@@ -425,7 +425,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     if not isinstance(cost, Cost):
-        cost = make_cost(cost or "checkpoints", robot)
+        cost = make_cost(cost or DEFAULT_COST, robot)
     if jobs < 1:
         raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
     given = [_check_given(robot, task, path.t_start, s) for s in extra_starts]

@@ -1,6 +1,7 @@
 """Start-configuration search: the paper's example, a UR5 position path, the command line."""
 
 import importlib.metadata
+import io
 import json
 from pathlib import Path as FilePath
 
@@ -13,6 +14,7 @@ from kinsmooth import Path, Robot, TrackStatus
 from kinsmooth.cli import main
 from kinsmooth.costs import make_cost
 from kinsmooth.search import UnreachableStart, refine, run_trials, sample_starts, search
+from kinsmooth.search_report import ProgressBar
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -194,6 +196,29 @@ def test_cli_search_on_the_paper_example(tmp_path, capsys):
     rows = (out / "trajectory.csv").read_text().splitlines()
     assert len(rows) == 802
     assert np.allclose([float(v) for v in rows[1].split(",")[2:5]], report["chosen"]["q0"], atol=1e-11)
+
+
+def test_cli_classifies_an_extra_start(capsys):
+    code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--candidates", "2",
+                 "--refine-evaluations", "0", "--also-try", ",".join(map(str, TABLE1_START))])
+    row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  2 given")]
+    assert code in (0, 1) and len(row) == 1
+    assert "joint_limit" in row[0] and "t = 3.1430, joint2" in row[0]
+
+
+def test_progress_bar_draws_on_a_terminal_only():
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, pipe = Terminal(), io.StringIO()
+    for stream in (tty, pipe):
+        bar = ProgressBar(stream, width=10)
+        bar(1, 4, 0)
+        bar(4, 4, 2)
+    assert pipe.getvalue() == ""
+    assert tty.getvalue() == ("\rtrials [##........] 1/4, 0 reached the end"
+                              "\rtrials [##########] 4/4, 2 reached the end\n")
 
 
 def test_cli_says_when_nothing_is_smooth(tmp_path, capsys):
