@@ -22,7 +22,7 @@ from .errors import InputError, OptionError
 from .path import Path
 from .report import to_json, trace_table, trajectory_csv, write_outputs
 from .robot import Robot
-from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
+from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, check_jobs, search
 from .search_report import ProgressBar, comparison_table, trials_table
 from .tracker import DEFAULT_STEP, track
 
@@ -130,8 +130,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
     """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
-    if args.jobs < 1:
-        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {args.jobs}")
+    check_jobs(args.jobs)
     if args.refine_evaluations < 0:
         raise OptionError(f"--refine-evaluations must be >= 0, got {args.refine_evaluations}")
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None

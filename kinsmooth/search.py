@@ -302,6 +302,12 @@ def _track_in_worker(start: np.ndarray) -> TrackResult:
     return track(w["robot"], w["path"], start, task=w["task"], **w["options"])
 
 
+def check_jobs(jobs: int) -> None:
+    """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
+    if jobs < 1:
+        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
+
+
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
                step: float = DEFAULT_STEP, z_correction: bool = True, jobs: int = 1,
                progress: Progress | None = None) -> list[TrackResult]:
@@ -313,8 +319,7 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     Raises:
         OptionError: ``jobs`` < 1.
     """
-    if jobs < 1:
-        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
+    check_jobs(jobs)
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     options = {"step": step, "z_correction": z_correction}
@@ -426,8 +431,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         task = make_task(robot, path, task)
     if not isinstance(cost, Cost):
         cost = make_cost(cost or DEFAULT_COST, robot)
-    if jobs < 1:
-        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
+    check_jobs(jobs)
     given = [_check_given(robot, task, path.t_start, s) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
     starts = sampled + given

@@ -76,6 +76,38 @@ def test_candidates_are_reproducible_with_the_seed(planar, paper_path):
     assert not np.array_equal(np.array(a), np.array(sample_starts(planar, paper_path, count=8, seed=4)))
 
 
+TWO_LINK = """<?xml version="1.0"?>
+<robot name="planar2r">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="1 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/><origin xyz="1 0 0"/></joint>
+</robot>
+"""
+
+
+def test_non_redundant_task_gives_the_distinct_ik_branches(tmp_path):
+    urdf = tmp_path / "planar2r.urdf"
+    urdf.write_text(TWO_LINK)
+    robot = Robot.from_urdf(urdf, frame="tip")
+    line = tmp_path / "line.csv"
+    line.write_text("t,x,y\n0,1.2,0.5\n1,1.2,0.9\n")
+    starts = sample_starts(robot, Path.from_csv(line), count=16)
+    # Closed-form IK of a 1-1 two-link arm at (1.2, 0.5): elbow up and elbow down.
+    x, y = 1.2, 0.5
+    q2 = np.arccos((x * x + y * y - 2) / 2)
+    branches = [np.array([np.arctan2(y, x) - np.arctan2(np.sin(s * q2), 1 + np.cos(s * q2)), s * q2])
+                for s in (1, -1)]
+    assert len(starts) == 2
+    for b in branches:
+        assert min(np.max(np.abs(q - b)) for q in starts) < 1e-9
+    result = search(robot, Path.from_csv(line), candidates=16, step=0.01)
+    assert result.refinement is not None and result.refinement.dim == 0
+    assert result.chosen is result.best
+
+
 def test_paper_table1_start_fails_at_joint_2(paper_search):
     trial = next(tr for tr in paper_search.trials if tr.origin == "given"
                  and np.allclose(tr.q0, TABLE1_START))
