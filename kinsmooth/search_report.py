@@ -36,11 +36,13 @@ def where_stopped(trial: Trial) -> str:
 def trials_table(result: SearchResult) -> str:
     """One row per trial: number, origin, start q, outcome, where it stopped, fraction, cost."""
     nv = len(result.trials[0].q0)
+    where = [where_stopped(tr) for tr in result.trials]
+    w = max(len(x) for x in where + ["stopped at"])
     head = (f"{'#':>3} {'origin':<8} " + " ".join(f"{'q' + str(i + 1):>8}" for i in range(nv))
-            + f"  {'outcome':<15} {'stopped at':<24} {'fraction':>8} {'cost':>9}")
+            + f"  {'outcome':<15} {'stopped at':<{w}} {'fraction':>8} {'cost':>9}")
     lines = [head]
-    for tr in result.trials:
-        lines.append(f"{tr.index:3d} {tr.origin:<8} {_vec(tr.q0)}  {tr.status:<15} {where_stopped(tr):<24} "
+    for tr, at in zip(result.trials, where, strict=True):
+        lines.append(f"{tr.index:3d} {tr.origin:<8} {_vec(tr.q0)}  {tr.status:<15} {at:<{w}} "
                      f"{tr.fraction:8.3f} {tr.cost:9.4f}")
     return "\n".join(lines)
 
