@@ -257,10 +257,16 @@ def test_cli_says_when_nothing_is_smooth(tmp_path, capsys):
     # From A towards the base: below about 5.2 from the base the limits cannot bend the arm enough.
     short = tmp_path / "inward.csv"
     short.write_text("t,x,y\n3.3,3.3,5.71576766497729\n2.0,2.0,3.46410161513775\n")
-    code = main(["--urdf", str(PLANAR), "--path", str(short), "--candidates", "6", "--quiet"])
+    out = tmp_path / "out"
+    code = main(["--urdf", str(PLANAR), "--path", str(short), "--candidates", "6", "--quiet",
+                 "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 1
     assert "NOT SMOOTH: none of the 6 candidate starts tracks the whole path; the furthest" in text
+    report = json.loads((out / "report.json").read_text())
+    assert report["chosen"] is None and report["reached"] == 0
+    furthest = max(report["trials"], key=lambda tr: tr["fraction"])
+    assert report["fraction"] == furthest["fraction"] < 1.0     # trajectory.csv holds the furthest run
 
 
 @pytest.mark.parametrize("extra, needle", [
