@@ -1,8 +1,10 @@
 """Track a path with the minimum-norm joint motion ``q' = G(q)^T z``, ``0 = g(q, t)`` (paper Eqs. 6-7).
 
 :func:`track` builds the index-2 DAE from a robot, a task and a path, integrates it with the Lobatto IIIA
-solver from a start configuration, stops at the first step where a joint leaves its limits, and returns a
-:class:`TrackResult` holding the whole trace.
+solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.barriers` at every
+step, stops at the first barrier met (a joint leaving its limits, the task Jacobian or the Jacobian of the
+joints not held at a limit becoming singular), locates where the barrier was crossed within that step, and
+returns a :class:`TrackResult` holding the whole trace.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepStatus
+from . import barriers
+from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
+from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
 from .errors import OptionError, StartConfigurationError
 from .path import Path
 from .robot import Robot
@@ -30,6 +34,8 @@ class TrackStatus(str, enum.Enum):
 
     REACHED = "reached"
     JOINT_LIMIT = "joint_limit"
+    SINGULARITY = "singularity"
+    COUPLED_SINGULARITY = "coupled_singularity"
     NEWTON_FAILURE = "newton_failure"
 
 
@@ -38,12 +44,17 @@ class Event:
     """Where and why a run stopped.
 
     Attributes:
-        kind: ``joint_limit`` or ``newton_failure``.
-        joint: name of the joint involved (``None`` if none).
+        kind: ``joint_limit``, ``singularity``, ``coupled_singularity`` or ``newton_failure``.
+        joint: name of the joint involved (``None`` if none; for a coupled singularity the first held one).
         joint_index: its index in the joint coordinates (``None`` if none).
         step: step number at which it was detected.
         t: path parameter there.
         q: joint coordinates there [rad or m].
+        joints: names of every joint involved (the held joints of a coupled singularity).
+        t_star: path parameter where the barrier was crossed, located within the step (``None`` if not
+            located, e.g. a Newton failure).
+        q_star: joint coordinates at ``t_star`` [rad or m].
+        point: task coordinates the arm realises at ``t_star``.
     """
 
     kind: str
@@ -52,10 +63,16 @@ class Event:
     step: int
     t: float
     q: tuple[float, ...]
+    joints: tuple[str, ...] = ()
+    t_star: float | None = None
+    q_star: tuple[float, ...] | None = None
+    point: tuple[float, ...] | None = None
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "joint": self.joint, "joint_index": self.joint_index,
-                "step": self.step, "t": self.t, "q": list(self.q)}
+                "step": self.step, "t": self.t, "q": list(self.q), "joints": list(self.joints),
+                "t_star": self.t_star, "q_star": None if self.q_star is None else list(self.q_star),
+                "point": None if self.point is None else list(self.point)}
 
 
 @dataclass
@@ -76,6 +93,10 @@ class TrackResult:
         newton_iterations: per step (0 in row 0).
         event: why it stopped early, or ``None`` if it reached the end.
         t_start, t_end_path: the path's parameter range.
+        sigma_min: smallest singular value of the task Jacobian per step (``None`` without monitors).
+        limit_distance: signed distance of each joint to its nearer limit per step [rad or m].
+        coupled_sigma_min: smallest singular value of the Jacobian of the joints not held at a limit
+            (NaN where no joint is held).
     """
 
     status: TrackStatus
@@ -96,6 +117,14 @@ class TrackResult:
     t_start: float
     t_end_path: float
     counters: dict = field(default_factory=dict)
+    sigma_min: np.ndarray | None = None
+    limit_distance: np.ndarray | None = None
+    coupled_sigma_min: np.ndarray | None = None
+
+    @property
+    def limit_margin(self) -> np.ndarray | None:
+        """Smallest distance of any joint to its limits per step [rad or m]."""
+        return None if self.limit_distance is None else self.limit_distance.min(axis=1)
 
     @property
     def reached(self) -> bool:
@@ -148,6 +177,10 @@ class TrackingDAE(IndexTwoDAE):
             self._g, self._G = self.task.evaluate(q, t)
         return self._g, self._G
 
+    def jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Task Jacobian at ``(t, y)``, from the cache when ``y`` was the last point evaluated."""
+        return self._kinematics(t, y)[1]
+
     def evaluate(self, t, y, z):
         g, G = self._kinematics(t, y)
         return G.T @ z, g
@@ -169,7 +202,8 @@ class TrackingDAE(IndexTwoDAE):
 def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | None = None,
           step: float = DEFAULT_STEP, z_correction: bool = True, newton_tol: float = NEWTON_TOL,
           start_tolerance: float = START_TOLERANCE,
-          progress: Callable[[float], None] | None = None) -> TrackResult:
+          progress: Callable[[float], None] | None = None, monitors: bool = True,
+          singular_tol: float = DEFAULT_SINGULAR_TOL, limit_tol: float = DEFAULT_LIMIT_TOL) -> TrackResult:
     """Track ``path`` from the joint coordinates ``start`` until its end or the first barrier.
 
     Args:
@@ -182,6 +216,11 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         newton_tol: Newton tolerance of the DAE solver.
         start_tolerance: largest accepted ``||g(q0, t0)||`` of the start.
         progress: called with the fraction of the path covered, now and then.
+        monitors: record the barrier monitors and stop on Jacobian and coupled singularities (joint
+            limits are watched either way).
+        singular_tol: stop when the smallest singular value of the task Jacobian, or of the Jacobian of
+            the joints held at a limit removed, drops below this [task units per rad or m].
+        limit_tol: joints this close to a limit count as held there [rad or m].
 
     Raises:
         StartConfigurationError: wrong length, not finite, outside the limits, or not on the path.
@@ -203,8 +242,12 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         raise StartConfigurationError(
             f"start {np.round(robot.coordinates(q0), 6).tolist()} puts the end-effector "
             f"{start_residual:.4g} from the path's first point (accepted: {start_tolerance:g})")
-    solver = LobattoIIIA(TrackingDAE(task), path.t_start, q0, path.t_end, h,
-                         z_correction=z_correction, newton_tol=newton_tol)
+    dae = TrackingDAE(task)
+    solver = LobattoIIIA(dae, path.t_start, q0, path.t_end, h, z_correction=z_correction,
+                         newton_tol=newton_tol)
+    watch = _Watch(robot, task, singular_tol, limit_tol) if monitors else None
+    if watch:
+        watch.record(dae.jacobian(solver.t, solver.y), robot.coordinates(solver.y))
     rows_q, rows_z, rows_Z = [solver.y], [solver.z], [np.full(task.dim, np.nan)]
     rows_t, rows_res, rows_it = [solver.t], [solver.residual], [0]
     status, event = TrackStatus.REACHED, None
@@ -222,11 +265,11 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         rows_t.append(solver.t)
         rows_res.append(solver.residual)
         rows_it.append(solver.newton_iterations)
-        joint = robot.limit_violation(solver.y)
-        if joint is not None:
-            status = TrackStatus.JOINT_LIMIT
-            event = Event("joint_limit", robot.joint_names[joint], joint, solver.n_steps, solver.t,
-                          tuple(robot.coordinates(solver.y)))
+        if watch:
+            watch.record(dae.jacobian(solver.t, solver.y), robot.coordinates(solver.y))
+        event = _crossing(robot, task, solver, watch)
+        if event is not None:
+            status = TrackStatus(event.kind)
             break
         if progress is not None and solver.n_steps % every == 0:
             progress(path.fraction(solver.t))
@@ -238,9 +281,86 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         stage_z=np.array(rows_Z), achieved=np.array([task.achieved(x) for x in q]),
         target=np.array([task.target(t)[0] for t in rows_t]), residual=np.array(rows_res),
         newton_iterations=np.array(rows_it), event=event, t_start=path.t_start, t_end_path=path.t_end,
-        counters={"nfev": solver.nfev, "njev": solver.njev, "nlu": solver.nlu})
+        counters={"nfev": solver.nfev, "njev": solver.njev, "nlu": solver.nlu},
+        **(watch.arrays() if watch else {}))
     result.message = describe(result, robot, solver.message)
     return result
+
+
+class _Watch:
+    """The barrier monitors along a run, and the functions of ``t`` whose roots locate a crossing."""
+
+    def __init__(self, robot: Robot, task: Task, singular_tol: float, limit_tol: float):
+        self.robot, self.task, self.singular_tol, self.limit_tol = robot, task, singular_tol, limit_tol
+        self.sigma: list[float] = []
+        self.distance: list[np.ndarray] = []
+        self.coupled: list[float] = []
+        self.held: list[np.ndarray] = []
+
+    def record(self, G: np.ndarray, x: np.ndarray) -> None:
+        distance = barriers.limit_distances(self.robot, x)
+        held = np.flatnonzero(distance <= self.limit_tol)
+        self.sigma.append(barriers.sigma_min(G))
+        self.distance.append(distance)
+        self.held.append(held)
+        self.coupled.append(barriers.coupled_sigma_min(G, held))
+
+    def arrays(self) -> dict:
+        return {"sigma_min": np.array(self.sigma), "limit_distance": np.array(self.distance),
+                "coupled_sigma_min": np.array(self.coupled)}
+
+    def singular_entered(self) -> bool:
+        """The task Jacobian's smallest singular value dropped below the tolerance in the last step."""
+        return self.sigma[-1] < self.singular_tol <= self.sigma[-2]
+
+    def coupled_entered(self) -> bool:
+        """A set of held joints whose complement is singular appeared in the last step."""
+        now, before = self.coupled[-1], self.coupled[-2]
+        same = np.array_equal(self.held[-1], self.held[-2])
+        return now < self.singular_tol and not (same and before < self.singular_tol)
+
+    def sigma_gap(self, q: np.ndarray, t: float) -> float:
+        return barriers.sigma_min(self.task.evaluate(q, t)[1]) - self.singular_tol
+
+    def coupled_gap(self, q: np.ndarray, t: float) -> float:
+        """<= 0 where every joint held now is within the tolerance and its complement is singular."""
+        held = self.held[-1]
+        distance = barriers.limit_distances(self.robot, self.robot.coordinates(q))[held]
+        sigma = barriers.coupled_sigma_min(self.task.evaluate(q, t)[1], held)
+        return max(float(distance.max()) - self.limit_tol, sigma - self.singular_tol)
+
+
+def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | None) -> Event | None:
+    """The first barrier crossed in the solver's last step, located on its interpolant, or ``None``."""
+    x = robot.coordinates(solver.y)
+    distance = barriers.limit_distances(robot, x)
+    gaps: list[tuple[str, list[int], Callable[[np.ndarray, float], float]]] = []
+    for i in np.flatnonzero(distance < 0):
+        gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
+            robot, robot.coordinates(q))[i]))
+    if watch and watch.singular_entered():
+        gaps.append(("singularity", [], watch.sigma_gap))
+    if watch and watch.coupled_entered():
+        gaps.append(("coupled_singularity", watch.held[-1].tolist(), watch.coupled_gap))
+    if not gaps:
+        return None
+    interp = solver.dense_output()
+    located = []
+    for kind, joints, gap in gaps:
+        t_star = barriers.locate(lambda t, gap=gap: gap(interp(t), t), interp.t_old, interp.t_new)
+        located.append((abs(t_star - interp.t_old), t_star, kind, joints))
+    _, t_star, kind, joints = min(located)
+    return _event(robot, task, solver, interp, kind, joints, t_star)
+
+
+def _event(robot: Robot, task: Task, solver: LobattoIIIA, interp: StepInterpolant, kind: str,
+           joints: list[int], t_star: float) -> Event:
+    q_star = interp(t_star)
+    first = joints[0] if joints else None
+    return Event(kind, None if first is None else robot.joint_names[first], first, solver.n_steps, solver.t,
+                 tuple(robot.coordinates(solver.y)), joints=tuple(robot.joint_names[i] for i in joints),
+                 t_star=float(t_star), q_star=tuple(float(v) for v in robot.coordinates(q_star)),
+                 point=tuple(float(v) for v in task.achieved(q_star)))
 
 
 def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str:
@@ -255,5 +375,17 @@ def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str
         value = e.q[e.joint_index]
         side, bound = ("upper", j.upper) if value > j.upper else ("lower", j.lower)
         return (f"stopped at step {e.step}, t = {e.t:.4f}: joint {e.joint_index + 1} ('{e.joint}') = "
-                f"{value:.4f} passed its {side} limit {bound:.4f} after {covered}")
+                f"{value:.4f} passed its {side} limit {bound:.4f} at t* = {e.t_star:.6f} after {covered}")
+    if result.status is TrackStatus.SINGULARITY:
+        return (f"stopped at step {e.step}: the task Jacobian became singular (smallest singular value "
+                f"below the tolerance) at t* = {e.t_star:.6f}, point {_point(e.point)}, after {covered}")
+    if result.status is TrackStatus.COUPLED_SINGULARITY:
+        held = ", ".join(f"'{j}'" for j in e.joints)
+        return (f"stopped at step {e.step}: coupled singularity at t* = {e.t_star:.6f}, point "
+                f"{_point(e.point)}: with {held} at a limit the other joints cannot follow the path, "
+                f"after {covered}")
     return f"stopped at step {e.step}, t = {e.t:.4f}: {solver_message} after {covered}"
+
+
+def _point(values: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{v:.4f}" for v in values) + ")"

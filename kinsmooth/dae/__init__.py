@@ -6,8 +6,8 @@ modified Newton iterations with the Jacobian frozen at the start of the step.
 """
 
 from .problem import IndexTwoDAE
-from .solver import NEWTON_MAXITER, NEWTON_TOL, LobattoIIIA, StepStatus
+from .solver import NEWTON_MAXITER, NEWTON_TOL, LobattoIIIA, StepInterpolant, StepStatus
 from .tableau import LOBATTO_IIIA_2, LOBATTO_IIIA_3, Tableau
 
-__all__ = ["IndexTwoDAE", "LobattoIIIA", "StepStatus", "Tableau", "LOBATTO_IIIA_2", "LOBATTO_IIIA_3",
-           "NEWTON_TOL", "NEWTON_MAXITER"]
+__all__ = ["IndexTwoDAE", "LobattoIIIA", "StepInterpolant", "StepStatus", "Tableau", "LOBATTO_IIIA_2",
+           "LOBATTO_IIIA_3", "NEWTON_TOL", "NEWTON_MAXITER"]

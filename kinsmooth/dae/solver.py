@@ -31,6 +31,32 @@ class StepStatus(enum.Enum):
     FAILED = "failed"
 
 
+class StepInterpolant:
+    """Cubic Hermite interpolant of ``y`` over one step, in tangent coordinates at the step's start.
+
+    Matches ``y`` and ``y' = f`` at both ends: ``y(t) = integrate(y_old, d(s))`` with ``s = (t - t_old) / h``
+    and ``d`` the cubic through ``0`` and ``difference(y_old, y_new)`` with slopes ``h f_old``, ``h f_new``
+    (on a manifold ``f_new`` is read in the tangent space at ``y_old``, which is exact to first order in h).
+
+    Attributes:
+        t_old, t_new: the step's ends.
+    """
+
+    def __init__(self, problem: IndexTwoDAE, t_old: float, y_old: np.ndarray, f_old: np.ndarray,
+                 t_new: float, y_new: np.ndarray, f_new: np.ndarray):
+        self.problem, self.t_old, self.t_new, self.y_old = problem, t_old, t_new, y_old
+        h = t_new - t_old
+        self._h = h
+        self._d, self._f0, self._f1 = problem.difference(y_old, y_new), h * f_old, h * f_new
+
+    def __call__(self, t: float) -> np.ndarray:
+        """``y`` at ``t`` (within the step)."""
+        s = (t - self.t_old) / self._h
+        s2, s3 = s * s, s * s * s
+        d = (s3 - 2 * s2 + s) * self._f0 + (3 * s2 - 2 * s3) * self._d + (s3 - s2) * self._f1
+        return self.problem.integrate(self.y_old, d)
+
+
 class LobattoIIIA:
     """Step ``y' = f(t, y, z), 0 = g(t, y)`` from ``t0`` to ``t_bound`` with a fixed step ``h``.
 
@@ -53,7 +79,8 @@ class LobattoIIIA:
         newton_maxiter: see :data:`NEWTON_MAXITER`.
 
     Attributes:
-        t, y, z: current point. ``stage_z``: last stage ``Z_s`` of the last step (``None`` before).
+        t, y, z: current point; ``f``: ``y'`` there; :meth:`dense_output` interpolates the last step.
+        stage_z: last stage ``Z_s`` of the last step (``None`` before).
         status, message: solver state and the reason of a failure.
         newton_iterations: iterations of the last step. residual: ``||g(t, y)||`` at the current point.
         n_steps, nfev, njev, nlu: accepted steps, problem evaluations, Jacobian evaluations, factorizations.
@@ -82,6 +109,7 @@ class LobattoIIIA:
         self.t, self.y = self.t0, np.asarray(y0, dtype=float).copy()
         self._last_dy = self._prev_dy = self._last_dZ = self._prev_dZ = None
         self._last_h = 0.0
+        self._step_start: tuple[float, np.ndarray, np.ndarray] | None = None
         self._linearize()
         if z0 is None:
             z0 = self._consistent_z(np.zeros(problem.n_z))
@@ -102,6 +130,17 @@ class LobattoIIIA:
             self.status, self.message = StepStatus.FAILED, message
         elif self.t == self.t_bound:
             self.status = StepStatus.FINISHED
+
+    def dense_output(self) -> StepInterpolant:
+        """Interpolant of ``y`` over the last accepted step.
+
+        Raises:
+            RuntimeError: no step has been taken yet.
+        """
+        if self._step_start is None:
+            raise RuntimeError("no step taken yet; nothing to interpolate")
+        t_old, y_old, f_old = self._step_start
+        return StepInterpolant(self.problem, t_old, y_old, f_old, self.t, self.y, self.f)
 
     def consistent_z(self, t: float, y: np.ndarray) -> np.ndarray:
         """The ``z`` that satisfies the hidden constraint ``g_y f + g_t = 0`` at ``(t, y)``."""
@@ -182,6 +221,7 @@ class LobattoIIIA:
         self.newton_iterations = iteration
         dZ_s = Z[-1] - (self.z if self.stage_z is None else self.stage_z)
         self.stage_z = Z[-1].copy()
+        self._step_start = self.t, y, self.f
         self.t, self.y = t_new, problem.integrate(y, dY[-1])
         self._linearize()
         z_new = self._consistent_z(self.stage_z) if self.z_correction else self.stage_z
