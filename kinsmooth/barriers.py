@@ -22,8 +22,9 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, least_squares, linprog, lsq_linear, minimize
 
+from .path import Path
 from .robot import Robot
-from .tasks import Task
+from .tasks import Task, make_task
 
 if TYPE_CHECKING:
     from .tracker import TrackResult
@@ -405,6 +406,23 @@ def _rank_drops(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: 
         if res.fun < RANK_DROP:
             found.append(res.x)
     return np.array(found).reshape(-1, len(lo))
+
+
+def stationary_task(robot: Robot, kind: str | None = None) -> Task:
+    """A task on a one-point path at the arm's neutral pose, for maps drawn without a path.
+
+    ``kind`` defaults to ``xy`` when the end-effector never leaves its plane (the z row of the position
+    Jacobian vanishes at random configurations) and to ``xyz`` otherwise.
+    """
+    rng = np.random.default_rng(0)
+    lo, up = _free_box(robot, range(robot.nv))
+    if kind is None:
+        samples = lo + (up - lo) * rng.random((5, robot.nv))
+        planar = all(np.allclose(robot.placement_and_jacobian(robot.to_q(x))[1][2], 0.0) for x in samples)
+        kind = "xy" if planar else "xyz"
+    columns = ("x", "y") if kind == "xy" else ("x", "y", "z")
+    p0 = robot.placement(robot.to_q(robot.neutral_coordinates())).translation[:len(columns)]
+    return make_task(robot, Path([0.0, 1.0], np.array([p0, p0]), columns, source="<neutral pose>"), kind)
 
 
 def barrier_map(task: Task, max_held: int | None = None, budget: int = 20000, seed: int = 0

@@ -15,8 +15,9 @@ import numpy as np
 from . import __version__
 from .errors import InputError, OptionError
 from .path import Path
-from .report import to_json, trace_table, trajectory_csv, write_outputs
+from .report import barriers_csv, to_json, trace_table, trajectory_csv, write_outputs
 from .robot import Robot
+from .tasks import make_task
 from .tracker import DEFAULT_STEP, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
@@ -60,7 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        if argv[:1] == ["barriers"]:
+            return _run_barriers(build_barriers_parser().parse_args(argv[1:]))
         return _run(build_parser().parse_args(argv))
     except InputError as exc:
         print(f"kinsmooth: error: {exc}", file=sys.stderr)
@@ -98,6 +102,59 @@ def _run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
+
+
+def build_barriers_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="kinsmooth barriers", description="Compute the barrier map of an arm (Jacobian, "
+                "joint-limit and coupled singularities), and where a path crosses it: barriers.png, "
+                "barriers.csv, barriers.json.")
+    p.add_argument("--urdf", required=True, help="URDF file of the arm")
+    p.add_argument("--frame", help="end-effector frame (default: the tip of the kinematic chain)")
+    p.add_argument("--path", help="CSV path file to intersect with the barriers (optional)")
+    p.add_argument("--task", help="task kind: xy or xyz (default: from the path, else xy for a planar arm)")
+    p.add_argument("--max-held", type=int, help="most joints held at limits at once (default: all for "
+                   "up to 3 joints, else 1)")
+    p.add_argument("--budget", type=int, default=20000, help="Jacobians evaluated per barrier set")
+    p.add_argument("--out", required=True, help="folder for barriers.png, barriers.csv, barriers.json")
+    return p
+
+
+def _run_barriers(args: argparse.Namespace) -> int:
+    from .barrier_plot import render_barrier_map
+    from .barriers import barrier_map, path_intersections, stationary_task
+
+    if args.budget < 100:
+        raise OptionError(f"--budget must be at least 100, got {args.budget}")
+    if args.max_held is not None and args.max_held < 0:
+        raise OptionError(f"--max-held must be >= 0, got {args.max_held}")
+    robot = Robot.from_urdf(args.urdf, frame=args.frame)
+    if args.path:
+        path = Path.from_csv(args.path)
+        task = make_task(robot, path, args.task)
+    else:
+        task = stationary_task(robot, args.task)
+    samples = barrier_map(task, max_held=args.max_held, budget=args.budget)
+    intersections = path_intersections(task, samples) if args.path else []
+    path_points = None
+    if args.path:
+        ts = np.linspace(task.path.t_start, task.path.t_end, 400)
+        path_points = np.array([task.target(t)[0] for t in ts])
+    for s in samples:
+        print(f"{s.barrier.kind:12s} {s.barrier.label(robot):32s} {len(s.points):6d} points")
+    for k, inter in enumerate(intersections):
+        print(f"C{k + 1}: t = {inter.t:.6f}, point ({', '.join(f'{v:.4f}' for v in inter.point)}), "
+              f"{inter.barrier.kind} barrier {inter.barrier.label(robot)}, q_s = "
+              f"[{', '.join(f'{v:.4f}' for v in inter.q_s)}]: {inter.crossability.explanation}")
+    report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "task": task.kind,
+              "path": args.path, "barriers": [{**s.barrier.to_dict(robot), "points": len(s.points)}
+                                               for s in samples],
+              "intersections": [i.to_dict(robot) for i in intersections]}
+    png = render_barrier_map(robot, f"Barriers of {robot.name} ({task.kind} task)", task.components, samples,
+                             path_points, intersections)
+    written = write_outputs(args.out, {"barriers.png": png, "barriers.csv": barriers_csv(robot, samples),
+                                       "barriers.json": to_json(report)})
+    print("wrote " + ", ".join(str(w) for w in written))
+    return EXIT_OK
 
 
 if __name__ == "__main__":

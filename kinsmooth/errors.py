@@ -63,3 +63,7 @@ class NotWithinConfigurationLimits(StartConfigurationError):
 
 class OptionError(InputError):
     """A command-line or API option has a value that is not accepted."""
+
+
+class MissingDependency(InputError):
+    """An optional package a command needs is not installed; the message says how to install it."""

@@ -10,11 +10,13 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path as FilePath
 
 import numpy as np
 
+from .barriers import BarrierSample
+from .robot import Robot
 from .tracker import TrackResult
 
 
@@ -46,12 +48,17 @@ def _point(v: Iterable[float]) -> str:
 
 
 def trajectory_csv(result: TrackResult) -> str:
-    """``trajectory.csv``: step, t, one column per joint, z1..zm, the achieved task coordinates, residual."""
+    """``trajectory.csv``: step, t, one column per joint, z1..zm, the achieved task coordinates, residual,
+    and with monitors the barrier monitors ``sigma_min``, ``limit_margin`` [rad or m] and
+    ``coupled_sigma_min`` (``nan`` where no joint is held at a limit)."""
     m = len(result.components)
     header = (["step", "t"] + result.joint_names + [f"z{i + 1}" for i in range(m)]
               + result.components + ["residual"])
-    table = np.column_stack([np.arange(len(result.t)), result.t, result.joints, result.z,
-                             result.achieved, result.residual])
+    columns = [np.arange(len(result.t)), result.t, result.joints, result.z, result.achieved, result.residual]
+    if result.sigma_min is not None:
+        header += ["sigma_min", "limit_margin", "coupled_sigma_min"]
+        columns += [result.sigma_min, result.limit_margin, result.coupled_sigma_min]
+    table = np.column_stack(columns)
     out = io.StringIO()
     out.write(",".join(header) + "\n")
     for row in table:
@@ -59,8 +66,8 @@ def trajectory_csv(result: TrackResult) -> str:
     return out.getvalue()
 
 
-def write_outputs(folder: str | os.PathLike, files: Mapping[str, str]) -> list[FilePath]:
-    """Write ``{name: text}`` into ``folder`` (created if needed), each file atomically.
+def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes]) -> list[FilePath]:
+    """Write ``{name: text or bytes}`` into ``folder`` (created if needed), each file atomically.
 
     All files are first written to temporary files; only when every one is complete are they renamed.
     """
@@ -71,7 +78,8 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str]) -> list[F
         for name, text in files.items():
             fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
             staged.append((tmp, folder / name))
-            with os.fdopen(fd, "w", newline="") as fh:
+            binary = isinstance(text, bytes)
+            with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
                 fh.write(text)
     except BaseException:
         for tmp, _ in staged:
@@ -97,3 +105,17 @@ def _clean(x):
     if isinstance(x, np.integer):
         return int(x)
     return x
+
+
+def barriers_csv(robot: Robot, samples: Sequence[BarrierSample]) -> str:
+    """``barriers.csv``: one row per sampled singular configuration: kind, barrier label, the task
+    coordinates it maps to, the joint coordinates [rad or m]."""
+    m = samples[0].points.shape[1] if samples else 0
+    out = io.StringIO()
+    out.write(",".join(["kind", "barrier"] + [f"p{i + 1}" for i in range(m)] + robot.joint_names) + "\n")
+    for sample in samples:
+        label = sample.barrier.label(robot)
+        for p, x in zip(sample.points, sample.joints, strict=True):
+            out.write(f"{sample.barrier.kind},{label.replace(',', ';')},"
+                      + ",".join(f"{v:.10g}" for v in (*p, *x)) + "\n")
+    return out.getvalue()
