@@ -113,12 +113,8 @@ class Crossability:
 
 
 def task_jacobian(task: Task, x: np.ndarray) -> np.ndarray:
-    """Task Jacobian (m x nv) at joint coordinates ``x`` (evaluated at the path's first parameter, whose
-    target the task keeps precomputed)."""
-    t0 = task.path.t_start
-    if t0 not in task._targets:
-        task.prepare(np.array([t0]))
-    return task.evaluate(task.robot.to_q(x), t0)[1]
+    """Task Jacobian (m x nv) at joint coordinates ``x`` (evaluated at the path's first parameter)."""
+    return task.evaluate(task.robot.to_q(x), task.path.t_start)[1]
 
 
 def crossability(task: Task, x: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray | None = None,
@@ -349,6 +345,7 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
         seed: seed of the random candidates used when a grid would be too coarse.
     """
     robot, m = task.robot, task.dim
+    task.prepare(np.array([task.path.t_start]))
     free = list(barrier.free)
     lo, up = _free_box(robot, free)
     rng = np.random.default_rng(seed)
@@ -390,7 +387,11 @@ def _det_zeros(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: n
 
 def _rank_drops(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: np.ndarray, budget: int,
                 rng: np.random.Generator, keep: int = 80) -> np.ndarray:
-    """Configurations where a wide ``G_F`` loses rank, refined from the most nearly singular candidates."""
+    """Configurations where a wide ``G_F`` loses rank, refined from the most nearly singular candidates.
+
+    The refinement drives ``w^T G_F / s_max`` to zero by bounded least squares, ``w`` the left singular
+    vector of the smallest singular value (its norm is ``s_min / s_max``).
+    """
     grid = _candidates(lo, up, budget, rng)[0]
 
     def ratio(u: np.ndarray) -> float:
@@ -398,12 +399,16 @@ def _rank_drops(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: 
         ev = np.linalg.eigvalsh(G @ G.T)
         return float(max(ev[0], 0.0) / max(ev[-1], 1e-300))
 
+    def residual(u: np.ndarray) -> np.ndarray:
+        G = G_free(u)
+        W, s, _ = np.linalg.svd(G)
+        return W[:, -1] @ G / max(s[0], 1e-300)
+
     r = np.array([ratio(u) for u in grid])
-    picks = grid[np.argsort(r)[:keep]]
     found = []
-    for u0 in picks:
-        res = minimize(ratio, u0, method="L-BFGS-B", bounds=list(zip(lo, up, strict=True)))
-        if res.fun < RANK_DROP:
+    for u0 in grid[np.argsort(r)[:keep]]:
+        res = least_squares(residual, u0, bounds=(lo, up))
+        if float(res.fun @ res.fun) < RANK_DROP:
             found.append(res.x)
     return np.array(found).reshape(-1, len(lo))
 
@@ -577,7 +582,9 @@ def check_intersections(result: TrackResult, intersections: Sequence[Intersectio
 
     Args:
         result: a :class:`~kinsmooth.tracker.TrackResult`; its joint coordinates are interpolated at the
-            intersection's ``t`` by a cubic spline through the steps.
+            intersection's ``t`` by a cubic spline through the steps, extrapolated by at most two steps
+            when the run stopped just short of it (the tracker stops as a held joint comes within
+            ``limit_tol`` of a coupled barrier, a step or two before the barrier itself).
         intersections: from :func:`path_intersections`.
         eps: Eq. 15's epsilon [rad^2].
 
@@ -587,11 +594,12 @@ def check_intersections(result: TrackResult, intersections: Sequence[Intersectio
     ts, xs = np.asarray(result.t), np.asarray(result.joints)
     order = np.argsort(ts)
     spline = CubicSpline(ts[order], xs[order], axis=0) if len(ts) > 1 else None
+    h = float(np.median(np.abs(np.diff(ts)))) if len(ts) > 1 else 0.0
     verdicts = []
     for inter in intersections:
         if inter.crossability.crossable:
             continue
-        reached = spline is not None and min(ts) <= inter.t <= max(ts)
+        reached = spline is not None and min(ts) - 2 * h <= inter.t <= max(ts) + 2 * h
         if not reached:
             verdicts.append(ArrivalVerdict(inter, False, None, None, False))
             continue

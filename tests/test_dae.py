@@ -104,3 +104,22 @@ def test_failure_status_when_newton_does_not_converge():
 def test_step_pointing_away_is_rejected():
     with pytest.raises(ValueError):
         LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 1.0, -0.01)
+
+
+def test_dense_output_interpolates_within_the_integration_error():
+    """Between steps the cubic Hermite interpolant is as accurate as the steps (order 2 overall)."""
+    errors = []
+    for h in (0.02, 0.01):
+        solver = LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 1.0, h)
+        err = node = 0.0
+        while solver.status is StepStatus.RUNNING:
+            solver.step()
+            interp = solver.dense_output()
+            assert np.allclose(interp(interp.t_new), solver.y, atol=1e-14)
+            for s in (0.25, 0.5, 0.75):
+                t = interp.t_old + s * (interp.t_new - interp.t_old)
+                err = max(err, np.max(np.abs(interp(t) - exact_y(t))))
+            node = max(node, np.max(np.abs(solver.y - exact_y(solver.t))))
+        assert err < 1.01 * node
+        errors.append(err)
+    assert np.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.1)
