@@ -426,7 +426,7 @@ def stationary_task(robot: Robot, kind: str | None = None) -> Task:
         planar = all(np.allclose(robot.placement_and_jacobian(robot.to_q(x))[1][2], 0.0) for x in samples)
         kind = "xy" if planar else "xyz"
     columns = ("x", "y") if kind == "xy" else ("x", "y", "z")
-    p0 = robot.placement(robot.to_q(robot.neutral_coordinates())).translation[:len(columns)]
+    p0 = robot.placement(robot.to_q(robot.neutral_coordinates())).translation[:len(columns)].copy()
     return make_task(robot, Path([0.0, 1.0], np.array([p0, p0]), columns, source="<neutral pose>"), kind)
 
 

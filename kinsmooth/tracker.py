@@ -27,6 +27,8 @@ from .tasks import Task, make_task
 DEFAULT_STEP = 0.0005
 #: A start farther than this from the first path point (norm of the task residual) is rejected.
 START_TOLERANCE = 1e-2
+#: A Newton failure is reported as near a singularity when sigma_min fell below this fraction of its start.
+NEAR_SINGULAR = 0.2
 
 
 class TrackStatus(str, enum.Enum):
@@ -384,7 +386,11 @@ def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str
         return (f"stopped at step {e.step}: coupled singularity at t* = {e.t_star:.6f}, point "
                 f"{_point(e.point)}: with {held} at a limit the other joints cannot follow the path, "
                 f"after {covered}")
-    return f"stopped at step {e.step}, t = {e.t:.4f}: {solver_message} after {covered}"
+    near = ""
+    if result.sigma_min is not None and result.sigma_min[-1] < NEAR_SINGULAR * result.sigma_min[0]:
+        near = (f"; the task Jacobian's smallest singular value fell from {result.sigma_min[0]:.3g} to "
+                f"{result.sigma_min[-1]:.3g}: the arm is close to a singularity")
+    return f"stopped at step {e.step}, t = {e.t:.4f}: {solver_message} after {covered}{near}"
 
 
 def _point(values: Sequence[float]) -> str:
