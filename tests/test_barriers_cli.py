@@ -1,0 +1,71 @@
+"""The ``kinsmooth barriers`` command and the barrier fields of ``kinsmooth``'s report.json, in-process."""
+
+import builtins
+import csv
+import json
+from pathlib import Path as FilePath
+
+import numpy as np
+import pytest
+
+from kinsmooth.cli import main
+
+ROOT = FilePath(__file__).resolve().parents[1]
+URDF, PATH = str(ROOT / "robots" / "planar3r.urdf"), str(ROOT / "paths" / "paper_line.csv")
+
+
+def test_barriers_command_writes_the_map_and_finds_c(tmp_path, capsys):
+    out = tmp_path / "map"
+    assert main(["barriers", "--urdf", URDF, "--path", PATH, "--budget", "3000", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "q2 = pi/3, q3 = -pi/3" in text and "not crossable" in text
+    assert (out / "barriers.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    report = json.loads((out / "barriers.json").read_text())
+    c = next(i for i in report["intersections"] if i["label"] == "q2 = pi/3, q3 = -pi/3")
+    assert c["kind"] == "coupled" and c["t"] == pytest.approx(3.1225, abs=1e-4)
+    assert c["q_s"] == pytest.approx([0.7662, np.pi / 3, -np.pi / 3], abs=1e-4)
+    assert c["crossable"] is False and c["explanation"]
+    rows = list(csv.DictReader((out / "barriers.csv").open()))
+    arc = [r for r in rows if r["barrier"] == "q2 = pi/3; q3 = -pi/3"]
+    assert arc and all(np.hypot(float(r["p1"]), float(r["p2"])) == pytest.approx(np.sqrt(39)) for r in arc)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_barriers_command_without_a_path_detects_the_plane(tmp_path):
+    out = tmp_path / "map"
+    assert main(["barriers", "--urdf", str(ROOT / "robots" / "planar2r.urdf"), "--out", str(out)]) == 0
+    report = json.loads((out / "barriers.json").read_text())
+    assert report["task"] == "xy" and report["intersections"] == []
+
+
+def test_missing_matplotlib_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+    real_import = builtins.__import__
+
+    def no_matplotlib(name, *args, **kwargs):
+        if name.startswith("matplotlib"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_matplotlib)
+    out = tmp_path / "map"
+    code = main(["barriers", "--urdf", URDF, "--budget", "500", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "pip install 'kinsmooth[plots]'" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_bad_budget_is_an_input_error(tmp_path, capsys):
+    assert main(["barriers", "--urdf", URDF, "--budget", "5", "--out", str(tmp_path)]) == 2
+    assert "--budget" in capsys.readouterr().err
+
+
+def test_track_report_has_the_located_event(tmp_path):
+    out = tmp_path / "run"
+    assert main(["--urdf", URDF, "--path", PATH, "--start", "0.8030,0.7816,-0.5946", "--quiet",
+                 "--out", str(out)]) == 1
+    event = json.loads((out / "report.json").read_text())["event"]
+    assert (event["kind"], event["joint"], event["step"]) == ("joint_limit", "joint2", 314)
+    assert event["t"] == pytest.approx(3.1430) and event["t_star"] == pytest.approx(3.143434, abs=1e-6)
+    assert event["point"] == pytest.approx([event["t_star"], np.sqrt(3) * event["t_star"]], abs=1e-7)
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[-3:] == ["sigma_min", "limit_margin", "coupled_sigma_min"]
