@@ -14,6 +14,7 @@ rejection test (Eq. 15).
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -54,10 +55,10 @@ def sigma_min(G: np.ndarray) -> float:
         return 0.0
     A = G @ G.T
     if m == 1:
-        lam = A[0, 0]
+        lam = float(A[0, 0])
     elif m == 2:
-        half = 0.5 * (A[0, 0] + A[1, 1])
-        lam = half - np.hypot(0.5 * (A[0, 0] - A[1, 1]), A[0, 1])
+        a, b, c = A.ravel()[[0, 1, 3]].tolist()
+        lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
     else:
         lam = np.linalg.eigvalsh(A)[0]
     return float(np.sqrt(max(lam, 0.0)))

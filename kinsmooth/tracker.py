@@ -249,7 +249,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
                          newton_tol=newton_tol)
     watch = _Watch(robot, task, singular_tol, limit_tol) if monitors else None
     if watch:
-        watch.record(dae.jacobian(solver.t, solver.y), robot.coordinates(solver.y))
+        watch.record(dae.jacobian(solver.t, solver.y), barriers.limit_distances(robot, robot.coordinates(q0)))
     rows_q, rows_z, rows_Z = [solver.y], [solver.z], [np.full(task.dim, np.nan)]
     rows_t, rows_res, rows_it = [solver.t], [solver.residual], [0]
     status, event = TrackStatus.REACHED, None
@@ -267,9 +267,10 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         rows_t.append(solver.t)
         rows_res.append(solver.residual)
         rows_it.append(solver.newton_iterations)
+        distance = barriers.limit_distances(robot, robot.coordinates(solver.y))
         if watch:
-            watch.record(dae.jacobian(solver.t, solver.y), robot.coordinates(solver.y))
-        event = _crossing(robot, task, solver, watch)
+            watch.record(dae.jacobian(solver.t, solver.y), distance)
+        event = _crossing(robot, task, solver, watch, distance)
         if event is not None:
             status = TrackStatus(event.kind)
             break
@@ -299,8 +300,8 @@ class _Watch:
         self.coupled: list[float] = []
         self.held: list[np.ndarray] = []
 
-    def record(self, G: np.ndarray, x: np.ndarray) -> None:
-        distance = barriers.limit_distances(self.robot, x)
+    def record(self, G: np.ndarray, distance: np.ndarray) -> None:
+        """Store the monitors of an accepted step from its Jacobian and joint-limit distances."""
         held = np.flatnonzero(distance <= self.limit_tol)
         self.sigma.append(barriers.sigma_min(G))
         self.distance.append(distance)
@@ -317,9 +318,10 @@ class _Watch:
 
     def coupled_entered(self) -> bool:
         """A set of held joints whose complement is singular appeared in the last step."""
-        now, before = self.coupled[-1], self.coupled[-2]
+        if not self.coupled[-1] < self.singular_tol:          # also False for NaN: nothing held
+            return False
         same = np.array_equal(self.held[-1], self.held[-2])
-        return now < self.singular_tol and not (same and before < self.singular_tol)
+        return not (same and self.coupled[-2] < self.singular_tol)
 
     def sigma_gap(self, q: np.ndarray, t: float) -> float:
         return barriers.sigma_min(self.task.evaluate(q, t)[1]) - self.singular_tol
@@ -332,12 +334,14 @@ class _Watch:
         return max(float(distance.max()) - self.limit_tol, sigma - self.singular_tol)
 
 
-def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | None) -> Event | None:
-    """The first barrier crossed in the solver's last step, located on its interpolant, or ``None``."""
-    x = robot.coordinates(solver.y)
-    distance = barriers.limit_distances(robot, x)
+def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | None,
+              distance: np.ndarray) -> Event | None:
+    """The first barrier crossed in the solver's last step, located on its interpolant, or ``None``.
+
+    ``distance``: the joints' distances to their limits at the step's end [rad or m].
+    """
     gaps: list[tuple[str, list[int], Callable[[np.ndarray, float], float]]] = []
-    for i in np.flatnonzero(distance < 0):
+    for i in np.flatnonzero(distance < 0) if distance.min() < 0 else ():
         gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
             robot, robot.coordinates(q))[i]))
     if watch and watch.singular_entered():
