@@ -69,3 +69,25 @@ def test_track_report_has_the_located_event(tmp_path):
     assert event["point"] == pytest.approx([event["t_star"], np.sqrt(3) * event["t_star"]], abs=1e-7)
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[-3:] == ["sigma_min", "limit_margin", "coupled_sigma_min"]
+
+
+def test_spatial_arm_map_is_sampled_points_of_rank_loss(tmp_path):
+    import importlib.metadata
+
+    from kinsmooth import Robot
+
+    urdf = str(importlib.metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"))
+    out = tmp_path / "ur5"
+    assert main(["barriers", "--urdf", urdf, "--frame", "tool0", "--max-held", "0", "--budget", "1500",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "barriers.json").read_text())["task"] == "xyz"
+    rows = list(csv.DictReader((out / "barriers.csv").open()))
+    assert len(rows) > 10 and {"p1", "p2", "p3"} <= set(rows[0])
+    robot = Robot.from_urdf(urdf, frame="tool0")
+    for r in rows[:10]:
+        x = [float(r[n]) for n in robot.joint_names]
+        placement, J = robot.placement_and_jacobian(robot.to_q(x))
+        s = np.linalg.svd(J[:3], compute_uv=False)
+        assert s[-1] < 1e-4 * s[0]
+        assert placement.translation == pytest.approx([float(r["p1"]), float(r["p2"]), float(r["p3"])])
