@@ -39,13 +39,17 @@ def jacobian_reference(robot: Robot, calls: int = 20000) -> float:
     return _best(run, 3) / calls
 
 
-def monitor_overhead(repeats: int = 5) -> dict[str, float]:
-    """Seconds per step with monitors on and off on the paper's path, and the ratio on / off."""
+def monitor_overhead(repeats: int = 15) -> dict[str, float]:
+    """Seconds per step with monitors on and off on the paper's path (best of interleaved runs), and the
+    ratio on / off."""
     robot = Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
     path = Path.from_csv(ROOT / "paths" / "paper_line.csv")
     steps = track(robot, path, START).steps
-    on = _best(lambda: track(robot, path, START, monitors=True), repeats) / steps
-    off = _best(lambda: track(robot, path, START, monitors=False), repeats) / steps
+    on = off = np.inf
+    for _ in range(repeats):
+        on = min(on, _best(lambda: track(robot, path, START, monitors=True), 1))
+        off = min(off, _best(lambda: track(robot, path, START, monitors=False), 1))
+    on, off = on / steps, off / steps
     return {"steps": steps, "on": on, "off": off, "ratio": on / off, "jacobian": jacobian_reference(robot)}
 
 
