@@ -448,6 +448,8 @@ class Intersection:
         point: the path's point there (task coordinates).
         q_s: the singular configuration (joint coordinates) [rad or m].
         crossability: whether an arm in ``q_s`` can move on along the path.
+        reverse: whether it could move back against the path's direction (the paper's Fig. 3: a
+            non-crossable curve may be crossable the other way).
     """
 
     barrier: BarrierSet
@@ -455,10 +457,12 @@ class Intersection:
     point: np.ndarray
     q_s: np.ndarray
     crossability: Crossability
+    reverse: Crossability
 
     def to_dict(self, robot: Robot) -> dict:
         return {**self.barrier.to_dict(robot), "t": self.t, "point": self.point.tolist(),
-                "q_s": self.q_s.tolist(), **self.crossability.to_dict()}
+                "q_s": self.q_s.tolist(), **self.crossability.to_dict(),
+                "reverse": self.reverse.to_dict()}
 
 
 def _singular_residual(G_free: np.ndarray, m: int) -> np.ndarray:
@@ -490,7 +494,8 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
 
     For each barrier, the sampled points near the path seed a least-squares solve for ``(t, q_F)`` with
     the arm on the path (``achieved(q) = target(t)``) and ``q`` on the singular set; each solution is
-    classified by :func:`crossability` with the path's velocity and acceleration there.
+    classified by :func:`crossability` with the path's velocity and acceleration there, in the path's
+    direction and against it.
 
     Args:
         task: the task and its path.
@@ -533,7 +538,8 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
             x = b.configuration(robot, res.x[1:])
             velocity, acceleration = path_motion(task, t)
             verdict = crossability(task, x, velocity, acceleration, limit_tol, singular_tol)
-            out.append(Intersection(b, t, task.target(t)[0].copy(), x, verdict))
+            reverse = crossability(task, x, -velocity, acceleration, limit_tol, singular_tol)
+            out.append(Intersection(b, t, task.target(t)[0].copy(), x, verdict, reverse))
     out.sort(key=lambda i: path.fraction(i.t))
     return out
 

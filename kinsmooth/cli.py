@@ -144,7 +144,8 @@ def _run_barriers(args: argparse.Namespace) -> int:
     for k, inter in enumerate(intersections):
         print(f"C{k + 1}: t = {inter.t:.6f}, point ({', '.join(f'{v:.4f}' for v in inter.point)}), "
               f"{inter.barrier.kind} barrier {inter.barrier.label(robot)}, q_s = "
-              f"[{', '.join(f'{v:.4f}' for v in inter.q_s)}]: {inter.crossability.explanation}")
+              f"[{', '.join(f'{v:.4f}' for v in inter.q_s)}]: {inter.crossability.explanation} "
+              f"Against the path: {inter.reverse.explanation}")
     report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "task": task.kind,
               "path": args.path, "barriers": [{**s.barrier.to_dict(robot), "points": len(s.points)}
                                                for s in samples],

@@ -104,6 +104,7 @@ def test_path_meets_the_non_crossable_arc_at_c(paper_map, planar3r):
     assert c.q_s[0] == pytest.approx(P3 - np.arctan2(np.sqrt(3), 6), abs=1e-9)
     assert not c.crossability.crossable and c.crossability.order == 1
     assert "q2" in c.crossability.explanation and "q3" in c.crossability.explanation
+    assert c.reverse.crossable          # Fig. 3: the curve is crossed one way only (outward)
 
 
 def test_eq15_accepts_the_table2_start_and_rejects_one_arriving_in_q_s(paper_map, planar3r):
