@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, least_squares, linprog, lsq_linear, minimize
+from scipy.spatial import cKDTree
 
 from .path import Path
 from .robot import Robot
@@ -43,6 +44,8 @@ DEFAULT_EPS = 1e-3
 STRICT_MARGIN = 1e-7
 #: A wide Jacobian counts as rank deficient when lambda_min / lambda_max of ``G G^T`` is below this.
 RANK_DROP = 1e-10
+#: Samples tried as seeds of the path-barrier intersection solve, per barrier set.
+MAX_SEEDS = 50
 
 LOWER, UPPER = -1, 1
 
@@ -508,19 +511,22 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
     task.prepare(ts)
     targets = np.array([task.target(t)[0] for t in ts])
     spacing = float(np.max(np.linalg.norm(np.diff(targets, axis=0), axis=1)))
+    path_tree = cKDTree(targets)
     out: list[Intersection] = []
     for sample in samples:
         if not len(sample.points):
             continue
         b, free = sample.barrier, list(sample.barrier.free)
         lo, up = _free_box(robot, free)
-        d = np.linalg.norm(sample.points[:, None, :] - targets[None, :, :], axis=2)
-        gap = _sample_gap(sample.points)
-        near = np.flatnonzero(d.min(axis=1) <= max(2 * gap, 2 * spacing))
+        d, nearest = path_tree.query(sample.points)
+        near = np.flatnonzero(d <= max(2 * _sample_gap(sample.points), 2 * spacing))
         tmin, tmax = min(path.t_start, path.t_end), max(path.t_start, path.t_end)
         found: list[float] = []
-        for j in near[np.argsort(d[near].min(axis=1))]:
-            t0 = ts[int(np.argmin(d[j]))]
+        dt = 3 * abs(ts[1] - ts[0])
+        for j in near[np.argsort(d[near])][:MAX_SEEDS]:
+            t0 = ts[nearest[j]]
+            if any(abs(t0 - f) < dt for f in found):
+                continue
 
             def residual(u, b=b, free=free):
                 x = b.configuration(robot, u[1:])
@@ -548,9 +554,7 @@ def _sample_gap(points: np.ndarray) -> float:
     """Typical distance between neighbouring sampled points of a barrier."""
     if len(points) < 2:
         return 0.0
-    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-    np.fill_diagonal(d, np.inf)
-    return float(np.median(d.min(axis=1)))
+    return float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
 
 
 @dataclass(frozen=True)
