@@ -160,7 +160,15 @@ class TrackResult:
                 "event": self.event.to_dict() if self.event else None,
                 "max_residual": self.max_residual, "start_residual": float(self.residual[0]),
                 "q_start": self.joints[0].tolist(), "q_end": self.joints[-1].tolist(),
-                "counters": dict(self.counters)}
+                "counters": dict(self.counters), "monitors": self._monitor_summary()}
+
+    def _monitor_summary(self) -> dict | None:
+        """Smallest monitor values over the run and where they occurred (``None`` without monitors)."""
+        if self.sigma_min is None:
+            return None
+        k, j = int(np.argmin(self.sigma_min)), int(np.argmin(self.limit_margin))
+        return {"sigma_min": float(self.sigma_min[k]), "sigma_min_t": float(self.t[k]),
+                "limit_margin": float(self.limit_margin[j]), "limit_margin_t": float(self.t[j])}
 
 
 class TrackingDAE(IndexTwoDAE):

@@ -63,7 +63,9 @@ def test_track_report_has_the_located_event(tmp_path):
     out = tmp_path / "run"
     assert main(["--urdf", URDF, "--path", PATH, "--start", "0.8030,0.7816,-0.5946", "--quiet",
                  "--out", str(out)]) == 1
-    event = json.loads((out / "report.json").read_text())["event"]
+    report = json.loads((out / "report.json").read_text())
+    assert report["monitors"]["limit_margin"] < 0 < report["monitors"]["sigma_min"]
+    event = report["event"]
     assert (event["kind"], event["joint"], event["step"]) == ("joint_limit", "joint2", 314)
     assert event["t"] == pytest.approx(3.1430) and event["t_star"] == pytest.approx(3.143434, abs=1e-6)
     assert event["point"] == pytest.approx([event["t_star"], np.sqrt(3) * event["t_star"]], abs=1e-7)
