@@ -2,8 +2,9 @@
 
     python benchmarks/track.py [--repeat 5]
 
-Each case tracks a whole path; the per-step time is the best of ``--repeat`` runs divided by the number of
-steps, and the reference is the best timing of the raw Pinocchio call for the same model.
+Each case tracks a whole path with the barrier monitors on and off; the per-step time is the best of
+``--repeat`` interleaved runs divided by the number of steps, and the reference is the best timing of the
+raw Pinocchio call on the same model.
 """
 
 from __future__ import annotations
@@ -34,15 +35,18 @@ def raw_jacobian_time(robot: Robot, q: np.ndarray, number: int = 20000) -> float
     return min(timeit.repeat(call, number=number, repeat=5)) / number
 
 
-def per_step_time(robot: Robot, path: Path, start, repeat: int, **options) -> tuple[float, int]:
-    """Best wall time per step [s] over ``repeat`` runs, and the number of steps."""
-    best, steps = np.inf, 0
+def per_step_times(robot: Robot, path: Path, start, repeat: int, **options) -> tuple[float, float, int]:
+    """Best wall time per step [s] with monitors on and off (interleaved runs), and the number of steps."""
+    on = off = np.inf
+    steps = 0
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = track(robot, path, start, **options)
-        best = min(best, (time.perf_counter() - t0) / result.steps)
-        steps = result.steps
-    return best, steps
+        for monitors in (True, False):
+            t0 = time.perf_counter()
+            result = track(robot, path, start, monitors=monitors, **options)
+            per_step = (time.perf_counter() - t0) / result.steps
+            on, off = (min(on, per_step), off) if monitors else (on, min(off, per_step))
+            steps = result.steps
+    return on, off, steps
 
 
 def ur5_line() -> tuple[Robot, Path, np.ndarray]:
@@ -67,11 +71,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    print(f"{'case':<32} {'steps':>6} {'us/step':>9} {'Jacobian us':>12} {'ratio':>7}")
+    print(f"{'case':<32} {'steps':>6} {'Jacobian us':>12} {'us/step off':>12} {'ratio off':>10} "
+          f"{'us/step on':>11} {'ratio on':>9} {'on/off':>7}")
     for name, robot, path, start, options in cases():
-        step, steps = per_step_time(robot, path, start, args.repeat, **options)
+        on, off, steps = per_step_times(robot, path, start, args.repeat, **options)
         ref = raw_jacobian_time(robot, robot.to_q(start))
-        print(f"{name:<32} {steps:>6} {step * 1e6:>9.1f} {ref * 1e6:>12.2f} {step / ref:>7.1f}")
+        print(f"{name:<32} {steps:>6} {ref * 1e6:>12.2f} {off * 1e6:>12.1f} {off / ref:>10.1f} "
+              f"{on * 1e6:>11.1f} {on / ref:>9.1f} {on / off:>7.2f}")
 
 
 if __name__ == "__main__":
