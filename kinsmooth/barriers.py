@@ -462,6 +462,13 @@ class Intersection:
     crossability: Crossability
     reverse: Crossability
 
+    def describe(self, robot: Robot) -> str:
+        """One line: where, which barrier, its singular configuration and the crossability verdicts."""
+        return (f"t = {self.t:.6f}, point ({', '.join(f'{v:.4f}' for v in self.point)}), "
+                f"{self.barrier.kind} barrier {self.barrier.label(robot)}, q_s = "
+                f"[{', '.join(f'{v:.4f}' for v in self.q_s)}]: {self.crossability.explanation} "
+                f"Against the path: {self.reverse.explanation}")
+
     def to_dict(self, robot: Robot) -> dict:
         return {**self.barrier.to_dict(robot), "t": self.t, "point": self.point.tolist(),
                 "q_s": self.q_s.tolist(), **self.crossability.to_dict(),

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -24,7 +24,7 @@ from .report import barriers_csv, to_json, trace_table, trajectory_csv, write_ou
 from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, check_jobs, search
 from .search_report import ProgressBar, comparison_table, trials_table
-from .tasks import make_task
+from .tasks import Task, make_task
 from .tracker import DEFAULT_STEP, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
@@ -86,6 +86,10 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help="also track this start, comma-separated joint coordinates (repeatable)")
     g.add_argument("--compare-at", type=float, action="append", default=[], metavar="T",
                    help="also compare the configurations at path parameter T (repeatable)")
+    g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
+                   help="find where the path crosses non-crossable barriers and reject trials arriving there "
+                   "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks, "
+                   "whose barrier map is cheap and complete (default auto)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -140,10 +144,12 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]
-    result = search(robot, path, task=args.task, cost=cost, candidates=args.candidates, seed=args.seed,
-                    extra_starts=extra,
-                    jobs=args.jobs, refine_evaluations=args.refine_evaluations, step=args.step,
-                    z_correction=not args.no_z_correction, progress=ProgressBar())
+    task = make_task(robot, path, args.task)
+    intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
+    result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
+                    extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
+                    step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
+                    progress=ProgressBar())
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
@@ -186,6 +192,25 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
 
 
+def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:
+    """Path-barrier intersections for the search's Eq. 15 test (``mode``: auto, on or off), computed when
+    the search asks for them."""
+    def compute() -> list:
+        if mode == "off" or (mode == "auto" and task.kind != "xy"):
+            return []
+        from .barriers import barrier_map, path_intersections
+
+        print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
+              flush=True)
+        intersections = path_intersections(task, barrier_map(task))
+        if not quiet:
+            for k, inter in enumerate(intersections, start=1):
+                print(f"C{k}: {inter.describe(task.robot)}")
+        return intersections
+
+    return compute
+
+
 def build_barriers_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="kinsmooth barriers", description="Compute the barrier map of an arm (Jacobian, "
                 "joint-limit and coupled singularities), and where a path crosses it: barriers.png, "
@@ -223,11 +248,8 @@ def _run_barriers(args: argparse.Namespace) -> int:
         path_points = np.array([task.target(t)[0] for t in ts])
     for s in samples:
         print(f"{s.barrier.kind:12s} {s.barrier.label(robot):32s} {len(s.points):6d} points")
-    for k, inter in enumerate(intersections):
-        print(f"C{k + 1}: t = {inter.t:.6f}, point ({', '.join(f'{v:.4f}' for v in inter.point)}), "
-              f"{inter.barrier.kind} barrier {inter.barrier.label(robot)}, q_s = "
-              f"[{', '.join(f'{v:.4f}' for v in inter.q_s)}]: {inter.crossability.explanation} "
-              f"Against the path: {inter.reverse.explanation}")
+    for k, inter in enumerate(intersections, start=1):
+        print(f"C{k}: {inter.describe(robot)}")
     report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "task": task.kind,
               "path": args.path, "barriers": [{**s.barrier.to_dict(robot), "points": len(s.points)}
                                                for s in samples],

@@ -26,6 +26,7 @@ import pinocchio as pin
 from scipy.linalg import null_space
 from scipy.optimize import minimize
 
+from .barriers import DEFAULT_EPS, Intersection, check_intersections
 from .costs import DEFAULT_COST, Cost, StartCost, make_cost
 from .errors import InputError, OptionError, StartConfigurationError
 from .path import Path
@@ -77,6 +78,9 @@ class Trial:
         origin: ``sampled`` (IK candidate), ``given`` (an extra start) or ``refined``.
         run: the tracked run.
         cost: the search's cost of the run (over the part covered if it stopped early).
+        interruption: the paper's Eq. 15 verdict (``ArrivalVerdict.to_dict``) at the first non-crossable
+            path-barrier intersection the run arrived at in the barrier's singular configuration, or
+            ``None``; an interrupted trial is rejected even if its run reached the end.
     """
 
     index: int
@@ -84,14 +88,15 @@ class Trial:
     origin: str
     run: TrackResult
     cost: float
+    interruption: dict | None = None
 
     @property
     def status(self) -> str:
-        return self.run.status.value
+        return "interrupted" if self.interruption else self.run.status.value
 
     @property
     def reached(self) -> bool:
-        return self.run.reached
+        return self.run.reached and self.interruption is None
 
     @property
     def t_stop(self) -> float:
@@ -105,7 +110,17 @@ class Trial:
         """The trial as written to ``report.json``."""
         return {"q0": self.q0.tolist(), "status": self.status, "t_stop": self.t_stop,
                 "fraction": self.fraction, "cost": self.cost, "origin": self.origin,
-                "event": self.run.event.to_dict() if self.run.event else None, "message": self.run.message}
+                "event": self.run.event.to_dict() if self.run.event else None, "message": self.run.message,
+                "interruption": self.interruption}
+
+
+def interruption(robot: Robot, run: TrackResult, intersections: Sequence[Intersection],
+                 eps: float = DEFAULT_EPS) -> dict | None:
+    """Eq. 15 for one run: the first intersection it arrives at in the singular configuration, or None."""
+    for verdict in check_intersections(run, intersections, eps):
+        if verdict.interrupted:
+            return verdict.to_dict(robot)
+    return None
 
 
 @dataclass
@@ -345,13 +360,14 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
 
 # -- refinement --------------------------------------------------------------------------------------
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float = DEFAULT_STEP,
-           z_correction: bool = True, evaluations: int = DEFAULT_REFINE_EVALUATIONS
-           ) -> tuple[Trial | None, Refinement]:
+           z_correction: bool = True, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+           intersections: Sequence[Intersection] = ()) -> tuple[Trial | None, Refinement]:
     """Nelder-Mead over the self-motion manifold at the first point, from a feasible trial.
 
     A point ``u`` of the null space of the task Jacobian at ``start.q0`` maps to the start found by
     :func:`inverse_kinematics` from ``start.q0 + N u``; its cost is that of its tracked run, or a penalty
-    above ``start.cost`` if the run does not reach the end. For a cost that depends on the start only,
+    above ``start.cost`` if the run does not reach the end or is interrupted at one of ``intersections``.
+    For a cost that depends on the start only,
     a start no cheaper than the best so far is not tracked (it cannot be chosen).
 
     Returns:
@@ -376,7 +392,7 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
                 return c
         summary.evaluations += 1
         run = track(robot, path, x, task=task, step=step, z_correction=z_correction)
-        if not run.reached:
+        if not run.reached or interruption(robot, run, intersections):
             return penalty_base + (1.0 - run.fraction)
         c = cost(run)
         if c < best[0]:
@@ -405,6 +421,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
            candidates: int = DEFAULT_CANDIDATES, seed: int = 0, extra_starts: Sequence[Sequence[float]] = (),
            jobs: int = 1, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
            step: float = DEFAULT_STEP, z_correction: bool = True,
+           intersections: Sequence[Intersection] | Callable[[], Sequence[Intersection]] = (),
            progress: Progress | None = None) -> SearchResult:
     """Find starts that track the whole path, and pick and refine the cheapest.
 
@@ -420,6 +437,10 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         jobs: worker processes for the trials.
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
         step: |h| of the tracker; ``z_correction``: as in :func:`track`.
+        intersections: path-barrier intersections (:func:`kinsmooth.barriers.path_intersections`) at
+            which the paper's Eq. 15 rejects a trial that arrives in the barrier's singular configuration;
+            or a function computing them, called once the candidates are found (so that bad input fails
+            before the costly barrier map).
         progress: called as ``progress(done, total, reached)`` while trials run.
 
     Raises:
@@ -435,16 +456,19 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     given = [_check_given(robot, task, path.t_start, s) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
     starts = sampled + given
+    if callable(intersections):
+        intersections = intersections()
     runs = run_trials(robot, path, starts, task, step=step, z_correction=z_correction, jobs=jobs,
                       progress=progress)
-    trials = [Trial(i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run, cost(run))
+    trials = [Trial(i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run, cost(run),
+                    interruption(robot, run, intersections))
               for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
     feasible = [tr for tr in trials if tr.reached]
     best = min(feasible, key=lambda tr: tr.cost) if feasible else None
     chosen, refinement = best, None
     if best is not None and refine_evaluations > 0:
         refined, refinement = refine(robot, path, task, cost, best, step=step, z_correction=z_correction,
-                                     evaluations=refine_evaluations)
+                                     evaluations=refine_evaluations, intersections=intersections)
         if refined is not None and refined.cost <= best.cost:
             refined.index = len(trials)
             chosen = refined

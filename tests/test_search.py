@@ -11,6 +11,7 @@ import yourdfpy
 from scipy.optimize import minimize
 
 from kinsmooth import Path, Robot, TrackStatus
+from kinsmooth.barriers import barrier_map, path_intersections
 from kinsmooth.cli import main
 from kinsmooth.costs import make_cost
 from kinsmooth.search import UnreachableStart, refine, run_trials, sample_starts, search
@@ -231,8 +232,8 @@ def test_cli_search_on_the_paper_example(tmp_path, capsys):
 
 
 def test_cli_classifies_an_extra_start(capsys):
-    code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--candidates", "2",
-                 "--refine-evaluations", "0", "--also-try", ",".join(map(str, TABLE1_START))])
+    code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--candidates", "2", "--barrier-check",
+                 "off", "--refine-evaluations", "0", "--also-try", ",".join(map(str, TABLE1_START))])
     row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  2 given")]
     assert code in (0, 1) and len(row) == 1
     assert "joint_limit" in row[0] and "t = 3.1430, joint2" in row[0]
@@ -287,3 +288,19 @@ def test_cli_rejects_an_unreachable_first_point(tmp_path, capsys):
     assert main(["--urdf", str(PLANAR), "--path", str(far)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "(8, 0)" in err[0] and "reaches at most about 7 m" in err[0]
+
+
+def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar, paper_path):
+    """A start tracked backwards from q_s at C (see tests/test_barriers.py) is rejected by Eq. 15."""
+    task = make_task(planar, paper_path)
+    intersections = path_intersections(task, barrier_map(task))
+    arriving, table2 = [0.87731, 0.70618, -0.88921], [0.8516, 0.2157, 0.8078]
+    result = search(planar, paper_path, task=task, candidates=2, refine_evaluations=0,
+                    extra_starts=[arriving, table2], intersections=intersections)
+    rejected, accepted = result.trials[-2], result.trials[-1]
+    assert rejected.status == "interrupted" and not rejected.reached
+    assert rejected.interruption["barrier"] == "q2 = pi/3, q3 = -pi/3"
+    assert rejected.interruption["t"] == pytest.approx(3.1225, abs=1e-4)
+    assert rejected.interruption["distance2"] < 1e-3
+    assert accepted.interruption is None and accepted.status == "joint_limit"
+    assert rejected.to_dict()["interruption"]["interrupted"] is True
