@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 
 import numpy as np
 from scipy.linalg.lapack import dgetrf as _getrf
@@ -17,6 +18,8 @@ NEWTON_TOL = 1e-10
 NEWTON_MAXITER = 10
 #: A correction growing by more than this factor between iterations means Newton diverges.
 NEWTON_DIVERGENCE = 2.0
+#: Weights of the last 1, 2 or 3 increments (latest first) extrapolating the next one (a polynomial).
+_EXTRAPOLATION = {1: np.array([1.0]), 2: np.array([2.0, -1.0]), 3: np.array([3.0, -3.0, 1.0])}
 #: Steps whose sizes differ by less than this fraction count as equal (for the predictor).
 SAME_STEP = 1e-9
 #: Steps closer than this fraction of |h| to ``t_bound`` land on it exactly.
@@ -107,7 +110,10 @@ class LobattoIIIA:
         self.status, self.message = StepStatus.RUNNING, ""
         self.stage_z: np.ndarray | None = None
         self.t, self.y = self.t0, np.asarray(y0, dtype=float).copy()
-        self._last_dy = self._prev_dy = self._last_dZ = self._prev_dZ = None
+        # increments of y and of the last stage Z over the last steps of equal size, latest first
+        self._dy_history = np.zeros((len(_EXTRAPOLATION), problem.n_v))
+        self._dZ_history = np.zeros((len(_EXTRAPOLATION), problem.n_z))
+        self._n_increments = 0
         self._last_h = 0.0
         self._step_start: tuple[float, np.ndarray, np.ndarray] | None = None
         self._linearize()
@@ -116,7 +122,7 @@ class LobattoIIIA:
         self.z = np.asarray(z0, dtype=float).copy()
         self.f, g = problem.evaluate(self.t, self.y, self.z)
         self.nfev += 1
-        self.residual = float(np.linalg.norm(g))
+        self.residual = math.sqrt(g @ g)
         if self.t == self.t_bound:
             self.status = StepStatus.FINISHED
 
@@ -144,13 +150,13 @@ class LobattoIIIA:
 
     def consistent_z(self, t: float, y: np.ndarray) -> np.ndarray:
         """The ``z`` that satisfies the hidden constraint ``g_y f + g_t = 0`` at ``(t, y)``."""
-        saved = self.t, self.y, self._f_z, self._g_y, self._S_inv
+        saved = self.t, self.y, self._f_z, self._g_y, self._S_inv, self._singular
         self.t, self.y = t, y
         try:
             self._linearize()
             return self._consistent_z(np.zeros(self.problem.n_z))
         finally:
-            self.t, self.y, self._f_z, self._g_y, self._S_inv = saved
+            self.t, self.y, self._f_z, self._g_y, self._S_inv, self._singular = saved
 
     # -- internals ---------------------------------------------------------------------------------
     def _linearize(self) -> None:
@@ -159,21 +165,22 @@ class LobattoIIIA:
         self.njev += 1
         lu, piv, info = _getrf(g_y @ f_z)
         self._S_inv = _getri(lu, piv)[0] if info == 0 else np.full((len(g_y), len(g_y)), np.nan)
+        self._singular = info != 0 or not np.isfinite(self._S_inv).all()
         self.nlu += 1
         self._f_z, self._g_y = f_z, g_y
 
     def _consistent_z(self, z: np.ndarray) -> np.ndarray:
         gt = self.problem.g_t(self.t, self.y)
-        for _ in range(1 if self.problem.linear_in_z else self.newton_maxiter):
+        for _ in range(self.newton_maxiter):
             f, _ = self.problem.evaluate(self.t, self.y, z)
             dz = self._S_inv @ (self._g_y @ f + gt)
             z = z - dz
-            if abs(dz).max() <= self.newton_tol:
+            if self.problem.linear_in_z or abs(dz).max() <= self.newton_tol:
                 break
         return z
 
     def _step_impl(self) -> tuple[bool, str]:
-        if not np.isfinite(self._S_inv).all():
+        if self._singular:
             return False, f"g_y f_z is singular at t = {self.t:.6g}"
         problem, y, c = self.problem, self.y, self._c
         t_new = self.t0 + (self.n_steps + 1) * self.h
@@ -181,17 +188,15 @@ class LobattoIIIA:
             t_new = self.t_bound
         h = t_new - self.t
         ts = self.t + c * h
-        # Predictors: y's increment and the last stage Z of the previous steps extrapolated (quadratically
-        # when two steps of this size precede), or an Euler step with Z = z at the start.
-        if self._last_dy is None:
+        # Predictors: y's increments and the last stage Z of the previous steps of this size extrapolated by
+        # a polynomial through them (up to cubic), or an Euler step with Z = z at the start.
+        k = self._n_increments
+        if k == 0:
             dY, Z = c[:, None] * (h * self.f), np.tile(self.z, (len(c), 1))
-        elif self._prev_dy is not None and abs(h - self._last_h) <= SAME_STEP * abs(h):
-            dY = c[:, None] * (2 * self._last_dy - self._prev_dy)
-            Z = self.stage_z + c[:, None] * (2 * self._last_dZ - self._prev_dZ)
         else:
-            ratio = h / self._last_h
-            dY = c[:, None] * (ratio * self._last_dy)
-            Z = self.stage_z + c[:, None] * (ratio * self._last_dZ)
+            w, ratio = _EXTRAPOLATION[k], h / self._last_h
+            dY = c[:, None] * (ratio * (w @ self._dy_history[:k]))
+            Z = self.stage_z + c[:, None] * (ratio * (w @ self._dZ_history[:k]))
         F, G = np.empty_like(dY), np.empty_like(Z)
         hf1 = (h * self._a1)[:, None] * self.f
         S_inv_T, g_y_T, f_z_T, At = self._S_inv.T, self._g_y.T, self._f_z.T, self._At
@@ -227,10 +232,14 @@ class LobattoIIIA:
         z_new = self._consistent_z(self.stage_z) if self.z_correction else self.stage_z
         self.f, g = problem.evaluate(t_new, self.y, z_new)
         self.nfev += 1
-        if abs(h - self._last_h) <= SAME_STEP * abs(h):
-            self._prev_dy, self._prev_dZ = self._last_dy, self._last_dZ
-        self._last_dy, self._last_dZ, self._last_h = dY[-1].copy(), dZ_s, h
+        if abs(h - self._last_h) > SAME_STEP * abs(h):
+            self._n_increments = 0
+        self._dy_history[1:] = self._dy_history[:-1]
+        self._dZ_history[1:] = self._dZ_history[:-1]
+        self._dy_history[0], self._dZ_history[0] = dY[-1], dZ_s
+        self._n_increments = min(self._n_increments + 1, len(_EXTRAPOLATION))
+        self._last_h = h
         self.z = z_new
-        self.residual = float(np.linalg.norm(g))
+        self.residual = math.sqrt(g @ g)
         self.n_steps += 1
         return True, ""
