@@ -1,0 +1,356 @@
+"""Watch a tracked run: a live MeshCat replay on 127.0.0.1, or one self-contained HTML file.
+
+Both show the same scene: the robot's visual meshes, the desired path (grey line), the achieved
+end-effector trace (green), the end-effector traces of failed trials (one colour each, stopping where they
+stopped), the barrier events (red spheres, a trial's stop in its own colour) and path-barrier intersections
+(yellow spheres). The chosen run is a MeshCat animation: play, pause and scrub in the viewer's
+"Animations" controls.
+
+:func:`replay` serves the scene live (the MeshCat server runs in a thread of this process);
+:func:`to_html` writes it into one HTML file with the viewer's JavaScript inlined from the installed
+``meshcat`` package, so it opens with no server and no network.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import contextlib
+import io
+import json
+import os
+import tempfile
+import threading
+import webbrowser
+from collections.abc import Sequence
+from pathlib import Path as FilePath
+
+import meshcat
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+import umsgpack
+from meshcat.animation import Animation
+from pinocchio.visualize import MeshcatVisualizer
+from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+
+from .errors import InputError
+from .path import Path
+from .robot import Robot
+from .tracker import TrackResult
+
+#: Animation frame rate [1/s] and largest number of frames of an animation.
+FPS, MAX_FRAMES = 30, 300
+#: Node of the robot's meshes in the MeshCat scene tree.
+ROBOT_NODE = "robot"
+#: Colours (0xRRGGBB) of the scene.
+PATH_COLOR, TRACE_COLOR, EVENT_COLOR, INTERSECTION_COLOR = 0x555555, 0x1E9E3A, 0xD62728, 0xE6C619
+TRIAL_COLORS = (0x1F77B4, 0xFF7F0E, 0x9467BD, 0x8C564B, 0xE377C2, 0x17BECF, 0xBCBD22)
+
+
+class ReplayError(InputError):
+    """The run cannot be replayed (e.g. the robot has no URDF file to read its meshes from)."""
+
+
+class _Recorder:
+    """A MeshCat window stand-in that keeps the commands it is sent, msgpack-encoded, in order."""
+
+    def __init__(self):
+        self.commands: list[bytes] = []
+
+    def send(self, command) -> None:
+        self.commands.append(umsgpack.packb(command.lower()))
+
+
+# -- the scene ---------------------------------------------------------------------------------------
+def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
+    """The robot's model and visual geometry, reduced like ``robot.model`` (same locked joints)."""
+    if robot.source is None:
+        raise ReplayError(f"robot {robot.name!r} was not loaded from a URDF file; its meshes are unknown")
+    dirs = list(robot.package_dirs) + _example_robot_data_dirs()
+    full = pin.buildModelFromUrdf(robot.source)
+    geom = pin.buildGeomFromUrdf(full, robot.source, pin.GeometryType.VISUAL, package_dirs=dirs)
+    locked = [full.getJointId(n) for n in full.names[1:] if not robot.model.existJointName(n)]
+    if locked:
+        full, geom = pin.buildReducedModel(full, geom, locked, pin.neutral(full))
+    return full, geom
+
+
+def _example_robot_data_dirs() -> list[str]:
+    """The folder where ``package://example-robot-data/...`` mesh paths resolve, if installed."""
+    from importlib import metadata
+    try:
+        share = metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+    except metadata.PackageNotFoundError:
+        return []
+    return [str(share)] if FilePath(str(share)).is_dir() else []
+
+
+def _positions(robot: Robot, qs: np.ndarray) -> np.ndarray:
+    """End-effector positions [m] (rows) of configurations ``qs``."""
+    return np.array([robot.placement(q).translation.copy() for q in qs]).reshape(-1, 3)
+
+
+def _desired_points(robot: Robot, result: TrackResult, path: Path | None) -> np.ndarray:
+    """Points [m] of the desired path: the whole ``path`` if given, else the run's targets.
+
+    Components the task does not hold (``z`` of a planar task) are taken from the start's end-effector.
+    """
+    home = robot.placement(result.q[0]).translation
+    if path is not None:
+        t = np.linspace(path.t_start, path.t_end, 400)
+        values, names = np.atleast_2d(path.value(t)), path.columns
+    else:
+        values, names = result.target, result.components
+    pts = np.tile(home, (len(values), 1))
+    for axis, name in enumerate("xyz"):
+        if name in names:
+            pts[:, axis] = values[:, list(names).index(name)]
+    return pts
+
+
+def _curve(vis: meshcat.Visualizer, points: np.ndarray, color: int, size: float) -> None:
+    """A polyline as a line and dots of ``size`` [m], visible at any zoom (WebGL lines are 1 px)."""
+    points = np.ascontiguousarray(points.T, dtype=np.float32)
+    vis["line"].set_object(mg.Line(mg.PointsGeometry(points), mg.LineBasicMaterial(color=color)))
+    rgb = np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], dtype=np.float32) / 255
+    colors = np.repeat(rgb[:, None], points.shape[1], axis=1)  # meshcat's points use vertex colours
+    vis["dots"].set_object(mg.Points(mg.PointsGeometry(points, colors), mg.PointsMaterial(size=size)))
+
+
+def _sphere(vis: meshcat.Visualizer, point: np.ndarray, radius: float, color: int) -> None:
+    vis.set_object(mg.Sphere(radius), mg.MeshLambertMaterial(color=color))
+    vis.set_transform(pin.SE3(np.eye(3), np.asarray(point, dtype=float)).homogeneous)
+
+
+def _events(result: TrackResult) -> list:
+    """The run's barrier events (issue 4 may add ``result.events``; else the stop ``result.event``)."""
+    events = getattr(result, "events", None)
+    if events is None:
+        events = [result.event] if result.event is not None else []
+    return [e for e in events if e is not None]
+
+
+def _event_point(robot: Robot, event) -> np.ndarray:
+    """End-effector position [m] at an event's joint coordinates."""
+    return robot.placement(robot.to_q(event.q)).translation.copy()
+
+
+def _fractions(result: TrackResult) -> np.ndarray:
+    return (result.t - result.t_start) / (result.t_end_path - result.t_start)
+
+
+def _frame_rows(result: TrackResult, fractions: np.ndarray) -> np.ndarray:
+    """Row of ``result`` shown at each path fraction (held at its last row once it stopped)."""
+    return np.clip(np.searchsorted(_fractions(result), fractions, side="right") - 1, 0, len(result.t) - 1)
+
+
+def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
+                trials: Sequence[TrackResult] = (), path: Path | None = None,
+                intersections: Sequence[Sequence[float]] = ()) -> None:
+    """Draw the run into a MeshCat visualizer (live or recording) and set its animation.
+
+    Args:
+        vis: the visualizer.
+        robot: the arm that ran.
+        result: the chosen run, animated.
+        trials: further runs (e.g. failed trials), drawn as end-effector traces in their own colours.
+        path: the desired path, drawn whole; ``None`` draws the run's targets only.
+        intersections: path-barrier intersection points [m] (x, y[, z]).
+    """
+    model, geom = _visual_model(robot)
+    viz = MeshcatVisualizer(model, None, geom)
+    viz.initViewer(viewer=vis)
+    viz.loadViewerModel(rootNodeName=ROBOT_NODE)
+    desired = _desired_points(robot, result, path)
+    trace = _positions(robot, result.q)
+    every = np.vstack([desired, trace, np.zeros((1, 3))])
+    size = float(np.max(np.ptp(every, axis=0))) or 1.0
+    radius = 0.012 * size
+    _curve(vis["path/desired"], desired, PATH_COLOR, radius)
+    _curve(vis["path/achieved"], trace, TRACE_COLOR, 0.7 * radius)
+    for i, e in enumerate(_events(result)):
+        _sphere(vis[f"events/run/{i}"], _event_point(robot, e), 1.5 * radius, EVENT_COLOR)
+    for i, point in enumerate(intersections):
+        p = np.zeros(3)
+        p[:len(point)] = point
+        _sphere(vis[f"events/intersection/{i}"], p, 1.2 * radius, INTERSECTION_COLOR)
+    for k, trial in enumerate(trials):
+        color = TRIAL_COLORS[k % len(TRIAL_COLORS)]
+        _curve(vis[f"trials/{k}/trace"], _positions(robot, trial.q), color, 0.7 * radius)
+        for i, e in enumerate(_events(trial)):
+            _sphere(vis[f"trials/{k}/event/{i}"], _event_point(robot, e), 1.5 * radius, color)
+        _sphere(vis[f"trials/{k}/tip"], _positions(robot, trial.q[:1])[0], radius, color)
+    _set_camera(vis, every)
+    _animate(vis, robot, model, geom, result, trials)
+
+
+def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
+    """Look at the robot's base (the viewer's orbit centre) from the front-right and above."""
+    reach = float(np.max(np.linalg.norm(points, axis=1))) or 1.0
+    eye = reach * np.array([0.5, -1.3, 1.5])
+    # The camera node is y-up (three.js): world (x, y, z) is (x, z, -y) there.
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [eye[0], eye[2], -eye[1]])
+
+
+def _animate(vis: meshcat.Visualizer, robot: Robot, model: pin.Model, geom: pin.GeometryModel,
+             result: TrackResult, trials: Sequence[TrackResult]) -> None:
+    """The chosen run moves the meshes; each trial moves its tip sphere along its trace."""
+    last = max([_fractions(r)[-1] for r in (result, *trials)])
+    fractions = np.linspace(0.0, last, min(MAX_FRAMES, len(result.t)))
+    data, gdata = model.createData(), geom.createData()
+    anim = Animation(default_framerate=FPS)
+    rows = _frame_rows(result, fractions)
+    trial_rows = [_frame_rows(trial, fractions) for trial in trials]
+    for f in range(len(fractions)):
+        frame = anim.at_frame(vis, f)
+        pin.forwardKinematics(model, data, result.q[rows[f]])
+        pin.updateGeometryPlacements(model, data, geom, gdata)
+        for obj, placement in zip(geom.geometryObjects, gdata.oMg, strict=True):
+            T = applyScalingOnHomegeneousTransform(placement.homogeneous, obj.meshScale)
+            frame[f"{ROBOT_NODE}/visuals/{obj.name}"].set_transform(T)
+        for k, trial in enumerate(trials):
+            tip = _positions(robot, trial.q[trial_rows[k][f]:trial_rows[k][f] + 1])[0]
+            frame[f"trials/{k}/tip"].set_transform(pin.SE3(np.eye(3), tip).homogeneous)
+    vis.set_animation(anim, play=True, repetitions=1)
+
+
+# -- offline: one HTML file --------------------------------------------------------------------------
+_HTML = """<!DOCTYPE html>
+<html>
+<head><meta charset="utf-8"><title>{title}</title>
+<style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<script>
+{viewer_js}
+</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+(function () {{
+  var commands = {commands};
+  for (var i = 0; i < commands.length; i++) {{
+    var bytes = atob(commands[i]), buffer = new Uint8Array(bytes.length);
+    for (var j = 0; j < bytes.length; j++) buffer[j] = bytes.charCodeAt(j);
+    viewer.handle_command_bytearray(buffer);
+  }}
+}})();
+</script>
+</body>
+</html>
+"""
+
+
+def viewer_javascript() -> str:
+    """The MeshCat viewer's JavaScript bundle from the installed ``meshcat`` package."""
+    return (FilePath(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
+
+
+def html(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), path: Path | None = None,
+         intersections: Sequence[Sequence[float]] = ()) -> str:
+    """The self-contained HTML text of the replay (see :func:`to_html`)."""
+    recorder = _Recorder()
+    build_scene(meshcat.Visualizer(window=recorder), robot, result, trials, path, intersections)
+    commands = json.dumps([base64.b64encode(c).decode("ascii") for c in recorder.commands])
+    title = f"kinsmooth replay: {robot.name}, {result.status.value}"
+    # "</" cannot occur in base64; the bundle is inlined as the meshcat server does.
+    return _HTML.format(title=title, viewer_js=viewer_javascript(), commands=commands)
+
+
+def to_html(robot: Robot, result: TrackResult, file: str | os.PathLike, trials: Sequence[TrackResult] = (),
+            path: Path | None = None, intersections: Sequence[Sequence[float]] = ()) -> FilePath:
+    """Write the replay into one HTML file that opens with no server and no network.
+
+    The file is written to a temporary name in the same folder, then renamed into place.
+
+    Returns:
+        The file written.
+    """
+    file = FilePath(file)
+    text = html(robot, result, trials, path, intersections)
+    file.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
+    try:
+        os.fchmod(fd, 0o644)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, file)
+    except BaseException:
+        FilePath(tmp).unlink(missing_ok=True)
+        raise
+    return file
+
+
+# -- live: a MeshCat server on 127.0.0.1 -------------------------------------------------------------
+class LiveReplay:
+    """A MeshCat server on 127.0.0.1, run in a background thread of this process.
+
+    Args:
+        port: HTTP port of the viewer; ``None`` takes the first free port from 7000.
+
+    Attributes:
+        url: the viewer's address (``http://127.0.0.1:PORT/static/``).
+        visualizer: a ``meshcat.Visualizer`` connected to the server.
+    """
+
+    def __init__(self, port: int | None = None):
+        from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+        started, failure = threading.Event(), []
+
+        def serve():
+            asyncio.set_event_loop(asyncio.new_event_loop())
+            try:
+                self._bridge = ZMQWebSocketBridge(host="127.0.0.1", port=port)
+            except Exception as exc:  # reported in the caller's thread below
+                failure.append(exc)
+                started.set()
+                return
+            started.set()
+            self._bridge.run()
+            self._bridge.zmq_stream.close(linger=0)
+            self._bridge.ioloop.close(all_fds=True)  # the HTTP listening socket and the websockets
+
+        self._thread = threading.Thread(target=serve, name="kinsmooth-meshcat", daemon=True)
+        self._thread.start()
+        started.wait()
+        if failure:
+            raise ReplayError(f"cannot start the MeshCat server on 127.0.0.1 port {port}: {failure[0]}")
+        self.url = self._bridge.web_url
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL; the caller decides
+            window = meshcat.visualizer.ViewerWindow(zmq_url=self._bridge.zmq_url, start_server=False,
+                                                     server_args=[])
+        self.visualizer = meshcat.Visualizer(window=window)
+
+    def close(self) -> None:
+        """Stop the server and free its ports."""
+        self.visualizer.window.zmq_socket.close(linger=0)
+        loop = self._bridge.ioloop
+        loop.add_callback(loop.stop)
+        self._thread.join(timeout=5)
+
+    def __enter__(self) -> LiveReplay:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def replay(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), path: Path | None = None,
+           intersections: Sequence[Sequence[float]] = (), port: int | None = None,
+           open_browser: bool = False) -> LiveReplay:
+    """Serve the replay live on 127.0.0.1; the caller keeps it alive and calls ``close()``.
+
+    Returns:
+        The running server; its ``url`` is the viewer's address.
+    """
+    live = LiveReplay(port)
+    try:
+        build_scene(live.visualizer, robot, result, trials, path, intersections)
+    except BaseException:
+        live.close()
+        raise
+    if open_browser:
+        webbrowser.open(live.url, new=2)
+    return live
