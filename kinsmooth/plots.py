@@ -1,0 +1,238 @@
+"""PNG plots of tracked runs (matplotlib, an optional extra: ``pip install 'kinsmooth[plots]'``).
+
+- :func:`joints_figure`: each joint against the path parameter, its limits as bands, the events marked;
+- :func:`monitors_figure`: the barrier monitors (``sigma_min``, limit margin) against the path parameter,
+  when the run carries them;
+- :func:`snapshots_figure`: for a planar arm, the arm drawn at several points of the path over the
+  workspace (path, barrier curves, events), in the manner of the paper's Figs. 4, 5 and 7.
+
+:func:`plot` writes them all into a folder. The x axis runs along the path from A to B, whichever way the
+path parameter goes.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import textwrap
+from collections.abc import Sequence
+from pathlib import Path as FilePath
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InputError
+from .path import Path
+from .robot import Robot
+from .tracker import TrackResult
+
+#: Monitor arrays a run may carry (one value per row), with their axis labels.
+MONITORS = {"sigma_min": "smallest singular value of the task Jacobian",
+            "limit_margin": "distance to the nearest joint limit [rad or m]"}
+#: Number of arm snapshots drawn along a run.
+SNAPSHOTS = 9
+RUN_COLOR, EVENT_COLOR, LIMIT_COLOR = "#1e9e3a", "#d62728", "#d62728"
+TRIAL_COLORS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
+
+
+class PlotsUnavailable(InputError):
+    """matplotlib is not installed."""
+
+
+def _pyplot():
+    """matplotlib's pyplot on the non-interactive Agg backend, or a one-line install hint."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise PlotsUnavailable("plots need matplotlib: pip install 'kinsmooth[plots]' "
+                               "(or pip install matplotlib)") from None
+    return plt
+
+
+def _events(result: TrackResult) -> list:
+    """The run's events (issue 4 may add ``result.events``; else the stop ``result.event``)."""
+    events = getattr(result, "events", None)
+    if events is None:
+        events = [result.event] if result.event is not None else []
+    return [e for e in events if e is not None]
+
+
+def _along_path(ax, result: TrackResult) -> None:
+    """Orient the x axis from A (path start) to B (path end) and label it."""
+    ax.set_xlim(result.t_start, result.t_end_path)
+    ax.set_xlabel(f"path parameter t (A = {result.t_start:g}, B = {result.t_end_path:g})")
+
+
+def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), title: str = ""):
+    """Each joint [rad or m] against the path parameter, limit bands shaded, events marked.
+
+    Returns:
+        A matplotlib figure, one axes per joint (top to bottom).
+    """
+    plt = _pyplot()
+    n = robot.nv
+    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7.5, 1.7 * n + 1.0), squeeze=False)
+    axes = axes[:, 0]
+    runs = [(result, RUN_COLOR, "run")] + [(t, TRIAL_COLORS[k % len(TRIAL_COLORS)], f"trial {k + 1}")
+                                           for k, t in enumerate(trials)]
+    for i, ax in enumerate(axes):
+        j = robot.joints[i]
+        for run, color, label in runs:
+            ax.plot(run.t, run.joints[:, i], color=color, lw=1.8 if run is result else 1.0, label=label)
+        values = np.concatenate([run.joints[:, i] for run, _, _ in runs])
+        if np.isfinite(j.lower):
+            span = max(j.upper - j.lower, 1e-9)
+            lo = min(values.min(), j.lower) - 0.15 * span
+            hi = max(values.max(), j.upper) + 0.15 * span
+            ax.axhspan(lo, j.lower, color=LIMIT_COLOR, alpha=0.12, lw=0)
+            ax.axhspan(j.upper, hi, color=LIMIT_COLOR, alpha=0.12, lw=0)
+            ax.axhline(j.lower, color=LIMIT_COLOR, lw=0.8, ls="--")
+            ax.axhline(j.upper, color=LIMIT_COLOR, lw=0.8, ls="--")
+            ax.set_ylim(lo, hi)
+        for run, color, _ in runs:
+            for e in _events(run):
+                ax.axvline(e.t, color=EVENT_COLOR if run is result else color, lw=0.8, ls=":")
+                if e.joint_index == i:
+                    ax.plot([e.t], [e.q[i]], "o", color=EVENT_COLOR, ms=6, zorder=5)
+                    ax.annotate(f"{e.kind.replace('_', ' ')}\nt = {e.t:.4f}", (e.t, e.q[i]),
+                                textcoords="offset points", xytext=(8, -18), fontsize=8, color=EVENT_COLOR)
+        ax.set_ylabel(f"q{i + 1} ({j.name})", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 100), fontsize=8)
+    if trials:
+        axes[0].legend(fontsize=7, loc="best")
+    _along_path(axes[-1], result)
+    fig.tight_layout()
+    return fig
+
+
+def _monitors(result: TrackResult) -> dict[str, np.ndarray]:
+    return {name: np.asarray(getattr(result, name)) for name in MONITORS
+            if getattr(result, name, None) is not None}
+
+
+def monitors_figure(result: TrackResult, title: str = ""):
+    """The barrier monitors against the path parameter, or ``None`` if the run carries none."""
+    monitors = _monitors(result)
+    if not monitors:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(monitors), 1, sharex=True, figsize=(7.5, 2.2 * len(monitors) + 0.8),
+                             squeeze=False)
+    for ax, (name, values) in zip(axes[:, 0], monitors.items(), strict=True):
+        values = values.reshape(len(result.t), -1)
+        ax.plot(result.t, values, color=RUN_COLOR)
+        for e in _events(result):
+            ax.axvline(e.t, color=EVENT_COLOR, lw=0.8, ls=":")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_ylabel(name, fontsize=8)
+        ax.set_title(MONITORS[name], fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(title or "barrier monitors", fontsize=9)
+    _along_path(axes[-1, 0], result)
+    fig.tight_layout()
+    return fig
+
+
+def is_planar(robot: Robot) -> bool:
+    """Whether every joint moves the arm in the world xy plane (revolute about z, prismatic in xy)."""
+    model, data = robot.model, robot.model.createData()
+    J = pin.computeJointJacobians(model, data, pin.neutral(model))
+    return bool(np.allclose(J[[2, 3, 4], :], 0.0, atol=1e-9))
+
+
+def arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """World positions [m] of the joint origins from the base to the end-effector frame (rows)."""
+    pin.framesForwardKinematics(robot.model, robot.data, q)
+    joints = [robot.data.oMi[j].translation for j in range(1, robot.model.njoints)]
+    return np.array([np.zeros(3), *joints, robot.data.oMf[robot.frame_id].translation])
+
+
+def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (),
+                     path: Path | None = None, barriers: Sequence[np.ndarray] = (),
+                     snapshots: int = SNAPSHOTS, title: str = ""):
+    """A planar arm drawn at ``snapshots`` points of the run, over the path and the barrier curves.
+
+    Args:
+        robot: a planar arm (see :func:`is_planar`).
+        result: the run; its stop event, if any, is drawn in red.
+        trials: further runs whose end-effector traces are drawn in their own colours.
+        path: the desired path, drawn whole from A to B; ``None`` draws the run's targets.
+        barriers: curves of the barrier map, each an array of (x, y) rows [m].
+        snapshots: how many configurations to draw.
+
+    Raises:
+        InputError: the arm is not planar.
+    """
+    if not is_planar(robot):
+        raise InputError(f"robot {robot.name!r} is not a planar arm; snapshots are drawn for planar arms")
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 7.0))
+    for k, curve in enumerate(barriers):
+        curve = np.asarray(curve, dtype=float)
+        ax.plot(curve[:, 0], curve[:, 1], color="k", lw=1.2, label="barrier" if k == 0 else None)
+    desired = path.value(np.linspace(path.t_start, path.t_end, 200)) if path is not None else result.target
+    ax.plot(desired[:, 0], desired[:, 1], color="#555555", lw=2.5, alpha=0.6, label="desired path")
+    ax.annotate("A", desired[0, :2], textcoords="offset points", xytext=(6, 4), fontsize=10)
+    ax.annotate("B", desired[-1, :2], textcoords="offset points", xytext=(6, -10), fontsize=10)
+    rows = np.unique(np.linspace(0, len(result.t) - 1, snapshots).round().astype(int))
+    shades = plt.get_cmap("Greens")(np.linspace(0.35, 0.95, len(rows)))
+    for row, shade in zip(rows, shades, strict=True):
+        pts = arm_points(robot, result.q[row])
+        ax.plot(pts[:, 0], pts[:, 1], "-o", color=shade, lw=2.0, ms=3.5)
+    ax.plot(result.achieved[:, 0], result.achieved[:, 1], color=RUN_COLOR, lw=1.0, label="achieved")
+    for k, trial in enumerate(trials):
+        color = TRIAL_COLORS[k % len(TRIAL_COLORS)]
+        ax.plot(trial.achieved[:, 0], trial.achieved[:, 1], color=color, lw=1.5, label=f"trial {k + 1}")
+    for e in _events(result):
+        pts = arm_points(robot, robot.to_q(e.q))
+        ax.plot(pts[:, 0], pts[:, 1], "-o", color=EVENT_COLOR, lw=2.0, ms=3.5,
+                label=f"{e.kind.replace('_', ' ')} at t = {e.t:.4f}")
+    ax.plot([0], [0], "ks", ms=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 90), fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def save(fig, file: str | os.PathLike) -> FilePath:
+    """Write a figure as PNG atomically (temporary file, then rename) and close it."""
+    plt = _pyplot()
+    file = FilePath(file)
+    file.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), 0o644)
+            fig.savefig(fh, format="png", dpi=110)
+        os.replace(tmp, file)
+    except BaseException:
+        FilePath(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return file
+
+
+def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),
+         path: Path | None = None, barriers: Sequence[np.ndarray] = ()) -> list[FilePath]:
+    """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms).
+
+    Returns:
+        The files written.
+    """
+    folder = FilePath(folder)
+    written = [save(joints_figure(robot, result, trials), folder / "joints.png")]
+    monitors = monitors_figure(result)
+    if monitors is not None:
+        written.append(save(monitors, folder / "monitors.png"))
+    if is_planar(robot):
+        snapshots = snapshots_figure(robot, result, trials, path, barriers)
+        written.append(save(snapshots, folder / "snapshots.png"))
+    return written
