@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -55,6 +56,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
+    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
+    p.add_argument("--replay", action="store_true",
+                   help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")
+    p.add_argument("--replay-trials", action="store_true",
+                   help="also show the failed trials of the start search in the replay and plots")
+    p.add_argument("--port", type=int, help="HTTP port of the live replay (default: first free from 7000)")
     return p
 
 
@@ -73,6 +81,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     if args.every < 1:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
+    if args.port is not None and not 0 < args.port < 65536:
+        raise OptionError(f"--port must be a TCP port number (1-65535), got {args.port}")
+    if args.plots:
+        from .plots import pyplot
+        pyplot()  # a missing matplotlib is reported before the run, not after
     robot = Robot.from_urdf(args.urdf, frame=args.frame)
     path = Path.from_csv(args.path)
     if args.start is None:
@@ -97,7 +110,34 @@ def _run(args: argparse.Namespace) -> int:
                                            "report.json": to_json(report)})
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
+    trials: list = []  # the failed trials of the start search, when it runs (--start absent)
+    _show(args, robot, path, result, trials if args.replay_trials else [])
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
+
+
+def _show(args: argparse.Namespace, robot: Robot, path: Path, result, trials: list) -> None:
+    """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
+    if args.plots:
+        from .plots import plot
+        written = plot(robot, result, args.plots, trials=trials, path=path)
+        if not args.quiet:
+            print("wrote " + ", ".join(str(w) for w in written))
+    if args.html:
+        from .replay import to_html
+        written = to_html(robot, result, args.html, trials=trials, path=path)
+        if not args.quiet:
+            print(f"wrote {written}")
+    if args.replay:
+        from .replay import replay
+        live = replay(robot, result, trials=trials, path=path, port=args.port)
+        print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            live.close()
 
 
 if __name__ == "__main__":

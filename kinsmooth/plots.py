@@ -39,7 +39,7 @@ class PlotsUnavailable(InputError):
     """matplotlib is not installed."""
 
 
-def _pyplot():
+def pyplot():
     """matplotlib's pyplot on the non-interactive Agg backend, or a one-line install hint."""
     try:
         import matplotlib
@@ -71,7 +71,7 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
     Returns:
         A matplotlib figure, one axes per joint (top to bottom).
     """
-    plt = _pyplot()
+    plt = pyplot()
     n = robot.nv
     fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7.5, 1.7 * n + 1.0), squeeze=False)
     axes = axes[:, 0]
@@ -118,7 +118,7 @@ def monitors_figure(result: TrackResult, title: str = ""):
     monitors = _monitors(result)
     if not monitors:
         return None
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(monitors), 1, sharex=True, figsize=(7.5, 2.2 * len(monitors) + 0.8),
                              squeeze=False)
     for ax, (name, values) in zip(axes[:, 0], monitors.items(), strict=True):
@@ -168,7 +168,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
     """
     if not is_planar(robot):
         raise InputError(f"robot {robot.name!r} is not a planar arm; snapshots are drawn for planar arms")
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 7.0))
     for k, curve in enumerate(barriers):
         curve = np.asarray(curve, dtype=float)
@@ -203,7 +203,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
 
 def save(fig, file: str | os.PathLike) -> FilePath:
     """Write a figure as PNG atomically (temporary file, then rename) and close it."""
-    plt = _pyplot()
+    plt = pyplot()
     file = FilePath(file)
     file.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
