@@ -1,0 +1,205 @@
+"""The MeshCat replay: the self-contained HTML in a real headless Chromium, and the live server over HTTP.
+
+Browser tests need Debian's Chromium (``apt-get install -y chromium``); without it they are skipped.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import urllib.error
+import urllib.request
+import xml.etree.ElementTree as ET
+from pathlib import Path as FilePath
+
+import numpy as np
+import pytest
+import yourdfpy
+
+from kinsmooth.path import Path
+from kinsmooth.replay import replay, to_html
+from kinsmooth.robot import Robot
+from kinsmooth.tracker import track
+
+ROOT = FilePath(__file__).resolve().parents[1]
+PLANAR = ROOT / "robots" / "planar3r.urdf"
+PAPER_PATH = ROOT / "paths" / "paper_line.csv"
+CHOSEN, TABLE1 = [0.7615, 0.5989, 0.2234], [0.8030, 0.7816, -0.5946]
+B = np.array([2.9, np.sqrt(3) * 2.9])  # the paper path's end point p(2.9)
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None,
+                                    reason="needs Debian's Chromium: apt-get install -y chromium")
+
+#: Appended to a copy of the page: reports the robot's visual nodes, the animation, and where the
+#: end-effector visual is (in the robot's world frame) once the animation is scrubbed to its end.
+PROBE = """<script>
+setTimeout(function () {
+  var root = viewer.scene_tree.find(["meshcat"]);
+  var visuals = viewer.scene_tree.find(["meshcat", "robot", "visuals"]);
+  var out = {visuals: Object.keys(visuals.children), meshes: 0,
+             actions: viewer.animator.actions.length, duration: viewer.animator.duration};
+  visuals.object.traverse(function (o) { if (o.isMesh) out.meshes++; });
+  viewer.animator.seek(viewer.animator.duration);
+  viewer.scene.updateMatrixWorld(true);
+  var tip = visuals.children[TIP].object;
+  var p = root.object.worldToLocal(tip.getWorldPosition(new viewer.scene.position.constructor()));
+  out.tip = [p.x, p.y, p.z];
+  var pre = document.createElement("pre"); pre.id = "kinsmooth-probe";
+  pre.textContent = JSON.stringify(out); document.body.appendChild(pre);
+}, 1500);
+</script>"""
+
+
+def _ur5() -> Robot:
+    share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+    urdf = FilePath(str(share)) / "example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+    return Robot.from_urdf(urdf, package_dirs=[str(share)])
+
+
+def _urdf_visuals(urdf: str) -> int:
+    """Number of <visual> elements of a URDF, read with the standard XML parser."""
+    return sum(1 for _ in ET.parse(urdf).getroot().iter("visual"))
+
+
+@pytest.fixture(scope="module")
+def paper():
+    robot, path = Robot.from_urdf(PLANAR), Path.from_csv(PAPER_PATH)
+    return robot, path, track(robot, path, CHOSEN), track(robot, path, TABLE1)
+
+
+@pytest.fixture(scope="module")
+def ur5_run(tmp_path_factory):
+    """A UR5 start, and a 16 cm straight line (CSV) from its end-effector position."""
+    robot = _ur5()
+    start = [0.3, -1.2, 1.5, -1.8, -1.57, 0.2]
+    p0 = robot.placement(robot.to_q(start)).translation
+    csv = tmp_path_factory.mktemp("ur5") / "line.csv"
+    t = np.linspace(0.0, 1.0, 11)
+    rows = p0 + np.outer(t, [0.0, 0.15, 0.05])
+    csv.write_text("t,x,y,z\n" + "".join(f"{a:g},{x:.9f},{y:.9f},{z:.9f}\n" for a, (x, y, z) in zip(t, rows,
+                                                                                                   strict=True)))
+    path = Path.from_csv(csv)
+    result = track(robot, path, start, step=0.01)
+    assert result.reached, result.message
+    return robot, path, result
+
+
+def _chromium(tmp_path: FilePath, *args: str) -> str:
+    """Run headless Chromium; once more if it hangs (headless virtual time rarely does); its stdout."""
+    def run() -> str:
+        profile = tmp_path / f"profile-{len(list(tmp_path.iterdir()))}"
+        cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync",
+               f"--user-data-dir={profile}", *args]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=30).stdout
+    try:
+        return run()
+    except subprocess.TimeoutExpired:
+        return run()
+
+
+def _probe(page: FilePath, tmp_path: FilePath, tip: str) -> dict:
+    text = page.read_text(encoding="utf-8")
+    probed = tmp_path / f"probed-{page.name}"
+    end = text.rindex("</body>")
+    probed.write_text(text[:end] + PROBE.replace("TIP", json.dumps(tip)) + text[end:], encoding="utf-8")
+    dom = _chromium(tmp_path, "--virtual-time-budget=4000", "--dump-dom", probed.as_uri())
+    match = re.search(r'<pre id="kinsmooth-probe">(.*?)</pre>', dom)
+    assert match, "the viewer did not come up (no probe output in the page)"
+    return json.loads(match.group(1))
+
+
+def _distinct_colours(png: FilePath) -> int:
+    image = pytest.importorskip("matplotlib.image").imread(png)
+    rgb = (image[..., :3] * 255).astype(np.uint8).reshape(-1, 3)
+    return len(np.unique(rgb, axis=0))
+
+
+def _check_page(page: FilePath, tmp_path: FilePath, urdf: str, tip: str, expected_tip: np.ndarray) -> dict:
+    text = page.read_text(encoding="utf-8")
+    assert not re.search(r"<(script|link|img)[^>]+(src|href)=", text), "the page must not load anything"
+    seen = _probe(page, tmp_path, tip)
+    assert len(seen["visuals"]) == _urdf_visuals(urdf)
+    assert seen["meshes"] >= len(seen["visuals"])
+    assert seen["actions"] >= len(seen["visuals"]) and seen["duration"] > 1.0
+    np.testing.assert_allclose(seen["tip"], expected_tip, atol=2e-3)
+    shot = tmp_path / f"{page.stem}.png"
+    _chromium(tmp_path, "--window-size=900,650", "--virtual-time-budget=3000", f"--screenshot={shot}",
+              page.as_uri())
+    assert shot.is_file()
+    assert _distinct_colours(shot) > 200, "the screenshot is blank"
+    return seen
+
+
+@needs_chromium
+def test_html_of_the_paper_example_in_chromium(paper, tmp_path):
+    robot, path, chosen, table1 = paper
+    page = to_html(robot, chosen, tmp_path / "paper.html", trials=[table1], path=path)
+    seen = _check_page(page, tmp_path, str(PLANAR), "ee_0", [*B, 0.0])
+    # 8 robot visuals + the trial's moving tip
+    assert seen["actions"] == len(seen["visuals"]) + 1
+
+
+@needs_chromium
+def test_html_of_a_ur5_line_in_chromium(ur5_run, tmp_path):
+    robot, path, result = ur5_run
+    page = to_html(robot, result, tmp_path / "ur5.html", path=path)
+    # where the wrist_3 mesh (no visual origin offset) must be at the end: FK by yourdfpy, not Pinocchio
+    urdf = yourdfpy.URDF.load(robot.source, load_meshes=False, load_collision_meshes=False)
+    urdf.update_cfg(result.joints[-1])
+    _check_page(page, tmp_path, robot.source, "wrist_3_link_0", urdf.get_transform("wrist_3_link")[:3, 3])
+
+
+def test_html_is_written_atomically(paper, tmp_path):
+    robot, path, chosen, _ = paper
+    page = to_html(robot, chosen, tmp_path / "sub" / "replay.html", path=path)
+    assert page.is_file() and [p.name for p in page.parent.iterdir()] == ["replay.html"]
+    assert "MeshCat.Viewer" in page.read_text(encoding="utf-8")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_live_server_serves_the_viewer_and_shuts_down(paper):
+    robot, path, chosen, table1 = paper
+    port = _free_port()
+    with replay(robot, chosen, trials=[table1], path=path, port=port) as live:
+        assert live.url == f"http://127.0.0.1:{port}/static/"
+        page = urllib.request.urlopen(live.url, timeout=5).read().decode()
+        assert "meshcat-pane" in page and "main.min.js" in page
+        assert len(urllib.request.urlopen(live.url + "main.min.js", timeout=5).read()) > 100_000
+        scene = live.visualizer.static_html()  # the scene as the server holds it
+        assert scene.count("handle_command_bytearray") >= _urdf_visuals(str(PLANAR))
+    with pytest.raises(urllib.error.URLError):
+        urllib.request.urlopen(live.url, timeout=2)
+
+
+def test_cli_replay_serves_until_ctrl_c():
+    port = _free_port()
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "kinsmooth.cli", "--urdf", str(PLANAR), "--path",
+                             str(PAPER_PATH), "--start", ",".join(map(str, CHOSEN)), "--quiet", "--replay",
+                             "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    try:
+        lines = [proc.stdout.readline(), proc.stdout.readline()]
+        assert lines[0].startswith("OK: ")
+        assert lines[1].strip() == f"replay at http://127.0.0.1:{port}/static/ (Ctrl-C to stop)"
+        assert b"meshcat-pane" in urllib.request.urlopen(f"http://127.0.0.1:{port}/static/", timeout=5).read()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=10) == 0
+        assert "Traceback" not in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
