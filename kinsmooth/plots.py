@@ -174,7 +174,8 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         curve = np.asarray(curve, dtype=float)
         ax.plot(curve[:, 0], curve[:, 1], color="k", lw=1.2, label="barrier" if k == 0 else None)
     desired = path.value(np.linspace(path.t_start, path.t_end, 200)) if path is not None else result.target
-    ax.plot(desired[:, 0], desired[:, 1], color="#555555", lw=2.5, alpha=0.6, label="desired path")
+    ax.plot(desired[:, 0], desired[:, 1], color="k", lw=1.3, ls=(0, (4, 2)), zorder=6, label="desired path")
+    ax.plot(desired[[0, -1], 0], desired[[0, -1], 1], "ko", ms=4, zorder=6)
     ax.annotate("A", desired[0, :2], textcoords="offset points", xytext=(6, 4), fontsize=10)
     ax.annotate("B", desired[-1, :2], textcoords="offset points", xytext=(6, -10), fontsize=10)
     rows = np.unique(np.linspace(0, len(result.t) - 1, snapshots).round().astype(int))
@@ -182,10 +183,12 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
     for row, shade in zip(rows, shades, strict=True):
         pts = arm_points(robot, result.q[row])
         ax.plot(pts[:, 0], pts[:, 1], "-o", color=shade, lw=2.0, ms=3.5)
-    ax.plot(result.achieved[:, 0], result.achieved[:, 1], color=RUN_COLOR, lw=1.0, label="achieved")
+    ax.plot(result.achieved[:, 0], result.achieved[:, 1], color=RUN_COLOR, lw=2.5, alpha=0.7, zorder=5,
+            label="achieved")
     for k, trial in enumerate(trials):
         color = TRIAL_COLORS[k % len(TRIAL_COLORS)]
-        ax.plot(trial.achieved[:, 0], trial.achieved[:, 1], color=color, lw=1.5, label=f"trial {k + 1}")
+        ax.plot(trial.achieved[:, 0], trial.achieved[:, 1], color=color, lw=2.0, zorder=5,
+                label=f"trial {k + 1}")
     for e in _events(result):
         pts = arm_points(robot, robot.to_q(e.q))
         ax.plot(pts[:, 0], pts[:, 1], "-o", color=EVENT_COLOR, lw=2.0, ms=3.5,

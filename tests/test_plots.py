@@ -69,7 +69,7 @@ def test_chosen_start_stays_inside_the_limits_from_a_to_b(paper):
 def test_snapshots_draw_the_arm_on_the_path(paper):
     robot, path, chosen, table1 = paper
     fig = plots.snapshots_figure(robot, chosen, trials=[table1], path=path)
-    arms = [line for line in fig.axes[0].lines if line.get_marker() == "o"]
+    arms = [line for line in fig.axes[0].lines if line.get_marker() == "o" and line.get_linestyle() == "-"]
     assert len(arms) == plots.SNAPSHOTS
     for arm in arms:
         x, y = arm.get_data()
