@@ -51,8 +51,8 @@ def pyplot():
     return plt
 
 
-def _events(result: TrackResult) -> list:
-    """The run's events (issue 4 may add ``result.events``; else the stop ``result.event``)."""
+def run_events(result: TrackResult) -> list:
+    """The run's barrier events: ``result.events`` if the run lists them, else its stop ``result.event``."""
     events = getattr(result, "events", None)
     if events is None:
         events = [result.event] if result.event is not None else []
@@ -92,7 +92,7 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
             ax.axhline(j.upper, color=LIMIT_COLOR, lw=0.8, ls="--")
             ax.set_ylim(lo, hi)
         for run, color, _ in runs:
-            for e in _events(run):
+            for e in run_events(run):
                 ax.axvline(e.t, color=EVENT_COLOR if run is result else color, lw=0.8, ls=":")
                 if e.joint_index == i:
                     ax.plot([e.t], [e.q[i]], "o", color=EVENT_COLOR, ms=6, zorder=5)
@@ -124,7 +124,7 @@ def monitors_figure(result: TrackResult, title: str = ""):
     for ax, (name, values) in zip(axes[:, 0], monitors.items(), strict=True):
         values = values.reshape(len(result.t), -1)
         ax.plot(result.t, values, color=RUN_COLOR)
-        for e in _events(result):
+        for e in run_events(result):
             ax.axvline(e.t, color=EVENT_COLOR, lw=0.8, ls=":")
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_ylabel(name, fontsize=8)
@@ -189,7 +189,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         color = TRIAL_COLORS[k % len(TRIAL_COLORS)]
         ax.plot(trial.achieved[:, 0], trial.achieved[:, 1], color=color, lw=2.0, zorder=5,
                 label=f"trial {k + 1}")
-    for e in _events(result):
+    for e in run_events(result):
         pts = arm_points(robot, robot.to_q(e.q))
         ax.plot(pts[:, 0], pts[:, 1], "-o", color=EVENT_COLOR, lw=2.0, ms=3.5,
                 label=f"{e.kind.replace('_', ' ')} at t = {e.t:.4f}")

@@ -21,6 +21,7 @@ import json
 import os
 import tempfile
 import threading
+import warnings
 import webbrowser
 from collections.abc import Sequence
 from pathlib import Path as FilePath
@@ -36,6 +37,8 @@ from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTran
 
 from .errors import InputError
 from .path import Path
+from .plots import TRIAL_COLORS as PLOT_TRIAL_COLORS
+from .plots import run_events
 from .robot import Robot
 from .tracker import TrackResult
 
@@ -45,7 +48,7 @@ FPS, MAX_FRAMES = 30, 300
 ROBOT_NODE = "robot"
 #: Colours (0xRRGGBB) of the scene.
 PATH_COLOR, TRACE_COLOR, EVENT_COLOR, INTERSECTION_COLOR = 0x555555, 0x1E9E3A, 0xD62728, 0xE6C619
-TRIAL_COLORS = (0x1F77B4, 0xFF7F0E, 0x9467BD, 0x8C564B, 0xE377C2, 0x17BECF, 0xBCBD22)
+TRIAL_COLORS = tuple(int(c[1:], 16) for c in PLOT_TRIAL_COLORS)  # as in the plots
 
 
 class ReplayError(InputError):
@@ -123,14 +126,6 @@ def _sphere(vis: meshcat.Visualizer, point: np.ndarray, radius: float, color: in
     vis.set_transform(pin.SE3(np.eye(3), np.asarray(point, dtype=float)).homogeneous)
 
 
-def _events(result: TrackResult) -> list:
-    """The run's barrier events (issue 4 may add ``result.events``; else the stop ``result.event``)."""
-    events = getattr(result, "events", None)
-    if events is None:
-        events = [result.event] if result.event is not None else []
-    return [e for e in events if e is not None]
-
-
 def _event_point(robot: Robot, event) -> np.ndarray:
     """End-effector position [m] at an event's joint coordinates."""
     return robot.placement(robot.to_q(event.q)).translation.copy()
@@ -169,7 +164,7 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
     radius = 0.012 * size
     _curve(vis["path/desired"], desired, PATH_COLOR, radius)
     _curve(vis["path/achieved"], trace, TRACE_COLOR, 0.7 * radius)
-    for i, e in enumerate(_events(result)):
+    for i, e in enumerate(run_events(result)):
         _sphere(vis[f"events/run/{i}"], _event_point(robot, e), 1.5 * radius, EVENT_COLOR)
     for i, point in enumerate(intersections):
         p = np.zeros(3)
@@ -178,7 +173,7 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
     for k, trial in enumerate(trials):
         color = TRIAL_COLORS[k % len(TRIAL_COLORS)]
         _curve(vis[f"trials/{k}/trace"], _positions(robot, trial.q), color, 0.7 * radius)
-        for i, e in enumerate(_events(trial)):
+        for i, e in enumerate(run_events(trial)):
             _sphere(vis[f"trials/{k}/event/{i}"], _event_point(robot, e), 1.5 * radius, color)
         _sphere(vis[f"trials/{k}/tip"], _positions(robot, trial.q[:1])[0], radius, color)
     _set_camera(vis, every)
@@ -295,7 +290,9 @@ class LiveReplay:
     """
 
     def __init__(self, port: int | None = None):
-        from meshcat.servers.zmqserver import ZMQWebSocketBridge
+        with warnings.catch_warnings():  # meshcat's server imports pyzmq's deprecated zmq.eventloop.ioloop
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
         started, failure = threading.Event(), []
 
