@@ -21,7 +21,6 @@ import json
 import os
 import tempfile
 import threading
-import warnings
 import webbrowser
 from collections.abc import Sequence
 from pathlib import Path as FilePath
@@ -290,9 +289,7 @@ class LiveReplay:
     """
 
     def __init__(self, port: int | None = None):
-        with warnings.catch_warnings():  # meshcat's server imports pyzmq's deprecated zmq.eventloop.ioloop
-            warnings.simplefilter("ignore", DeprecationWarning)
-            from meshcat.servers.zmqserver import ZMQWebSocketBridge
+        from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
         started, failure = threading.Event(), []
 
