@@ -76,6 +76,7 @@ class TrackResult:
         newton_iterations: per step (0 in row 0).
         event: why it stopped early, or ``None`` if it reached the end.
         t_start, t_end_path: the path's parameter range.
+        robot, path: the arm and the path of the run (for :meth:`replay`, :meth:`to_html`, :meth:`plot`).
     """
 
     status: TrackStatus
@@ -96,6 +97,8 @@ class TrackResult:
     t_start: float
     t_end_path: float
     counters: dict = field(default_factory=dict)
+    robot: Robot | None = field(default=None, repr=False, compare=False)
+    path: Path | None = field(default=None, repr=False, compare=False)
 
     @property
     def reached(self) -> bool:
@@ -121,6 +124,22 @@ class TrackResult:
     def max_residual(self) -> float:
         """Largest constraint residual after an accepted step (0 if no step was taken)."""
         return float(np.max(self.residual[1:])) if self.steps else 0.0
+
+    # -- views: kinsmooth.replay and kinsmooth.plots, imported when used ------------------------------
+    def replay(self, **kw):
+        """Serve a live MeshCat replay of this run; see :func:`kinsmooth.replay.replay`."""
+        from .replay import replay
+        return replay(self.robot, self, **{"path": self.path, **kw})
+
+    def to_html(self, file, **kw):
+        """Write a self-contained HTML replay of this run; see :func:`kinsmooth.replay.to_html`."""
+        from .replay import to_html
+        return to_html(self.robot, self, file, **{"path": self.path, **kw})
+
+    def plot(self, folder, **kw):
+        """Write the PNG plots of this run into ``folder``; see :func:`kinsmooth.plots.plot`."""
+        from .plots import plot
+        return plot(self.robot, self, folder, **{"path": self.path, **kw})
 
     def to_dict(self) -> dict:
         """The run summary written to ``report.json``."""
@@ -238,7 +257,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         stage_z=np.array(rows_Z), achieved=np.array([task.achieved(x) for x in q]),
         target=np.array([task.target(t)[0] for t in rows_t]), residual=np.array(rows_res),
         newton_iterations=np.array(rows_it), event=event, t_start=path.t_start, t_end_path=path.t_end,
-        counters={"nfev": solver.nfev, "njev": solver.njev, "nlu": solver.nlu})
+        counters={"nfev": solver.nfev, "njev": solver.njev, "nlu": solver.nlu}, robot=robot, path=path)
     result.message = describe(result, robot, solver.message)
     return result
 

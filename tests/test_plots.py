@@ -134,3 +134,11 @@ def test_missing_matplotlib_is_a_one_line_hint(monkeypatch, tmp_path, capsys):
     assert status == 2
     assert err.count("\n") == 1 and "matplotlib" in err and "Traceback" not in err
     assert not (tmp_path / "plots").exists()
+
+
+def test_result_api(paper, tmp_path):
+    _, _, chosen, table1 = paper
+    written = chosen.plot(tmp_path / "plots", trials=[table1])
+    assert [w.name for w in written] == ["joints.png", "snapshots.png"]
+    page = chosen.to_html(tmp_path / "replay.html", trials=[table1])
+    assert page.stat().st_size > 500_000  # the inlined viewer and the scene
