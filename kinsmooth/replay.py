@@ -71,7 +71,12 @@ def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
         raise ReplayError(f"robot {robot.name!r} was not loaded from a URDF file; its meshes are unknown")
     dirs = list(robot.package_dirs) + _example_robot_data_dirs()
     full = pin.buildModelFromUrdf(robot.source)
-    geom = pin.buildGeomFromUrdf(full, robot.source, pin.GeometryType.VISUAL, package_dirs=dirs)
+    try:
+        geom = pin.buildGeomFromUrdf(full, robot.source, pin.GeometryType.VISUAL, package_dirs=dirs)
+    except (RuntimeError, ValueError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ReplayError(f"{robot.source}: cannot load the visual meshes ({reason}); package:// paths "
+                          f"are looked up in: {', '.join(dirs) or 'no folder'}") from None
     locked = [full.getJointId(n) for n in full.names[1:] if not robot.model.existJointName(n)]
     if locked:
         full, geom = pin.buildReducedModel(full, geom, locked, pin.neutral(full))

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 import yourdfpy
 
+from kinsmooth.cli import main
 from kinsmooth.path import Path
 from kinsmooth.replay import replay, to_html
 from kinsmooth.robot import Robot
@@ -46,6 +47,10 @@ setTimeout(function () {
   var out = {visuals: Object.keys(visuals.children), meshes: 0,
              actions: viewer.animator.actions.length, duration: viewer.animator.duration};
   visuals.object.traverse(function (o) { if (o.isMesh) out.meshes++; });
+  ["events/run", "events/intersection", "trials/0/event"].forEach(function (name) {
+    var node = viewer.scene_tree.find(["meshcat"].concat(name.split("/")));
+    out[name] = Object.keys(node.children).length;
+  });
   viewer.animator.seek(viewer.animator.duration);
   viewer.scene.updateMatrixWorld(true);
   var tip = visuals.children[TIP].object;
@@ -92,17 +97,18 @@ def ur5_run(tmp_path_factory):
 
 
 def _chromium(tmp_path: FilePath, *args: str) -> str:
-    """Run headless Chromium; once more if it hangs (headless virtual time rarely does); its stdout."""
-    def run() -> str:
-        profile = tmp_path / f"profile-{len(list(tmp_path.iterdir()))}"
-        cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-               "--disable-background-networking", "--disable-component-update", "--disable-sync",
-               f"--user-data-dir={profile}", *args]
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=30).stdout
-    try:
-        return run()
-    except subprocess.TimeoutExpired:
-        return run()
+    """Run headless Chromium and return its stdout.
+
+    The output goes to a file, not a pipe: a helper process Chromium leaves behind may hold a pipe open.
+    """
+    n = len(list(tmp_path.iterdir()))
+    out = tmp_path / f"chromium-{n}.out"
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={tmp_path / f'profile-{n}'}", *args]
+    with out.open("w") as fh:
+        subprocess.run(cmd, stdout=fh, stderr=subprocess.DEVNULL, timeout=60, check=False)
+    return out.read_text()
 
 
 def _probe(page: FilePath, tmp_path: FilePath, tip: str) -> dict:
@@ -141,10 +147,11 @@ def _check_page(page: FilePath, tmp_path: FilePath, urdf: str, tip: str, expecte
 @needs_chromium
 def test_html_of_the_paper_example_in_chromium(paper, tmp_path):
     robot, path, chosen, table1 = paper
-    page = to_html(robot, chosen, tmp_path / "paper.html", trials=[table1], path=path)
+    c = (3.1225, 5.4083)  # the paper's intersection point C of the path with the non-crossable curve
+    page = to_html(robot, chosen, tmp_path / "paper.html", trials=[table1], path=path, intersections=[c])
     seen = _check_page(page, tmp_path, str(PLANAR), "ee_0", [*B, 0.0])
-    # 8 robot visuals + the trial's moving tip
-    assert seen["actions"] == len(seen["visuals"]) + 1
+    assert seen["actions"] == len(seen["visuals"]) + 1  # the robot's visuals and the trial's moving tip
+    assert (seen["events/run"], seen["events/intersection"], seen["trials/0/event"]) == (0, 1, 1)
 
 
 @needs_chromium
@@ -162,6 +169,17 @@ def test_html_is_written_atomically(paper, tmp_path):
     page = to_html(robot, chosen, tmp_path / "sub" / "replay.html", path=path)
     assert page.is_file() and [p.name for p in page.parent.iterdir()] == ["replay.html"]
     assert "MeshCat.Viewer" in page.read_text(encoding="utf-8")
+
+
+def test_missing_meshes_are_a_one_line_error(tmp_path, capsys):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(PLANAR.read_text().replace('<geometry><sphere radius="0.1"/></geometry>',
+                                               '<geometry><mesh filename="package://nowhere/tip.stl"/></geometry>'))
+    status = main(["--urdf", str(urdf), "--path", str(PAPER_PATH), "--start", ",".join(map(str, CHOSEN)),
+                   "--quiet", "--html", str(tmp_path / "replay.html")])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "cannot load the visual meshes" in err
+    assert not (tmp_path / "replay.html").exists()
 
 
 def _free_port() -> int:
