@@ -187,7 +187,7 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
 def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
     """Look at the robot's base (the viewer's orbit centre) from the front-right and above."""
     reach = float(np.max(np.linalg.norm(points, axis=1))) or 1.0
-    eye = reach * np.array([0.5, -1.3, 1.5])
+    eye = reach * np.array([0.4, -1.1, 1.25])
     # The camera node is y-up (three.js): world (x, y, z) is (x, z, -y) there.
     vis["/Cameras/default/rotated/<object>"].set_property("position", [eye[0], eye[2], -eye[1]])
 

@@ -22,6 +22,7 @@ from pathlib import Path as FilePath
 import numpy as np
 import pytest
 import yourdfpy
+import zmq
 
 from kinsmooth.cli import main
 from kinsmooth.path import Path
@@ -35,6 +36,9 @@ PAPER_PATH = ROOT / "paths" / "paper_line.csv"
 CHOSEN, TABLE1 = [0.7615, 0.5989, 0.2234], [0.8030, 0.7816, -0.5946]
 B = np.array([2.9, np.sqrt(3) * 2.9])  # the paper path's end point p(2.9)
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+#: Headless Chromium with no background traffic (the network is not needed and may be closed).
+HEADLESS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 needs_chromium = pytest.mark.skipif(CHROMIUM is None,
                                     reason="needs Debian's Chromium: apt-get install -y chromium")
 
@@ -60,6 +64,9 @@ setTimeout(function () {
   pre.textContent = JSON.stringify(out); document.body.appendChild(pre);
 }, 1500);
 </script>"""
+
+#: Appended to a copy of the page: the same scene without the robot, to see the robot's pixels.
+HIDE_ROBOT = '<script>viewer.set_property(["meshcat", "robot"], "visible", false);</script>'
 
 
 def _ur5() -> Robot:
@@ -103,29 +110,36 @@ def _chromium(tmp_path: FilePath, *args: str) -> str:
     """
     n = len(list(tmp_path.iterdir()))
     out = tmp_path / f"chromium-{n}.out"
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           f"--user-data-dir={tmp_path / f'profile-{n}'}", *args]
+    cmd = [CHROMIUM, *HEADLESS, f"--user-data-dir={tmp_path / f'profile-{n}'}", *args]
     with out.open("w") as fh:
         subprocess.run(cmd, stdout=fh, stderr=subprocess.DEVNULL, timeout=60, check=False)
     return out.read_text()
 
 
 def _probe(page: FilePath, tmp_path: FilePath, tip: str) -> dict:
-    text = page.read_text(encoding="utf-8")
-    probed = tmp_path / f"probed-{page.name}"
-    end = text.rindex("</body>")
-    probed.write_text(text[:end] + PROBE.replace("TIP", json.dumps(tip)) + text[end:], encoding="utf-8")
+    probed = _with_script(page, tmp_path, "probed", PROBE.replace("TIP", json.dumps(tip)))
     dom = _chromium(tmp_path, "--virtual-time-budget=4000", "--dump-dom", probed.as_uri())
     match = re.search(r'<pre id="kinsmooth-probe">(.*?)</pre>', dom)
     assert match, "the viewer did not come up (no probe output in the page)"
     return json.loads(match.group(1))
 
 
-def _distinct_colours(png: FilePath) -> int:
-    image = pytest.importorskip("matplotlib.image").imread(png)
-    rgb = (image[..., :3] * 255).astype(np.uint8).reshape(-1, 3)
-    return len(np.unique(rgb, axis=0))
+def _with_script(page: FilePath, tmp_path: FilePath, name: str, script: str) -> FilePath:
+    """A copy of the page with ``script`` appended to its body."""
+    text = page.read_text(encoding="utf-8")
+    end = text.rindex("</body>")
+    copy = tmp_path / f"{name}-{page.name}"
+    copy.write_text(text[:end] + script + text[end:], encoding="utf-8")
+    return copy
+
+
+def _screenshot(page: FilePath, tmp_path: FilePath) -> np.ndarray:
+    """RGB pixels [0-255] of the page rendered at 900 x 650 after 3 s of virtual time."""
+    shot = tmp_path / f"{page.stem}.png"
+    _chromium(tmp_path, "--window-size=900,650", "--virtual-time-budget=3000", f"--screenshot={shot}",
+              page.as_uri())
+    assert shot.is_file(), "Chromium wrote no screenshot"
+    return (pytest.importorskip("matplotlib.image").imread(shot)[..., :3] * 255).astype(np.uint8)
 
 
 def _check_page(page: FilePath, tmp_path: FilePath, urdf: str, tip: str, expected_tip: np.ndarray) -> dict:
@@ -136,11 +150,11 @@ def _check_page(page: FilePath, tmp_path: FilePath, urdf: str, tip: str, expecte
     assert seen["meshes"] >= len(seen["visuals"])
     assert seen["actions"] >= len(seen["visuals"]) and seen["duration"] > 1.0
     np.testing.assert_allclose(seen["tip"], expected_tip, atol=2e-3)
-    shot = tmp_path / f"{page.stem}.png"
-    _chromium(tmp_path, "--window-size=900,650", "--virtual-time-budget=3000", f"--screenshot={shot}",
-              page.as_uri())
-    assert shot.is_file()
-    assert _distinct_colours(shot) > 200, "the screenshot is blank"
+    shown = _screenshot(page, tmp_path)
+    assert len(np.unique(shown.reshape(-1, 3), axis=0)) > 200, "the screenshot is blank"
+    hidden = _screenshot(_with_script(page, tmp_path, "hidden", HIDE_ROBOT), tmp_path)
+    robot_pixels = np.count_nonzero(np.any(shown != hidden, axis=2))
+    assert robot_pixels > 0.001 * shown.shape[0] * shown.shape[1], "the robot is not in the screenshot"
     return seen
 
 
@@ -200,6 +214,22 @@ def test_live_server_serves_the_viewer_and_shuts_down(paper):
         assert scene.count("handle_command_bytearray") >= _urdf_visuals(str(PLANAR))
     with pytest.raises(urllib.error.URLError):
         urllib.request.urlopen(live.url, timeout=2)
+
+
+@needs_chromium
+def test_live_viewer_connects_from_chromium(paper, tmp_path):
+    robot, path, chosen, _ = paper
+    with replay(robot, chosen, path=path, port=_free_port()) as live:
+        window = live.visualizer.window
+        window.zmq_socket.setsockopt(zmq.RCVTIMEO, 30_000)
+        browser = subprocess.Popen([CHROMIUM, *HEADLESS, f"--user-data-dir={tmp_path / 'profile'}",
+                                    "--virtual-time-budget=3000", "--dump-dom", live.url],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            assert window.wait() == "ok"  # the server saw the page open its websocket
+        finally:
+            browser.kill()
+            browser.wait()
 
 
 def test_cli_replay_serves_until_ctrl_c():
