@@ -163,8 +163,8 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
     viz.loadViewerModel(rootNodeName=ROBOT_NODE)
     desired = _desired_points(robot, result, path)
     trace = _positions(robot, result.q)
-    every = np.vstack([desired, trace, np.zeros((1, 3))])
-    size = float(np.max(np.ptp(every, axis=0))) or 1.0
+    scene_points = np.vstack([desired, trace, np.zeros((1, 3))])
+    size = float(np.max(np.ptp(scene_points, axis=0))) or 1.0
     radius = 0.012 * size
     _curve(vis["path/desired"], desired, PATH_COLOR, radius)
     _curve(vis["path/achieved"], trace, TRACE_COLOR, 0.7 * radius)
@@ -180,7 +180,7 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
         for i, e in enumerate(run_events(trial)):
             _sphere(vis[f"trials/{k}/event/{i}"], _event_point(robot, e), 1.5 * radius, color)
         _sphere(vis[f"trials/{k}/tip"], _positions(robot, trial.q[:1])[0], radius, color)
-    _set_camera(vis, every)
+    _set_camera(vis, scene_points)
     _animate(vis, robot, model, geom, result, trials)
 
 

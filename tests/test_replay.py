@@ -251,3 +251,30 @@ def test_cli_replay_serves_until_ctrl_c():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def _scene_commands(page: FilePath) -> list[dict]:
+    """The MeshCat commands inlined in an HTML replay, decoded."""
+    import base64
+
+    import umsgpack
+    text = page.read_text(encoding="utf-8")
+    encoded = json.loads(re.search(r"var commands = (\[.*?\]);", text).group(1))
+    return [umsgpack.unpackb(base64.b64decode(c)) for c in encoded]
+
+
+def test_html_of_a_reduced_model_keeps_every_mesh(tmp_path):
+    """A mid-chain end-effector frame locks the wrist joints; their links still show, at the locked pose."""
+    robot = _ur5()
+    arm = Robot.from_urdf(robot.source, frame="forearm_link", package_dirs=robot.package_dirs)
+    assert arm.nv == 3
+    start = [0.3, -1.2, 1.5]
+    p0 = arm.placement(arm.to_q(start)).translation
+    line = Path([0.0, 1.0], [p0, p0 + [0.0, 0.05, 0.0]], ("x", "y", "z"))
+    result = track(arm, line, start, step=0.02)
+    commands = _scene_commands(to_html(arm, result, tmp_path / "forearm.html"))
+    meshes = [c for c in commands if c["type"] == "set_object" and "/robot/visuals/" in c["path"]]
+    assert len(meshes) == _urdf_visuals(robot.source)
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    assert len(animation["animations"]) == len(meshes)
+    assert len(animation["animations"][0]["clip"]["tracks"][0]["keys"]) == len(result.t)
