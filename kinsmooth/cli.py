@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -25,7 +26,7 @@ from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, check_jobs, search
 from .search_report import ProgressBar, comparison_table, trials_table
 from .tasks import Task, make_task
-from .tracker import DEFAULT_STEP, track
+from .tracker import DEFAULT_STEP, TrackResult, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
 
@@ -65,6 +66,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
+    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
+    p.add_argument("--replay", action="store_true",
+                   help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")
+    p.add_argument("--replay-trials", action="store_true",
+                   help="also show the failed trials of the start search in the replay and plots")
+    p.add_argument("--port", type=int, help="HTTP port of the live replay (default: first free from 7000)")
     return p
 
 
@@ -110,6 +118,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     if args.every < 1:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
+    if args.port is not None and not 0 < args.port < 65536:
+        raise OptionError(f"--port must be a TCP port number (1-65535), got {args.port}")
+    if args.plots:
+        from .plots import pyplot
+        pyplot()  # a missing matplotlib is reported before the run, not after
     robot = Robot.from_urdf(args.urdf, frame=args.frame)
     path = Path.from_csv(args.path)
     if args.start is None:
@@ -133,6 +146,7 @@ def _run(args: argparse.Namespace) -> int:
                                            "report.json": to_json(report)})
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
+    _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
 
@@ -189,6 +203,8 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
                                            "report.json": to_json(report)})
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
+    failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
+    _show(args, robot, path, run, failed, result.intersections)
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
 
 
@@ -260,6 +276,32 @@ def _run_barriers(args: argparse.Namespace) -> int:
                                        "barriers.json": to_json(report)})
     print("wrote " + ", ".join(str(w) for w in written))
     return EXIT_OK
+
+
+def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResult,
+          trials: Sequence[TrackResult] = (), intersections: Sequence = ()) -> None:
+    """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
+    if args.plots:
+        from .plots import plot
+        written = plot(robot, result, args.plots, trials=trials, path=path)
+        if not args.quiet:
+            print("wrote " + ", ".join(str(w) for w in written))
+    if args.html:
+        from .replay import to_html
+        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections)
+        if not args.quiet:
+            print(f"wrote {written}")
+    if args.replay:
+        from .replay import replay
+        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port)
+        print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            live.close()
 
 
 if __name__ == "__main__":

@@ -157,6 +157,7 @@ class SearchResult:
             ``best``.
         refinement: what the refinement did (``None`` if it did not run).
         t0: path parameter of the first point; ``point``: the first point (task coordinates).
+        intersections: the path-barrier intersections Eq. 15 was applied at.
     """
 
     trials: list[Trial]
@@ -166,6 +167,7 @@ class SearchResult:
     refinement: Refinement | None
     t0: float
     point: np.ndarray
+    intersections: Sequence[Intersection] = ()
 
     @property
     def feasible(self) -> list[Trial]:
@@ -472,4 +474,5 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         if refined is not None and refined.cost <= best.cost:
             refined.index = len(trials)
             chosen = refined
-    return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0])
+    return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
+                        intersections)
