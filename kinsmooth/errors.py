@@ -34,10 +34,10 @@ class FrameNotFound(InputError):
         frames: the frames that do exist.
     """
 
-    def __init__(self, frame: str, frames: Sequence[str]):
+    def __init__(self, frame: str, frames: Sequence[str], reason: str = "not found"):
         self.frame = frame
         self.frames = list(frames)
-        super().__init__(f"frame '{frame}' not found; the model has: {', '.join(self.frames)}")
+        super().__init__(f"frame '{frame}' {reason}; the model has: {', '.join(self.frames)}")
 
 
 class StartConfigurationError(InputError):

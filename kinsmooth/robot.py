@@ -70,11 +70,14 @@ class Robot:
         frame = frame or _default_frame(model)
         if not model.existFrame(frame):
             raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"])
-        model = _reduce_to_chain(model, model.getFrameId(frame))
+        model = _reduce_to_chain(model, _frame_id(model, frame))
+        if model.nv == 0:
+            raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"],
+                                reason="is not moved by any joint")
         self.model = model
         self.data = model.createData()
         self.frame_name = frame
-        self.frame_id = model.getFrameId(frame)
+        self.frame_id = _frame_id(model, frame)
         self.joints = _joint_infos(model)
         self.nq, self.nv = model.nq, model.nv
         self._euclidean = model.nq == model.nv
@@ -104,10 +107,12 @@ class Robot:
             raise URDFError(f"{path}:{line}:{col}: malformed URDF (not well-formed XML)") from None
         if root.tag != "robot":
             raise URDFError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
-        for joint in root.iter("joint"):
-            if joint.find("mimic") is not None:
-                raise URDFError(f"{path}: joint '{joint.get('name')}' is a mimic joint; "
-                                "mimic joints are not supported")
+        mimic = {joint.get("name") for joint in root.iter("joint") if joint.find("mimic") is not None}
+        floating = [joint.get("name") for joint in root.iter("joint")
+                    if joint.get("type") in ("floating", "planar")]
+        if floating:
+            raise URDFError(f"{path}: joint '{floating[0]}' is a floating or planar joint; kinsmooth tracks "
+                            "fixed-base arms (revolute, continuous, prismatic and fixed joints)")
         try:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
@@ -115,8 +120,14 @@ class Robot:
             raise URDFError(f"{path}: malformed URDF: {reason}") from None
         if model.nv == 0:
             raise URDFError(f"{path}: the robot has no movable joint")
-        return cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
-                   package_dirs=package_dirs)
+        robot = cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
+                    package_dirs=package_dirs)
+        on_chain = mimic.intersection(robot.joint_names)
+        if on_chain:
+            raise URDFError(f"{path}: joint '{sorted(on_chain)[0]}' on the chain to frame "
+                            f"'{robot.frame_name}' is a mimic joint; mimic joints are not supported "
+                            "(mimic joints off the chain are locked)")
+        return robot
 
     # -- configurations ------------------------------------------------------------------------------
     def to_q(self, coordinates: Sequence[float]) -> np.ndarray:
@@ -221,6 +232,13 @@ def _joint_infos(model: pin.Model) -> list[JointInfo]:
     return infos
 
 
+def _frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``; a body frame wins when a joint frame has the same name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]
+
+
 def _default_frame(model: pin.Model) -> str:
     """The last body frame attached to the tip joint of the chain."""
     parents = set(model.parents[1:])
@@ -243,4 +261,8 @@ def _reduce_to_chain(model: pin.Model, frame_id: int) -> pin.Model:
     locked = [j for j in range(1, model.njoints) if j not in support]
     if not locked:
         return model
-    return pin.buildReducedModel(model, locked, pin.neutral(model))
+    try:
+        return pin.buildReducedModel(model, locked, pin.neutral(model))
+    except ValueError as exc:
+        raise URDFError(f"cannot lock the joints off the chain to frame '{model.frames[frame_id].name}': "
+                        f"{str(exc).strip()}") from None

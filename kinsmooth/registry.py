@@ -1,0 +1,90 @@
+"""Arms shipped by the ``example-robot-data`` package, by name, from ``robots/registry.json``.
+
+Each registry entry gives the URDF (relative to the package's ``robots`` folder), the default
+end-effector frame and a one-line description. ``package://example-robot-data/...`` mesh paths resolve
+from the package's ``share`` folder.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import cache
+from importlib.metadata import PackageNotFoundError, distribution
+from pathlib import Path as FilePath
+
+from .errors import URDFError
+from .robot import Robot
+
+#: The registry file shipped with kinsmooth.
+REGISTRY_FILE = FilePath(__file__).resolve().parent.parent / "robots" / "registry.json"
+
+
+@dataclass(frozen=True)
+class RobotEntry:
+    """One arm of the registry.
+
+    Attributes:
+        name: registry name (``ur5``, ``panda``, ...).
+        urdf: URDF path relative to example-robot-data's ``robots`` folder.
+        frame: default end-effector frame.
+        description: one line for listings.
+    """
+
+    name: str
+    urdf: str
+    frame: str
+    description: str
+
+
+@cache
+def registry() -> dict[str, RobotEntry]:
+    """The registry entries by name, in file order."""
+    raw = json.loads(REGISTRY_FILE.read_text())
+    return {name: RobotEntry(name, e["urdf"], e["frame"], e["description"]) for name, e in raw.items()}
+
+
+def share_dir() -> FilePath:
+    """example-robot-data's ``share`` folder (the root of its ``package://`` paths).
+
+    Raises:
+        URDFError: the package is not installed.
+    """
+    try:
+        dist = distribution("example-robot-data")
+    except PackageNotFoundError:
+        raise URDFError("robots by name need the example-robot-data package: "
+                        "pip install example-robot-data") from None
+    share = FilePath(str(dist.locate_file("cmeel.prefix/share")))
+    if not (share / "example-robot-data" / "robots").is_dir():
+        raise URDFError(f"example-robot-data is installed but has no robots folder under {share}")
+    return share
+
+
+def urdf_file(name: str) -> FilePath:
+    """Absolute URDF path of the registry arm ``name``.
+
+    Raises:
+        URDFError: unknown name (the message lists the known ones) or package missing.
+    """
+    return share_dir() / "example-robot-data" / "robots" / _entry(name).urdf
+
+
+def load_robot(name: str, frame: str | None = None) -> Robot:
+    """Load the registry arm ``name`` with its default frame, or ``frame`` if given.
+
+    Raises:
+        URDFError: unknown name (the message lists the known ones), package missing.
+        FrameNotFound: ``frame`` is not a frame of the arm.
+    """
+    entry = _entry(name)
+    robot = Robot.from_urdf(urdf_file(name), frame=frame or entry.frame, package_dirs=[str(share_dir())])
+    robot.name = name
+    return robot
+
+
+def _entry(name: str) -> RobotEntry:
+    entries = registry()
+    if name not in entries:
+        raise URDFError(f"unknown robot '{name}'; known robots: {', '.join(entries)}")
+    return entries[name]
