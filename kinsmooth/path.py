@@ -4,6 +4,16 @@ A path file has a header row. Its first column ``t`` is the path parameter, stri
 order the rows are traversed (increasing or decreasing); the other columns are the constrained
 components (``x,y`` for a planar task, ``x,y,z`` for a position task) [m]. Each column is interpolated
 by a not-a-knot cubic spline in ``t``: C2, and exact for a straight line or any cubic.
+
+An orientation may follow the position, in world axes:
+
+- ``qx,qy,qz,qw``: a unit quaternion (scalar last). Rows are normalised; a sign flip between consecutive
+  rows (``q`` and ``-q`` are the same rotation) is undone, so the interpolation never takes the long way.
+- ``roll,pitch,yaw`` [rad]: the URDF convention ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+- ``ax,ay,az``: a tool-axis direction (normalised), for the ``axis`` task.
+
+Rotations are interpolated by a C2 rotation spline (:class:`scipy.spatial.transform.RotationSpline`);
+the axis by a cubic spline of the unit vectors, renormalised.
 """
 
 from __future__ import annotations
@@ -14,8 +24,15 @@ from pathlib import Path as FilePath
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
 
 from .errors import PathFileError
+
+QUATERNION = ("qx", "qy", "qz", "qw")
+EULER = ("roll", "pitch", "yaw")
+AXIS = ("ax", "ay", "az")
+#: Rows whose orientation columns have a smaller norm than this are rejected.
+MIN_NORM = 1e-9
 
 
 class Path:
@@ -26,13 +43,15 @@ class Path:
         values: waypoint values, one row per ``t``, one column per component.
         columns: names of the components (e.g. ``("x", "y")``).
         source: file the path came from, for messages.
+        lines: file line of each waypoint, for messages (default: row numbers).
 
     Raises:
-        PathFileError: fewer than two waypoints, values not finite, or ``t`` not strictly monotonic.
+        PathFileError: fewer than two waypoints, values not finite, ``t`` not strictly monotonic, both a
+            quaternion and Euler angles, or an orientation row of zero norm.
     """
 
     def __init__(self, t: Sequence[float], values: np.ndarray, columns: Sequence[str],
-                 source: str = "<array>"):
+                 source: str = "<array>", lines: Sequence[int] | None = None):
         t = np.asarray(t, dtype=float).ravel()
         values = np.asarray(values, dtype=float).reshape(len(t), -1)
         self.source = source
@@ -48,11 +67,39 @@ class Path:
             k = int(np.flatnonzero(np.sign(dt) != np.sign(dt[0]))[0]) if np.any(dt) else 0
             raise PathFileError(f"{source}: column t must be strictly monotonic; it is not at rows "
                                 f"{k + 1} and {k + 2} (t = {t[k]:g}, {t[k + 1]:g})")
+        self._lines = list(lines) if lines is not None else list(range(1, len(t) + 1))
+        values = values.copy()
+        if self.has(*QUATERNION) and self.has(*EULER):
+            raise PathFileError(f"{source}: give the orientation once, as qx,qy,qz,qw or as roll,pitch,yaw")
+        if self.has(*QUATERNION):
+            cols = self.index(QUATERNION)
+            quats = self._unit_rows(values[:, cols], QUATERNION)
+            flips = np.cumprod(np.r_[1.0, np.sign(np.sum(quats[1:] * quats[:-1], axis=1) + 1e-300)])
+            values[:, cols] = quats * flips[:, None]
+        if self.has(*AXIS):
+            cols = self.index(AXIS)
+            values[:, cols] = self._unit_rows(values[:, cols], AXIS)
         self.t = t
         self.values = values
         order = np.argsort(t)
         self._spline = CubicSpline(t[order], values[order], axis=0)
         self._dspline = self._spline.derivative()
+        self._rotations: RotationSpline | None = None
+        sorted_values = values[order]
+        if self.has(*QUATERNION):
+            rotations = Rotation.from_quat(sorted_values[:, self.index(QUATERNION)])
+            self._rotations = RotationSpline(t[order], rotations)
+        elif self.has(*EULER):
+            rotations = Rotation.from_euler("xyz", sorted_values[:, self.index(EULER)])
+            self._rotations = RotationSpline(t[order], rotations)
+
+    def _unit_rows(self, rows: np.ndarray, names: Sequence[str]) -> np.ndarray:
+        norms = np.linalg.norm(rows, axis=1)
+        bad = np.flatnonzero(~(norms > MIN_NORM))
+        if bad.size:
+            raise PathFileError(f"{self.source}:{self._lines[bad[0]]}: columns {','.join(names)} have norm "
+                                f"{norms[bad[0]]:g}; expected a nonzero vector (it is normalised)")
+        return rows / norms[:, None]
 
     @classmethod
     def from_csv(cls, file: str | FilePath) -> Path:
@@ -92,7 +139,7 @@ class Path:
                                     f"'{row[bad].strip()}'")
             data.append(values)
         array = np.array(data).reshape(len(data), len(header))
-        return cls(array[:, 0], array[:, 1:], header[1:], source=str(path))
+        return cls(array[:, 0], array[:, 1:], header[1:], source=str(path), lines=[n for n, _ in rows[1:]])
 
     # -- evaluation ------------------------------------------------------------------------------
     @property
@@ -125,6 +172,34 @@ class Path:
     def derivative(self, t: float | np.ndarray) -> np.ndarray:
         """Derivative of the components with respect to ``t``."""
         return self._dspline(t)
+
+    @property
+    def has_rotation(self) -> bool:
+        """Whether the path gives a full orientation (quaternion or roll, pitch, yaw)."""
+        return self._rotations is not None
+
+    def rotation(self, t: float | np.ndarray) -> np.ndarray:
+        """Desired rotation matrix (3, 3) at ``t`` (n, 3, 3 for an array), world axes."""
+        return self._require_rotation()(t).as_matrix()
+
+    def angular_velocity(self, t: float | np.ndarray) -> np.ndarray:
+        """Angular velocity of the desired rotation, ``d/dt``, in world axes [rad per unit of t]."""
+        spline = self._require_rotation()
+        return np.einsum("...ij,...j->...i", spline(t).as_matrix(), spline(t, 1))
+
+    def axis(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Desired unit tool axis at ``t`` (world axes) and its derivative with respect to ``t``."""
+        cols = self.index(AXIS)
+        s, ds = self.value(t)[..., cols], self.derivative(t)[..., cols]
+        norm = np.linalg.norm(s, axis=-1, keepdims=True)
+        a = s / norm
+        return a, (ds - a * np.sum(a * ds, axis=-1, keepdims=True)) / norm
+
+    def _require_rotation(self) -> RotationSpline:
+        if self._rotations is None:
+            raise PathFileError(f"{self.source}: the path has no orientation columns; expected "
+                                f"{','.join(QUATERNION)} or {','.join(EULER)}")
+        return self._rotations
 
     def fraction(self, t: float) -> float:
         """Fraction of the path parameter range covered from the start to ``t`` (0 to 1)."""
