@@ -4,6 +4,11 @@ A task turns a configuration ``q`` and a path parameter ``t`` into the residual 
 constraint (paper Eq. 6b) and its Jacobian ``G = dg/dq`` along Pinocchio tangent vectors, and supplies
 ``g_t``, the partial derivative of ``g`` with respect to ``t`` (paper Eq. 7 then reads
 ``G G^T z = -g_t``).
+
+Kinds: ``xy`` and ``xyz`` (position of the end-effector frame origin), ``pose`` (position and the
+orientation error ``log3(R_d(t)^T R(q))``, 6 constraints) and ``axis`` (position and the direction of one
+axis of the end-effector frame, 5 constraints: the spin about the tool axis is free). The redundancy is
+``nv - dim``.
 """
 
 from __future__ import annotations
@@ -12,61 +17,75 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 from .errors import OptionError, PathFileError
-from .path import Path
+from .path import AXIS, EULER, QUATERNION, Path
 from .robot import Robot
+
+POSITION = ("x", "y", "z")
 
 
 class Task(ABC):
     """A set of end-effector components held on a path.
 
     Attributes:
-        kind: short name (``xy``, ``xyz``, ...).
-        components: names of the task coordinates, as in path files and outputs.
-        dim: number of constraints m.
+        kind: short name (``xy``, ``xyz``, ``pose``, ``axis``).
+        components: names of the task coordinates reported by :meth:`achieved` and :meth:`target`.
+        dim: number of constraints m (the size of ``g``; may differ from ``len(components)``).
     """
 
     kind: str
     components: tuple[str, ...]
+    dim: int
+    #: How the accepted path columns are described in error messages (default: the required ones).
+    accepted_columns: str = ""
 
     def __init__(self, robot: Robot, path: Path):
-        missing = [c for c in self.required_columns() if c not in path.columns]
+        required = self.required_columns(path)
+        missing = [c for c in required if c not in path.columns]
         if missing:
             raise PathFileError(f"{path.source}: task '{self.kind}' needs path columns "
-                                f"{','.join(self.required_columns())}; missing {','.join(missing)}")
+                                f"{self.accepted_columns or ','.join(required)}; the path has "
+                                f"{','.join(path.columns)} (missing {','.join(missing)})")
         self.robot, self.path = robot, path
-        self._targets: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._targets: dict[float, tuple[np.ndarray, ...]] = {}
+        self._last_q: np.ndarray | None = None
+        self._last_frame: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    @property
-    def dim(self) -> int:
-        """Number of constraints m."""
-        return len(self.components)
-
-    def required_columns(self) -> Sequence[str]:
-        """Path columns the task reads."""
+    def required_columns(self, path: Path) -> Sequence[str]:
+        """Path columns the task reads (given the columns ``path`` has)."""
         return self.components
 
     def prepare(self, ts: np.ndarray) -> None:
         """Precompute the path targets at the parameters ``ts`` (the step grid), for speed."""
-        values, rates = self._target_arrays(np.asarray(ts, dtype=float))
-        self._targets = {float(t): (v, r) for t, v, r in zip(ts, values, rates, strict=True)}
+        arrays = self._target_arrays(np.asarray(ts, dtype=float))
+        self._targets = {float(t): row for t, *row in zip(ts, *arrays, strict=True)}
 
-    def target(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Desired task coordinates at ``t`` and their derivative with respect to ``t``."""
+    def target(self, t: float) -> tuple[np.ndarray, ...]:
+        """What the path asks at ``t``: the task coordinates (comparable with :meth:`achieved`), their
+        rate with respect to ``t``, then whatever else the task needs (rotation, axis basis, ...)."""
         hit = self._targets.get(t)
         if hit is None:
-            values, rates = self._target_arrays(np.array([t]))
-            hit = values[0], rates[0]
+            hit = tuple(a[0] for a in self._target_arrays(np.array([t])))
         return hit
 
-    def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        cols = self.path.index(self.required_columns())
+    def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
+        cols = self.path.index(self.components)
         return self.path.value(ts)[:, cols], self.path.derivative(ts)[:, cols]
+
+    def _frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position [m], rotation and world-aligned 6 x nv Jacobian of the end-effector at ``q`` (cached)."""
+        if self._last_q is None or not np.array_equal(q, self._last_q):
+            placement, J = self.robot.placement_and_jacobian(q)
+            self._last_q = np.array(q, copy=True)
+            self._last_frame = placement.translation.copy(), placement.rotation.copy(), J
+        return self._last_frame
 
     @abstractmethod
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Residual ``g(q, t)`` (m,) and Jacobian ``G`` (m, nv)."""
+        """Residual ``g(q, t)`` (m,) and Jacobian ``G`` (m, nv) along tangent vectors."""
 
     @abstractmethod
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
@@ -74,7 +93,7 @@ class Task(ABC):
 
     @abstractmethod
     def achieved(self, q: np.ndarray) -> np.ndarray:
-        """Task coordinates the arm realises at ``q`` (m,), comparable with :meth:`target`."""
+        """Task coordinates the arm realises at ``q``, comparable with ``target(t)[0]``."""
 
 
 class PositionTask(Task):
@@ -85,12 +104,13 @@ class PositionTask(Task):
     def __init__(self, robot: Robot, path: Path, kind: str = "xyz"):
         self.kind = kind
         self.components = tuple(kind)
+        self.dim = len(kind)
         self._rows = list(self._AXES[kind])
         super().__init__(robot, path)
 
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        placement, J = self.robot.placement_and_jacobian(q)
-        return placement.translation[self._rows] - self.target(t)[0], J[self._rows]
+        p, _, J = self._frame(q)
+        return p[self._rows] - self.target(t)[0], J[self._rows]
 
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
         return -self.target(t)[1]
@@ -99,27 +119,157 @@ class PositionTask(Task):
         return self.robot.placement(q).translation[self._rows].copy()
 
 
-TASK_KINDS = ("xy", "xyz")
+class PoseTask(Task):
+    """Full 6-D pose: ``g = (p(q) - p_d(t), log3(R_d(t)^T R(q)))`` [m, rad].
+
+    The orientation error ``e = log3(E)``, ``E = R_d^T R``, has the Jacobian ``Jlog3(E) R^T J_w`` (``J_w``:
+    angular rows of the world-aligned frame Jacobian) and ``e_t = -Jlog3(E) R^T w_d``, ``w_d`` the path's
+    angular velocity in world axes. Task coordinates: position and the quaternion ``qx,qy,qz,qw``, its sign
+    chosen on the side of the path's first orientation.
+    """
+
+    kind = "pose"
+    components = (*POSITION, *QUATERNION)
+    dim = 6
+    accepted_columns = "x,y,z with qx,qy,qz,qw or roll,pitch,yaw"
+
+    def __init__(self, robot: Robot, path: Path):
+        super().__init__(robot, path)
+        self._q_ref = Rotation.from_matrix(path.rotation(path.t_start)).as_quat()
+
+    def required_columns(self, path: Path) -> Sequence[str]:
+        return (*POSITION, *(EULER if path.has(*EULER) else QUATERNION))
+
+    def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
+        cols = self.path.index(POSITION)
+        rotations, omega = self.path.rotation(ts), self.path.angular_velocity(ts)
+        quats = np.array([self._quaternion(R) for R in rotations])
+        return (np.hstack([self.path.value(ts)[:, cols], quats]),
+                np.hstack([self.path.derivative(ts)[:, cols], omega]), rotations)
+
+    def _quaternion(self, R: np.ndarray) -> np.ndarray:
+        quat = Rotation.from_matrix(R).as_quat()
+        return quat if quat @ self._q_ref >= 0 else -quat
+
+    def _error(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        p, R, J = self._frame(q)
+        E = self.target(t)[2].T @ R
+        return p, R, J, E
+
+    def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        p, R, J, E = self._error(q, t)
+        G = np.vstack([J[:3], pin.Jlog3(E) @ R.T @ J[3:]])
+        return np.concatenate([p - self.target(t)[0][:3], pin.log3(E)]), G
+
+    def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
+        _, R, _, E = self._error(q, t)
+        rate = self.target(t)[1]
+        return np.concatenate([-rate[:3], -pin.Jlog3(E) @ R.T @ rate[3:]])
+
+    def achieved(self, q: np.ndarray) -> np.ndarray:
+        placement = self.robot.placement(q)
+        return np.concatenate([placement.translation, self._quaternion(placement.rotation)])
+
+
+class AxisTask(Task):
+    """Position and the direction of one axis of the end-effector frame: 5 constraints [m, -].
+
+    With ``a(q)`` the tool axis and ``a_d(t)`` the desired one (world axes), and ``b1(t), b2(t)`` an
+    orthonormal basis of the plane normal to ``a_d``, the direction error is the stereographic projection
+    ``2 (b1.a, b2.a) / (1 + a_d.a)`` = ``2 tan(theta/2)`` (cos, sin of the error's direction): zero only for
+    ``a = a_d`` (not for ``-a_d``), and equal to the angle ``theta`` [rad] to first order. ``b1`` is a world
+    axis projected on that plane, the one farthest from every waypoint's axis, so the basis is smooth
+    along the path. Task coordinates: position and the axis ``ax,ay,az``.
+    """
+
+    kind = "axis"
+    components = (*POSITION, *AXIS)
+    dim = 5
+
+    def __init__(self, robot: Robot, path: Path, tool_axis: str = "z"):
+        if tool_axis not in TOOL_AXES:
+            raise OptionError(f"unknown tool axis '{tool_axis}'; choose one of {', '.join(TOOL_AXES)}")
+        super().__init__(robot, path)
+        self.tool_axis = tool_axis
+        self._k = TOOL_AXES.index(tool_axis)
+        axes = path.axis(path.t)[0]
+        self._c = np.eye(3)[int(np.argmin(np.max(np.abs(axes), axis=0)))]
+
+    def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
+        cols = self.path.index(POSITION)
+        a, da = self.path.axis(ts)
+        c = self._c
+        u = c - (a @ c)[:, None] * a
+        du = -(da @ c)[:, None] * a - (a @ c)[:, None] * da
+        nu = np.linalg.norm(u, axis=1)[:, None]
+        b1 = u / nu
+        db1 = (du - b1 * np.sum(b1 * du, axis=1, keepdims=True)) / nu
+        b2, db2 = np.cross(a, b1), np.cross(da, b1) + np.cross(a, db1)
+        return (np.hstack([self.path.value(ts)[:, cols], a]),
+                np.hstack([self.path.derivative(ts)[:, cols], da]),
+                np.stack([b1, b2], axis=1), np.stack([db1, db2], axis=1))
+
+    def _terms(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        p, R, J = self._frame(q)
+        a = R[:, self._k]
+        B = self.target(t)[2]
+        return p, J, a, B @ a, 1.0 + self.target(t)[0][3:] @ a
+
+    def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        p, J, a, s, c1 = self._terms(q, t)
+        target, _, B, _ = self.target(t)
+        Da = -pin.skew(a) @ J[3:]
+        Gs = 2.0 / c1 * (B @ Da) - np.outer(2.0 * s / c1**2, target[3:] @ Da)
+        return np.concatenate([p - target[:3], 2.0 * s / c1]), np.vstack([J[:3], Gs])
+
+    def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
+        _, _, a, s, c1 = self._terms(q, t)
+        _, rate, _, dB = self.target(t)
+        return np.concatenate([-rate[:3], 2.0 / c1 * (dB @ a) - 2.0 * s / c1**2 * (rate[3:] @ a)])
+
+    def achieved(self, q: np.ndarray) -> np.ndarray:
+        placement = self.robot.placement(q)
+        return np.concatenate([placement.translation, placement.rotation[:, self._k]])
+
+
+TASK_KINDS = ("xy", "xyz", "pose", "axis")
+#: Axes of the end-effector frame that the ``axis`` task can hold.
+TOOL_AXES = ("x", "y", "z")
 
 
 def default_task_kind(path: Path) -> str:
     """The task a path file implies through its columns."""
-    if path.has("x", "y", "z"):
+    if path.has(*POSITION) and path.has_rotation:
+        return "pose"
+    if path.has(*POSITION, *AXIS):
+        return "axis"
+    if path.has(*POSITION):
         return "xyz"
     if path.has("x", "y"):
         return "xy"
     raise PathFileError(f"{path.source}: cannot tell the task from columns {','.join(path.columns)}; "
-                        "expected x,y (planar) or x,y,z (position)")
+                        "expected x,y (planar), x,y,z (position), x,y,z with qx,qy,qz,qw or roll,pitch,yaw "
+                        "(pose), or x,y,z,ax,ay,az (axis)")
 
 
-def make_task(robot: Robot, path: Path, kind: str | None = None) -> Task:
+def make_task(robot: Robot, path: Path, kind: str | None = None, tool_axis: str = "z") -> Task:
     """Build the task ``kind`` (default: implied by the path's columns) for ``robot`` on ``path``.
 
+    Args:
+        robot: the arm.
+        path: the desired path.
+        kind: ``xy``, ``xyz``, ``pose`` or ``axis``; ``None`` for the path's default.
+        tool_axis: for ``axis``: which axis of the end-effector frame (``x``, ``y`` or ``z``).
+
     Raises:
-        OptionError: unknown task kind.
+        OptionError: unknown task kind or tool axis.
         PathFileError: the path lacks the columns the task needs.
     """
     kind = kind or default_task_kind(path)
     if kind in PositionTask._AXES:
         return PositionTask(robot, path, kind)
+    if kind == "pose":
+        return PoseTask(robot, path)
+    if kind == "axis":
+        return AxisTask(robot, path, tool_axis)
     raise OptionError(f"unknown task '{kind}'; choose one of {', '.join(TASK_KINDS)}")
