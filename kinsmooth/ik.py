@@ -62,7 +62,7 @@ def solve(task: Task, t: float, seed: np.ndarray, tol: float = IK_TOL,
     for it in range(max_iter + 1):
         g, G = task.evaluate(q, t)
         residual = float(np.linalg.norm(g))
-        if residual < tol or it == max_iter:
+        if residual < tol or it == max_iter or not np.isfinite(residual):
             break
         lam = min(residual**2, 1e-2)
         dq = -G.T @ np.linalg.solve(G @ G.T + lam * np.eye(len(g)), g)

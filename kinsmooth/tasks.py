@@ -177,7 +177,8 @@ class AxisTask(Task):
     With ``a(q)`` the tool axis and ``a_d(t)`` the desired one (world axes), and ``b1(t), b2(t)`` an
     orthonormal basis of the plane normal to ``a_d``, the direction error is the stereographic projection
     ``2 (b1.a, b2.a) / (1 + a_d.a)`` = ``2 tan(theta/2)`` (cos, sin of the error's direction): zero only for
-    ``a = a_d`` (not for ``-a_d``), and equal to the angle ``theta`` [rad] to first order. ``b1`` is a world
+    ``a = a_d`` (not for ``-a_d``, where it is infinite), and equal to the angle ``theta`` [rad] to first
+    order. ``b1`` is a world
     axis projected on that plane, the one farthest from every waypoint's axis, so the basis is smooth
     along the path. Task coordinates: position and the axis ``ax,ay,az``.
     """
@@ -218,6 +219,8 @@ class AxisTask(Task):
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         p, J, a, s, c1 = self._terms(q, t)
         target, _, B, _ = self.target(t)
+        if c1 < REVERSED_AXIS:
+            return np.r_[p - target[:3], np.inf, np.inf], np.vstack([J[:3], np.full((2, J.shape[1]), np.nan)])
         Da = -pin.skew(a) @ J[3:]
         Gs = 2.0 / c1 * (B @ Da) - np.outer(2.0 * s / c1**2, target[3:] @ Da)
         return np.concatenate([p - target[:3], 2.0 * s / c1]), np.vstack([J[:3], Gs])
@@ -233,6 +236,8 @@ class AxisTask(Task):
 
 
 TASK_KINDS = ("xy", "xyz", "pose", "axis")
+#: ``1 + a_d.a`` below this: the tool axis is reversed and the axis error is infinite.
+REVERSED_AXIS = 1e-12
 #: Axes of the end-effector frame that the ``axis`` task can hold.
 TOOL_AXES = ("x", "y", "z")
 
