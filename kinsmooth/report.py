@@ -27,14 +27,14 @@ def trace_rows(result: TrackResult, every: int = 50) -> list[int]:
 
 def trace_table(result: TrackResult, every: int = 50) -> str:
     """The run in the layout of the paper's Tables 1-2: step, t, q, Z2, z, real position, point on path."""
-    m, nv = len(result.components), len(result.joint_names)
+    m, nv, nz = len(result.components), len(result.joint_names), result.z.shape[1]
     head = (f"{'Step':>5} {'t':>8}  " + " ".join(f"{'q' + str(i + 1):>8}" for i in range(nv)) + "  "
-            + " ".join(f"{'Z2_' + str(i + 1):>8}" for i in range(m)) + "  "
-            + " ".join(f"{'z' + str(i + 1):>8}" for i in range(m))
+            + " ".join(f"{'Z2_' + str(i + 1):>8}" for i in range(nz)) + "  "
+            + " ".join(f"{'z' + str(i + 1):>8}" for i in range(nz))
             + f"  {'Real position':<{9 * m + 1}}  Point on path")
     lines = [head]
     for k in trace_rows(result, every):
-        stage = (" ".join(f"{v:8.4f}" for v in result.stage_z[k]) if k else " " * (9 * m - 1))
+        stage = (" ".join(f"{v:8.4f}" for v in result.stage_z[k]) if k else " " * (9 * nz - 1))
         lines.append(f"{k:5d} {result.t[k]:8.4f}  " + " ".join(f"{v:8.4f}" for v in result.joints[k])
                      + "  " + stage + "  " + " ".join(f"{v:8.4f}" for v in result.z[k]) + "  "
                      + f"{_point(result.achieved[k]):<{9 * m + 1}}  {_point(result.target[k])}")
@@ -47,8 +47,7 @@ def _point(v: Iterable[float]) -> str:
 
 def trajectory_csv(result: TrackResult) -> str:
     """``trajectory.csv``: step, t, one column per joint, z1..zm, the achieved task coordinates, residual."""
-    m = len(result.components)
-    header = (["step", "t"] + result.joint_names + [f"z{i + 1}" for i in range(m)]
+    header = (["step", "t"] + result.joint_names + [f"z{i + 1}" for i in range(result.z.shape[1])]
               + result.components + ["residual"])
     table = np.column_stack([np.arange(len(result.t)), result.t, result.joints, result.z,
                              result.achieved, result.residual])
