@@ -1,0 +1,91 @@
+"""Registry arms: they load, and Pinocchio's FK of the default frame matches yourdfpy's FK of the URDF."""
+
+from __future__ import annotations
+
+from pathlib import Path as FilePath
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yourdfpy
+
+from kinsmooth.errors import FrameNotFound, URDFError
+from kinsmooth.ik import random_coordinates
+from kinsmooth.registry import load_robot, registry, urdf_file
+from kinsmooth.robot import Robot
+
+NAMES = list(registry())
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fk_matches_yourdfpy(name, robots):
+    robot = robots(name)
+    urdf = yourdfpy.URDF.load(str(urdf_file(name)), load_meshes=False, build_collision_scene_graph=False,
+                              load_collision_meshes=False)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = random_coordinates(robot, rng)
+        # joints off the chain stay at yourdfpy's zero configuration, as Pinocchio locks them at neutral
+        urdf.update_cfg(dict(zip(robot.joint_names, x, strict=True)))
+        expected = urdf.get_transform(frame_to=robot.frame_name, frame_from=urdf.base_link)
+        np.testing.assert_allclose(robot.placement(robot.to_q(x)).homogeneous, expected, atol=1e-9)
+
+
+def test_registry_covers_the_main_arms(robots):
+    assert {"ur5", "ur10", "panda", "kinova"} <= set(NAMES)
+    assert robots("panda").nv == 7  # fingers locked
+    assert robots("baxter_left").nv == 7  # the other arm and the head locked
+    kinova = robots("kinova")
+    assert (kinova.nq, kinova.nv) == (9, 6)
+    assert [j.continuous for j in kinova.joints] == [True, False, False, True, False, True]
+
+
+def test_meshes_resolve_from_the_package(robots):
+    robot = robots("ur5")
+    geometry = pin.buildGeomFromUrdf(robot.model, robot.source, pin.GeometryType.VISUAL,
+                                     package_dirs=robot.package_dirs)
+    assert geometry.ngeoms > 0
+    assert all(FilePath(g.meshPath).is_file() for g in geometry.geometryObjects)
+
+
+def test_continuous_joints_move_on_the_manifold(robots):
+    robot = robots("kinova")
+    rng = np.random.default_rng(2)
+    x, v = random_coordinates(robot, rng), rng.normal(size=robot.nv)
+    q = robot.to_q(x)
+    np.testing.assert_allclose(robot.integrate(q, v), pin.integrate(robot.model, q, v), atol=1e-14)
+    np.testing.assert_allclose(robot.difference(q, robot.integrate(q, v)), v, atol=1e-12)
+    # a continuous joint stored as (cos, sin): advancing it by 2 pi returns the same configuration
+    np.testing.assert_allclose(robot.to_q(x + 2 * np.pi * np.eye(6)[0]), q, atol=1e-12)
+
+
+def test_unknown_robot_lists_the_known_ones():
+    with pytest.raises(URDFError, match="unknown robot 'ur6'; known robots: ur3, ur5, ur10, panda"):
+        load_robot("ur6")
+
+
+def test_frame_errors():
+    with pytest.raises(FrameNotFound, match="frame 'flange' not found; the model has: .*tool0"):
+        load_robot("ur5", frame="flange")
+    with pytest.raises(FrameNotFound, match="frame 'base_link' is not moved by any joint"):
+        load_robot("ur5", frame="base_link")
+
+
+def test_other_branch_frame_gives_that_chain():
+    # the left finger of the Panda: the chain gains the finger's prismatic joint
+    robot = load_robot("panda", frame="panda_leftfinger")
+    assert robot.nv == 8 and robot.joint_names[-1] == "panda_finger_joint1"
+
+
+def test_mimic_joint_on_the_chain_is_rejected():
+    with pytest.raises(URDFError, match="joint 'panda_finger_joint2' on the chain .* is a mimic joint"):
+        load_robot("panda", frame="panda_rightfinger")
+
+
+def test_floating_joint_is_rejected(tmp_path):
+    urdf = tmp_path / "floating.urdf"
+    urdf.write_text('<robot name="f"><link name="world"/><link name="body"/>'
+                    '<joint name="free" type="floating"><parent link="world"/><child link="body"/></joint>'
+                    "</robot>")
+    with pytest.raises(URDFError, match="floating.urdf: joint 'free' is a floating or planar joint"):
+        Robot.from_urdf(urdf)

@@ -1,0 +1,93 @@
+"""Task residuals: Jacobians against finite differences through ``pinocchio.integrate``, ``g_t`` against
+finite differences in ``t``, for every registry arm and every task kind."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from kinsmooth.ik import random_coordinates
+from kinsmooth.path import Path
+from kinsmooth.registry import registry
+from kinsmooth.tasks import make_task
+
+EPS = 1e-6
+
+
+def moving_path(robot, q) -> Path:
+    """A path through the pose at ``q`` whose position, rotation and tool axis all vary with t."""
+    placement = robot.placement(q)
+    t = np.linspace(-1.0, 1.0, 9)
+    position = placement.translation + 0.05 * np.c_[np.sin(t), t**2, t]
+    rotation = Rotation.from_matrix(placement.rotation) * Rotation.from_rotvec(np.c_[0.3 * t, 0.2 * t**2,
+                                                                                      -0.4 * t])
+    axis = rotation.apply([0.1, -0.2, 1.0])
+    return Path(t, np.hstack([position, rotation.as_quat(), axis]),
+                ["x", "y", "z", "qx", "qy", "qz", "qw", "ax", "ay", "az"])
+
+
+@pytest.mark.parametrize("kind", ["xyz", "pose", "axis"])
+@pytest.mark.parametrize("name", list(registry()))
+def test_jacobian_and_g_t_by_finite_differences(name, kind, robots):
+    robot = robots(name)
+    rng = np.random.default_rng(3)
+    q0 = robot.to_q(random_coordinates(robot, rng))
+    task = make_task(robot, moving_path(robot, q0), kind)
+    q = pin.integrate(robot.model, q0, 0.1 * rng.normal(size=robot.nv))  # off the path: g != 0
+    t = 0.3
+    g, G = task.evaluate(q, t)
+    assert G.shape == (task.dim, robot.nv) and np.linalg.norm(g) > 1e-3
+    fd = np.column_stack([
+        (task.evaluate(pin.integrate(robot.model, q, EPS * e), t)[0]
+         - task.evaluate(pin.integrate(robot.model, q, -EPS * e), t)[0]) / (2 * EPS)
+        for e in np.eye(robot.nv)])
+    np.testing.assert_allclose(G, fd, atol=1e-7)
+    fd_t = (task.evaluate(q, t + EPS)[0] - task.evaluate(q, t - EPS)[0]) / (2 * EPS)
+    np.testing.assert_allclose(task.g_t(q, t), fd_t, atol=1e-7)
+
+
+def test_pose_residual_is_the_rotation_angle(robots):
+    robot = robots("ur5")
+    q = robot.to_q([0.3, -1.2, 1.4, -1.7, -1.5, 0.2])
+    path = moving_path(robot, q)
+    task = make_task(robot, path, "pose")
+    t = 0.4
+    g = task.evaluate(q, t)[0]
+    # closed form: the path's rotation at t is R(q) * exp([0.3 t, 0.2 t^2, -0.4 t]) up to spline error
+    angle = np.linalg.norm([0.3 * t, 0.2 * t**2, -0.4 * t])
+    assert abs(np.linalg.norm(g[3:]) - angle) < 1e-3
+    assert np.linalg.norm(g[:3] - (robot.placement(q).translation - path.value(t)[:3])) < 1e-15
+
+
+def test_axis_error_is_zero_only_on_the_desired_axis(robots):
+    robot = robots("ur5")
+    q = robot.to_q([0.3, -1.2, 1.4, -1.7, -1.5, 0.2])
+    R = robot.placement(q).rotation
+    t = np.array([0.0, 1.0])
+    # theta from the desired axis: |g| = 2 tan(theta / 2); reversed (theta = pi): infinite
+    for theta in (0.0, 0.3, np.pi - 0.1, np.pi):
+        desired = Rotation.from_rotvec(theta * R[:, 0]).apply(R[:, 2])
+        rows = np.tile(np.r_[robot.placement(q).translation, desired], (2, 1))
+        task = make_task(robot, Path(t, rows, ["x", "y", "z", "ax", "ay", "az"]), "axis")
+        with np.errstate(invalid="ignore"):
+            g = task.evaluate(q, 0.5)[0]
+        np.testing.assert_allclose(np.linalg.norm(g), 2 * np.tan(theta / 2) if theta < np.pi else np.inf,
+                                   rtol=1e-9, atol=1e-12)
+    # spinning the tool about its axis leaves the axis error at zero: the spin is redundancy
+    task = make_task(robot, Path(t, np.tile(np.r_[robot.placement(q).translation, R[:, 2]], (2, 1)),
+                                 ["x", "y", "z", "ax", "ay", "az"]), "axis")
+    spun = robot.to_q(robot.coordinates(q) + 0.7 * np.eye(6)[5])  # wrist 3 turns about tool0 z
+    assert np.linalg.norm(task.evaluate(spun, 0.5)[0]) < 1e-10
+
+
+def test_default_task_from_columns(robots):
+    robot = robots("ur5")
+    q = robot.to_q(np.zeros(6))
+    path = moving_path(robot, q)
+    assert make_task(robot, path).kind == "pose"
+    cols = path.index(["x", "y", "z", "ax", "ay", "az"])
+    axis_path = Path(path.t, path.values[:, cols], ["x", "y", "z", "ax", "ay", "az"])
+    assert make_task(robot, axis_path).kind == "axis"
+    assert make_task(robot, axis_path).dim == 5
