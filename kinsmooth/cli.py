@@ -15,8 +15,10 @@ import numpy as np
 from . import __version__
 from .errors import InputError, OptionError
 from .path import Path
+from .registry import load_robot, registry
 from .report import to_json, trace_table, trajectory_csv, write_outputs
 from .robot import Robot
+from .tasks import TASK_KINDS, TOOL_AXES, make_task
 from .tracker import DEFAULT_STEP, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
@@ -43,10 +45,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="kinsmooth", description="Plan kinematically smooth end-effector path tracking for a "
                 "serial arm: track the path from a start configuration without switching IK solution.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
-    p.add_argument("--urdf", required=True, help="URDF file of the arm")
-    p.add_argument("--frame", help="end-effector frame (default: the tip of the kinematic chain)")
-    p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z]; t strictly monotonic")
-    p.add_argument("--task", help="task kind: xy or xyz (default: from the path's columns)")
+    arm = p.add_mutually_exclusive_group(required=True)
+    arm.add_argument("--urdf", help="URDF file of the arm")
+    arm.add_argument("--robot", help="an example-robot-data arm by name (list them: kinsmooth robots)")
+    p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
+    p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
+                   "roll,pitch,yaw | ax,ay,az]; t strictly monotonic")
+    p.add_argument("--task", choices=TASK_KINDS, help="task kind (default: from the path's columns)")
+    p.add_argument("--tool-axis", choices=TOOL_AXES, default="z",
+                   help="axis of the end-effector frame held by the axis task (default z)")
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]")
     p.add_argument("--step", type=float, default=DEFAULT_STEP,
                    help=f"step |h| in path-parameter units (default {DEFAULT_STEP})")
@@ -60,7 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        if argv[:1] == ["robots"]:
+            return _robots(argv[1:])
         return _run(build_parser().parse_args(argv))
     except InputError as exc:
         print(f"kinsmooth: error: {exc}", file=sys.stderr)
@@ -70,16 +80,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def _robots(argv: Sequence[str]) -> int:
+    """``kinsmooth robots``: the registry arms with their DOF and default frame."""
+    if argv:
+        raise OptionError(f"'kinsmooth robots' takes no arguments, got {' '.join(argv)}")
+    print(f"{'name':<14} {'dof':>3}  {'frame':<24} description")
+    for name, entry in registry().items():
+        print(f"{name:<14} {load_robot(name).nv:>3}  {entry.frame:<24} {entry.description}")
+    return EXIT_OK
+
+
 def _run(args: argparse.Namespace) -> int:
     if args.every < 1:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
-    robot = Robot.from_urdf(args.urdf, frame=args.frame)
+    robot = (load_robot(args.robot, frame=args.frame) if args.robot
+             else Robot.from_urdf(args.urdf, frame=args.frame))
     path = Path.from_csv(args.path)
+    task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     if args.start is None:
         raise OptionError("--start is required: give the start joint coordinates, e.g. "
                           f"--start {','.join('0' for _ in range(robot.nv))}")
     start = _floats(args.start, "--start")
-    result = track(robot, path, start, task=args.task, step=args.step,
+    result = track(robot, path, start, task=task, step=args.step,
                    z_correction=not args.no_z_correction)
     if not args.quiet:
         print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
