@@ -1,0 +1,105 @@
+"""One-line planning: ``plan(robot, path)`` from names, files or objects to a :class:`PlanResult`.
+
+With a start, :func:`plan` tracks the path from it; without one it hands over to the start search
+(:func:`kinsmooth.search.search`) when that module is available.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import OptionError
+from .path import Path
+from .registry import load_robot
+from .robot import Robot
+from .tasks import Task, make_task
+from .tracker import DEFAULT_STEP, Event, TrackResult, track
+
+
+@dataclass
+class PlanResult:
+    """What :func:`plan` found.
+
+    Attributes:
+        start: joint coordinates of the chosen start [rad or m].
+        trajectory: the tracked run from that start.
+        trials: every run tried (the chosen one included).
+        search: the start search's own result, when a search ran (``None`` otherwise).
+    """
+
+    start: np.ndarray
+    trajectory: TrackResult
+    trials: list[TrackResult] = field(default_factory=list)
+    search: object | None = None
+
+    @property
+    def t(self) -> np.ndarray:
+        """Path parameter of each step."""
+        return self.trajectory.t
+
+    @property
+    def joints(self) -> np.ndarray:
+        """Joint coordinates along the chosen run [rad or m], continuous joints unwrapped."""
+        return self.trajectory.joints
+
+    @property
+    def reached(self) -> bool:
+        """Whether the chosen run tracked the whole path."""
+        return self.trajectory.reached
+
+    @property
+    def events(self) -> list[Event]:
+        """Why each trial that stopped early stopped."""
+        return [trial.event for trial in self.trials if trial.event is not None]
+
+
+def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) -> Robot:
+    """A :class:`Robot` from itself, a registry name (``"ur5"``) or a URDF file."""
+    if isinstance(robot, Robot):
+        return robot
+    text = os.fspath(robot)
+    if text.endswith(".urdf") or os.sep in text:
+        return Robot.from_urdf(text, frame=frame)
+    return load_robot(text, frame=frame)
+
+
+def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
+         start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
+         step: float = DEFAULT_STEP, **search_options) -> PlanResult:
+    """Plan a smooth tracking of ``path`` by ``robot``.
+
+    Args:
+        robot: a :class:`Robot`, a registry name or a URDF file.
+        path: a :class:`Path` or a CSV path file.
+        task: a :class:`Task`, a task kind (``xy``, ``xyz``, ``pose``, ``axis``) or ``None`` for the path's
+            default.
+        start: joint coordinates at the first path point [rad or m]; ``None`` to search for one.
+        frame: end-effector frame (default: the registry's or the chain's tip).
+        tool_axis: end-effector axis held by the ``axis`` task.
+        step: |h| in path-parameter units.
+        **search_options: passed to the start search.
+
+    Raises:
+        InputError: bad robot, path, task or start; OptionError if no start is given and the start
+            search is not available.
+    """
+    robot = resolve_robot(robot, frame)
+    path = path if isinstance(path, Path) else Path.from_csv(path)
+    if not isinstance(task, Task):
+        task = make_task(robot, path, task, tool_axis=tool_axis)
+    if start is not None:
+        run = track(robot, path, start, task=task, step=step)
+        return PlanResult(run.joints[0], run, [run])
+    try:
+        search = importlib.import_module(".search", __package__)
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__package__}.search":
+            raise
+        raise OptionError("no start given and this kinsmooth has no start search; pass start=[...]") from None
+    found = search.search(robot, path, task=task, step=step, **search_options)
+    return PlanResult(np.asarray(found.start), found.trajectory, list(found.trials), found)
