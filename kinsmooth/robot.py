@@ -193,9 +193,9 @@ class Robot:
 
     # -- kinematics ----------------------------------------------------------------------------------
     def placement(self, q: np.ndarray) -> pin.SE3:
-        """Pose of the end-effector frame in the world (translation [m])."""
+        """Pose of the end-effector frame in the world (translation [m]); a copy, safe to keep."""
         pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.frame_id]
+        return pin.SE3(self.data.oMf[self.frame_id])
 
     def placement_and_jacobian(self, q: np.ndarray,
                                reference: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED

@@ -116,7 +116,7 @@ class PositionTask(Task):
         return -self.target(t)[1]
 
     def achieved(self, q: np.ndarray) -> np.ndarray:
-        return self.robot.placement(q).translation[self._rows].copy()
+        return self.robot.placement(q).translation[self._rows]
 
 
 class PoseTask(Task):
