@@ -107,8 +107,8 @@ def test_kinova_crosses_the_pi_seam_without_a_jump(robots, tmp_path):
     start = solve(task, 0.0, [0.88, 1.22, 0.54, -2.85, 5.28, 2.59])
     assert start.success
     out = tmp_path / "out"
-    code = main(["--robot", "kinova", "--path", str(path_file), "--start",
-                 ",".join(f"{v:.15g}" for v in start.coordinates), "--out", str(out), "--quiet"])
+    code = main(["--robot", "kinova", "--path", str(path_file),
+                 "--start=" + ",".join(f"{v:.15g}" for v in start.coordinates), "--out", str(out), "--quiet"])
     assert code == 0
     table = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
     joint4 = table["j2s6s200_joint_4"]
