@@ -41,6 +41,17 @@ def _floats(text: str, option: str) -> list[float]:
     return values
 
 
+def _locks(text: str) -> dict[str, float]:
+    """Joint values from ``--lock NAME=VALUE,...``."""
+    locks = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise OptionError(f"--lock takes NAME=VALUE pairs separated by commas, got '{item}'")
+        locks[name.strip()] = _floats(value, f"--lock {name.strip()}")[0]
+    return locks
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="kinsmooth", description="Plan kinematically smooth end-effector path tracking for a "
                 "serial arm: track the path from a start configuration without switching IK solution.")
@@ -49,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     arm.add_argument("--urdf", help="URDF file of the arm")
     arm.add_argument("--robot", help="an example-robot-data arm by name (list them: kinsmooth robots)")
     p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
+    p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
+                   "(default: neutral)")
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
                    "roll,pitch,yaw | ax,ay,az]; t strictly monotonic")
     p.add_argument("--task", choices=TASK_KINDS, help="task kind (default: from the path's columns)")
@@ -93,8 +106,9 @@ def _robots(argv: Sequence[str]) -> int:
 def _run(args: argparse.Namespace) -> int:
     if args.every < 1:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
-    robot = (load_robot(args.robot, frame=args.frame) if args.robot
-             else Robot.from_urdf(args.urdf, frame=args.frame))
+    locked = _locks(args.lock) if args.lock else None
+    robot = (load_robot(args.robot, frame=args.frame, locked=locked) if args.robot
+             else Robot.from_urdf(args.urdf, frame=args.frame, locked=locked))
     path = Path.from_csv(args.path)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     if args.start is None:

@@ -8,6 +8,7 @@ from the package's ``share`` folder.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import PackageNotFoundError, distribution
@@ -70,15 +71,18 @@ def urdf_file(name: str) -> FilePath:
     return share_dir() / "example-robot-data" / "robots" / _entry(name).urdf
 
 
-def load_robot(name: str, frame: str | None = None) -> Robot:
+def load_robot(name: str, frame: str | None = None, locked: Mapping[str, float] | None = None) -> Robot:
     """Load the registry arm ``name`` with its default frame, or ``frame`` if given.
+
+    ``locked`` gives values [rad or m] to joints off the chain (default: neutral), as in :class:`Robot`.
 
     Raises:
         URDFError: unknown name (the message lists the known ones), package missing.
         FrameNotFound: ``frame`` is not a frame of the arm.
     """
     entry = _entry(name)
-    robot = Robot.from_urdf(urdf_file(name), frame=frame or entry.frame, package_dirs=[str(share_dir())])
+    robot = Robot.from_urdf(urdf_file(name), frame=frame or entry.frame, package_dirs=[str(share_dir())],
+                            locked=locked)
     robot.name = name
     return robot
 

@@ -10,14 +10,20 @@ move on the manifold.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import FrameNotFound, NotWithinConfigurationLimits, StartConfigurationError, URDFError
+from .errors import (
+    FrameNotFound,
+    NotWithinConfigurationLimits,
+    OptionError,
+    StartConfigurationError,
+    URDFError,
+)
 
 #: Pinocchio joint models with one coordinate and one velocity (revolute or prismatic, with limits).
 _BOUNDED = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
@@ -56,6 +62,8 @@ class Robot:
         name: a label for reports.
         source: the file the model came from, if any.
         package_dirs: folders where ``package://`` mesh paths resolve (used for visual geometry).
+        locked: values [rad or m] of joints off the chain to the frame (they are locked; the others at
+            their neutral value).
 
     Raises:
         URDFError: the model has a joint type kinsmooth cannot track.
@@ -63,14 +71,15 @@ class Robot:
     """
 
     def __init__(self, model: pin.Model, frame: str | None = None, name: str = "",
-                 source: str | None = None, package_dirs: Sequence[str] = ()):
+                 source: str | None = None, package_dirs: Sequence[str] = (),
+                 locked: Mapping[str, float] | None = None):
         self.name = name or model.name
         self.source = source
         self.package_dirs = list(package_dirs)
         frame = frame or _default_frame(model)
         if not model.existFrame(frame):
             raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"])
-        model = _reduce_to_chain(model, _frame_id(model, frame))
+        model = _reduce_to_chain(model, _frame_id(model, frame), locked or {})
         if model.nv == 0:
             raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"],
                                 reason="is not moved by any joint")
@@ -90,8 +99,8 @@ class Robot:
 
     # -- loading -------------------------------------------------------------------------------------
     @classmethod
-    def from_urdf(cls, urdf: str | FilePath, frame: str | None = None,
-                  package_dirs: Sequence[str] = ()) -> Robot:
+    def from_urdf(cls, urdf: str | FilePath, frame: str | None = None, package_dirs: Sequence[str] = (),
+                  locked: Mapping[str, float] | None = None) -> Robot:
         """Load a fixed-base arm from a URDF file.
 
         Raises:
@@ -121,7 +130,7 @@ class Robot:
         if model.nv == 0:
             raise URDFError(f"{path}: the robot has no movable joint")
         robot = cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
-                    package_dirs=package_dirs)
+                    package_dirs=package_dirs, locked=locked)
         on_chain = mimic.intersection(robot.joint_names)
         if on_chain:
             raise URDFError(f"{path}: joint '{sorted(on_chain)[0]}' on the chain to frame "
@@ -255,14 +264,30 @@ def _default_frame(model: pin.Model) -> str:
     return tips.get(leaves[0], model.frames[-1].name)
 
 
-def _reduce_to_chain(model: pin.Model, frame_id: int) -> pin.Model:
-    """Lock every joint that does not move ``frame_id`` at its neutral value."""
+def _reduce_to_chain(model: pin.Model, frame_id: int, values: Mapping[str, float]) -> pin.Model:
+    """Lock every joint that does not move ``frame_id``, at ``values[name]`` [rad or m] or neutral.
+
+    Raises:
+        OptionError: a name in ``values`` is not a joint, or is a joint of the chain.
+    """
     support = set(model.supports[model.frames[frame_id].parentJoint])
     locked = [j for j in range(1, model.njoints) if j not in support]
+    chain = [model.names[j] for j in support if j > 0]
+    reference = pin.neutral(model)
+    for name, value in values.items():
+        if not model.existJointName(name):
+            raise OptionError(f"cannot lock joint '{name}': no such joint; the model has "
+                              f"{', '.join(model.names[1:])}")
+        if name in chain:
+            raise OptionError(f"cannot lock joint '{name}': it moves frame '{model.frames[frame_id].name}' "
+                              f"(chain: {', '.join(chain)})")
+        joint = model.joints[model.getJointId(name)]
+        coords = [np.cos(value), np.sin(value)] if joint.nq == 2 else [value]
+        reference[joint.idx_q:joint.idx_q + joint.nq] = coords
     if not locked:
         return model
     try:
-        return pin.buildReducedModel(model, locked, pin.neutral(model))
+        return pin.buildReducedModel(model, locked, reference)
     except ValueError as exc:
         raise URDFError(f"cannot lock the joints off the chain to frame '{model.frames[frame_id].name}': "
                         f"{str(exc).strip()}") from None

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from kinsmooth.errors import FrameNotFound, URDFError
+from kinsmooth.errors import FrameNotFound, OptionError, URDFError
 from kinsmooth.ik import random_coordinates
 from kinsmooth.registry import load_robot, registry, urdf_file
 from kinsmooth.robot import Robot
@@ -89,3 +89,32 @@ def test_floating_joint_is_rejected(tmp_path):
                     "</robot>")
     with pytest.raises(URDFError, match="floating.urdf: joint 'free' is a floating or planar joint"):
         Robot.from_urdf(urdf)
+
+
+def test_locked_joints_take_the_given_values(robots):
+    values = {"right_s0": 0.6, "right_e1": 1.1, "head_pan": -0.4}
+    robot = load_robot("baxter_left", locked=values)
+    urdf = yourdfpy.URDF.load(str(urdf_file("baxter_left")), load_meshes=False,
+                              build_collision_scene_graph=False, load_collision_meshes=False)
+    x = random_coordinates(robot, np.random.default_rng(4))
+    urdf.update_cfg({**dict(zip(robot.joint_names, x, strict=True)), **values})
+    pin.framesForwardKinematics(robot.model, robot.data, robot.to_q(x))
+    for frame in ("left_gripper", "right_gripper", "head"):  # the locked right arm and head are posed too
+        expected = urdf.get_transform(frame_to=frame, frame_from=urdf.base_link)
+        placement = robot.data.oMf[robot.model.getFrameId(frame, pin.FrameType.BODY)]
+        np.testing.assert_allclose(placement.homogeneous, expected, atol=1e-9)
+    with pytest.raises(OptionError, match="cannot lock joint 'left_s0': it moves frame 'left_gripper'"):
+        load_robot("baxter_left", locked={"left_s0": 0.0})
+    with pytest.raises(OptionError, match="cannot lock joint 'knee': no such joint"):
+        load_robot("baxter_left", locked={"knee": 0.0})
+
+
+def test_prismatic_joint_on_the_chain(robots):
+    robot = load_robot("panda", frame="panda_leftfinger")
+    urdf = yourdfpy.URDF.load(str(urdf_file("panda")), load_meshes=False, build_collision_scene_graph=False,
+                              load_collision_meshes=False)
+    assert (robot.lower[-1], robot.upper[-1]) == (0.0, 0.04)
+    for x in (random_coordinates(robot, np.random.default_rng(k)) for k in range(3)):
+        urdf.update_cfg(dict(zip(robot.joint_names, x, strict=True)))
+        expected = urdf.get_transform(frame_to="panda_leftfinger", frame_from=urdf.base_link)
+        np.testing.assert_allclose(robot.placement(robot.to_q(x)).homogeneous, expected, atol=1e-9)

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from kinsmooth.ik import random_coordinates
 from kinsmooth.path import Path
-from kinsmooth.registry import registry
+from kinsmooth.registry import load_robot, registry
 from kinsmooth.tasks import make_task
 
 EPS = 1e-6
@@ -31,7 +31,16 @@ def moving_path(robot, q) -> Path:
 @pytest.mark.parametrize("kind", ["xyz", "pose", "axis"])
 @pytest.mark.parametrize("name", list(registry()))
 def test_jacobian_and_g_t_by_finite_differences(name, kind, robots):
-    robot = robots(name)
+    check_derivatives(robots(name), kind)
+
+
+@pytest.mark.parametrize("kind", ["xyz", "pose", "axis"])
+def test_derivatives_with_a_prismatic_joint(kind):
+    check_derivatives(load_robot("panda", frame="panda_leftfinger"), kind)
+
+
+def check_derivatives(robot, kind):
+    """G against central differences through pinocchio.integrate, g_t against differences in t."""
     rng = np.random.default_rng(3)
     q0 = robot.to_q(random_coordinates(robot, rng))
     task = make_task(robot, moving_path(robot, q0), kind)
