@@ -76,7 +76,8 @@ class Task(ABC):
         return self.path.value(ts)[:, cols], self.path.derivative(ts)[:, cols]
 
     def _frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position [m], rotation and world-aligned 6 x nv Jacobian of the end-effector at ``q`` (cached)."""
+        """Position [m], rotation and world-aligned 6 x nv Jacobian of the end-effector at ``q``, cached for
+        the ``g_t`` that follows an ``evaluate`` at the same ``q``."""
         if self._last_q is None or not np.array_equal(q, self._last_q):
             placement, J = self.robot.placement_and_jacobian(q)
             self._last_q = np.array(q, copy=True)
@@ -109,8 +110,8 @@ class PositionTask(Task):
         super().__init__(robot, path)
 
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        p, _, J = self._frame(q)
-        return p[self._rows] - self.target(t)[0], J[self._rows]
+        placement, J = self.robot.placement_and_jacobian(q)
+        return placement.translation[self._rows] - self.target(t)[0], J[self._rows]
 
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
         return -self.target(t)[1]
