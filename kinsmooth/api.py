@@ -26,10 +26,11 @@ class PlanResult:
     """What :func:`plan` found.
 
     Attributes:
-        start: joint coordinates of the chosen start [rad or m].
+        start: joint coordinates of the chosen start [rad or m] (when no start reaches the end: the one
+            that went furthest).
         trajectory: the tracked run from that start.
-        trials: every run tried (the chosen one included).
-        search: the start search's own result, when a search ran (``None`` otherwise).
+        trials: every run tried.
+        search: the start search's own result (:class:`kinsmooth.search.SearchResult`), when a search ran.
     """
 
     start: np.ndarray
@@ -102,4 +103,5 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
             raise
         raise OptionError("no start given and this kinsmooth has no start search; pass start=[...]") from None
     found = search.search(robot, path, task=task, step=step, **search_options)
-    return PlanResult(np.asarray(found.start), found.trajectory, list(found.trials), found)
+    pick = found.chosen or found.furthest
+    return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)
