@@ -194,8 +194,12 @@ class AxisTask(Task):
         super().__init__(robot, path)
         self.tool_axis = tool_axis
         self._k = TOOL_AXES.index(tool_axis)
-        axes = path.axis(path.t)[0]
-        self._c = np.eye(3)[int(np.argmin(np.max(np.abs(axes), axis=0)))]
+        closeness = np.max(np.abs(path.axis(path.t)[0]), axis=0)  # per world axis, over the waypoints
+        if closeness.min() > MAX_BASIS_ALIGNMENT:
+            raise PathFileError(f"{path.source}: the tool axis sweeps too widely for one path (it comes "
+                                f"within {np.degrees(np.arccos(closeness.min())):.1f} deg of every world "
+                                "axis); split the path into pieces")
+        self._c = np.eye(3)[int(np.argmin(closeness))]
 
     def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
         cols = self.path.index(POSITION)
@@ -237,6 +241,8 @@ class AxisTask(Task):
 
 
 TASK_KINDS = ("xy", "xyz", "pose", "axis")
+#: The axis task's basis needs a world axis that no desired tool axis comes closer to than acos(this).
+MAX_BASIS_ALIGNMENT = 0.99
 #: ``1 + a_d.a`` below this: the tool axis is reversed and the axis error is infinite.
 REVERSED_AXIS = 1e-12
 #: Axes of the end-effector frame that the ``axis`` task can hold.

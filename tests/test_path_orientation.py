@@ -92,3 +92,21 @@ def test_task_needing_missing_columns(tmp_path):
         make_task(robot, Path.from_csv(file), "pose")
     with pytest.raises(PathFileError, match=r"task 'axis' needs path columns x,y,z,ax,ay,az"):
         make_task(robot, Path.from_csv(file), "axis")
+
+
+def test_axis_sweeping_over_every_world_axis_is_rejected():
+    t = np.linspace(0, 1, 4)
+    axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 0]]
+    path = Path(t, np.c_[t, t, t, axes], ["x", "y", "z", "ax", "ay", "az"])
+    with pytest.raises(PathFileError, match="the tool axis sweeps too widely"):
+        make_task(load_robot("ur5"), path, "axis")
+
+
+def test_decreasing_t_with_orientation():
+    t = np.linspace(1, 0, 6)
+    rotations = Rotation.from_rotvec(np.c_[0.5 * t, 0.2 * t, 1.5 * t])
+    path = Path(t, np.c_[t, t, t, rotations.as_quat()], ["x", "y", "z", "qx", "qy", "qz", "qw"])
+    h, s = 1e-6, 0.41
+    dR = (path.rotation(s + h) - path.rotation(s - h)) / (2 * h)
+    np.testing.assert_allclose(path.angular_velocity(s), skew_vector(dR @ path.rotation(s).T), atol=1e-8)
+    np.testing.assert_allclose(path.rotation(t), rotations.as_matrix(), atol=1e-12)
