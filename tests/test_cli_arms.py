@@ -9,7 +9,6 @@ import pytest
 
 from kinsmooth.api import PlanResult, plan
 from kinsmooth.cli import main
-from kinsmooth.errors import OptionError
 from kinsmooth.ik import solve
 from kinsmooth.path import Path
 from kinsmooth.tasks import make_task
@@ -66,7 +65,10 @@ def bad(tmp_path, text):
      "task 'pose' needs path columns"),
     (lambda p: ["--robot", "ur5", "--urdf", "x.urdf", "--path", SEAM], "not allowed with argument"),
     (lambda p: ["--path", SEAM], "one of the arguments --urdf --robot is required"),
-    (lambda p: ["--robot", "ur5", "--task", "spin", "--path", SEAM], "invalid choice: 'spin'"),
+    (lambda p: ["--robot", "ur5", "--task", "spin", "--path", SEAM], "unknown task 'spin'; choose one of xy, "
+     "xyz, pose, axis"),
+    (lambda p: ["--robot", "ur5", "--tool-axis", "w", "--task", "axis", "--path",
+                str(PATHS / "ur5_tool_axis.csv")], "unknown tool axis 'w'; choose one of x, y, z"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
     assert main(args(tmp_path) + ["--start", "0,0,0,0,0,0"]) == 2
@@ -83,11 +85,8 @@ def test_plan_from_names_and_files(seam_start):
     assert result.trajectory.task == "pose"
 
 
-def test_plan_without_start_needs_the_search():
-    try:
-        import kinsmooth.search  # noqa: F401
-    except ModuleNotFoundError:
-        with pytest.raises(OptionError, match="no start given"):
-            plan("ur5", SEAM)
-    else:
-        pytest.skip("kinsmooth.search is present: plan() hands over to it")
+def test_plan_without_start_searches():
+    result = plan("ur5", SEAM, candidates=3, refine_evaluations=0)
+    assert result.reached and result.search is not None and len(result.trials) == 3
+    assert result.trajectory is result.search.chosen.run
+    np.testing.assert_allclose(result.start, result.search.chosen.q0)
