@@ -144,13 +144,10 @@ class PoseTask(Task):
     def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
         cols = self.path.index(POSITION)
         rotations, omega = self.path.rotation(ts), self.path.angular_velocity(ts)
-        quats = np.array([self._quaternion(R) for R in rotations])
+        quats = Rotation.from_matrix(rotations).as_quat()
+        quats *= np.where(quats @ self._q_ref >= 0, 1.0, -1.0)[:, None]
         return (np.hstack([self.path.value(ts)[:, cols], quats]),
                 np.hstack([self.path.derivative(ts)[:, cols], omega]), rotations)
-
-    def _quaternion(self, R: np.ndarray) -> np.ndarray:
-        quat = Rotation.from_matrix(R).as_quat()
-        return quat if quat @ self._q_ref >= 0 else -quat
 
     def _error(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         p, R, J = self._frame(q)
@@ -169,7 +166,8 @@ class PoseTask(Task):
 
     def achieved(self, q: np.ndarray) -> np.ndarray:
         placement = self.robot.placement(q)
-        return np.concatenate([placement.translation, self._quaternion(placement.rotation)])
+        quat = pin.Quaternion(placement.rotation).coeffs()  # (x, y, z, w)
+        return np.concatenate([placement.translation, quat if quat @ self._q_ref >= 0 else -quat])
 
 
 class AxisTask(Task):
