@@ -11,19 +11,20 @@ from scipy.spatial.transform import Rotation
 from kinsmooth.cli import main
 from kinsmooth.ik import branches, solve
 from kinsmooth.path import Path
+from kinsmooth.search import search
 from kinsmooth.tasks import make_task
 from kinsmooth.tracker import DEFAULT_STEP, track
 
 PATHS = FilePath(__file__).resolve().parent.parent / "paths"
 
 
-def largest_jump_and_bound(result, task):
+def largest_jump_and_bound(result, task, step=DEFAULT_STEP):
     """Largest per-step joint change [rad], and h times the largest joint rate q' = G^T z of its step."""
     rates = np.array([np.abs(task.evaluate(q, t)[1].T @ z).max()
                       for q, t, z in zip(result.q, result.t, result.z, strict=True)])
     jumps = np.abs(np.diff(result.joints, axis=0)).max(axis=1)
     k = int(np.argmax(jumps))
-    return jumps[k], DEFAULT_STEP * max(rates[k], rates[k + 1])
+    return jumps[k], step * max(rates[k], rates[k + 1])
 
 
 def physical(branch):
@@ -54,6 +55,18 @@ def test_ur5_pose_on_the_weld_seam(robots):
             jump, bound = largest_jump_and_bound(result, task)
             assert jump <= 1.01 * bound, (jump, bound)
     assert reached >= 3
+
+
+def test_ur5_pose_search_on_the_weld_seam(robots):
+    robot = robots("ur5")
+    path = Path.from_csv(PATHS / "ur5_weld_seam.csv")
+    result = search(robot, path, task="pose", candidates=8, refine_evaluations=0, step=0.002)
+    assert len({physical(tr.q0) for tr in result.trials}) >= 4  # distinct IK branches, each tracked
+    assert all(tr.run.max_residual < 1e-8 for tr in result.trials)
+    run = result.chosen.run
+    assert run.reached and all(robot.limit_violation(q) is None for q in run.q)
+    jump, bound = largest_jump_and_bound(run, make_task(robot, path, "pose"), step=0.002)
+    assert jump <= 1.01 * bound, (jump, bound)
 
 
 @pytest.mark.parametrize("kind, redundancy", [("pose", 1), ("xyz", 4)])
@@ -114,3 +127,20 @@ def test_kinova_crosses_the_pi_seam_without_a_jump(robots, tmp_path):
     joint4 = table["j2s6s200_joint_4"]
     assert joint4.min() < -np.pi < joint4.max()  # the continuous joint 4 passes -pi ...
     assert np.abs(np.diff(joint4)).max() < 1e-3  # ... without a 2 pi jump in the output
+
+
+def test_ur5_axis_search_picks_among_spins(robots):
+    robot = robots("ur5")
+    path = Path.from_csv(PATHS / "ur5_tool_axis.csv")
+    result = search(robot, path, task="axis", candidates=4, refine_evaluations=6, step=0.002)
+    a_d, p_d = path.axis(path.t_start)[0], path.value(path.t_start)[:3]
+    starts = [tr.q0 for tr in result.trials] + [result.chosen.q0]
+    rotations = [robot.placement(robot.to_q(x)).rotation for x in starts]
+    for x, R in zip(starts, rotations, strict=True):  # every start holds position and tool axis ...
+        np.testing.assert_allclose(robot.placement(robot.to_q(x)).translation, p_d, atol=1e-8)
+        np.testing.assert_allclose(R[:, 2], a_d, atol=1e-8)
+    ref = rotations[0][:, 0]  # ... and they differ by the spin about it
+    spins = [np.arctan2(np.cross(ref, R[:, 0]) @ a_d, ref @ R[:, 0]) for R in rotations]
+    assert np.ptp(spins[:-1]) > np.pi / 2
+    assert result.refinement.dim == 1  # the refinement moves along the one-dimensional spin manifold
+    assert result.chosen.reached and result.chosen.cost <= result.best.cost
