@@ -3,6 +3,7 @@
 from importlib.metadata import distribution
 from pathlib import Path as FilePath
 
+import numpy as np
 import pytest
 
 from kinsmooth import Path, Robot
@@ -48,3 +49,9 @@ def robots():
         return cache[name]
 
     return get
+
+
+def random_coordinates(robot: Robot, rng: np.random.Generator) -> np.ndarray:
+    """Joint coordinates drawn uniformly inside the limits; continuous joints in [-pi, pi) [rad or m]."""
+    bounded = np.isfinite(robot.lower) & np.isfinite(robot.upper)
+    return rng.uniform(np.where(bounded, robot.lower, -np.pi), np.where(bounded, robot.upper, np.pi))

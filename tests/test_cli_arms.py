@@ -9,8 +9,8 @@ import pytest
 
 from kinsmooth.api import PlanResult, plan
 from kinsmooth.cli import main
-from kinsmooth.ik import solve
 from kinsmooth.path import Path
+from kinsmooth.search import inverse_kinematics
 from kinsmooth.tasks import make_task
 
 PATHS = FilePath(__file__).resolve().parent.parent / "paths"
@@ -23,9 +23,10 @@ def seam_start():
 
     robot = load_robot("ur5")
     path = Path.from_csv(SEAM)
-    start = solve(make_task(robot, path), path.t_start, [-0.59, 4.76, 1.97, -1.87, -1.35, -2.18])
-    assert start.success
-    return ",".join(f"{v:.15g}" for v in start.coordinates)
+    start, residual = inverse_kinematics(robot, make_task(robot, path), path.t_start,
+                                         [-0.59, 4.76, 1.97, -1.87, -1.35, -2.18])
+    assert residual < 1e-11
+    return ",".join(f"{v:.15g}" for v in start)
 
 
 def test_robots_lists_name_dof_frame(capsys):

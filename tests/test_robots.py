@@ -8,9 +8,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from conftest import random_coordinates
 
 from kinsmooth.errors import FrameNotFound, OptionError, URDFError
-from kinsmooth.ik import random_coordinates
 from kinsmooth.registry import load_robot, registry, urdf_file
 from kinsmooth.robot import Robot
 

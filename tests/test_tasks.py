@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import random_coordinates
 from scipy.spatial.transform import Rotation
 
-from kinsmooth.ik import random_coordinates
 from kinsmooth.path import Path
 from kinsmooth.registry import load_robot, registry
 from kinsmooth.tasks import make_task
