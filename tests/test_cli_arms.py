@@ -42,8 +42,9 @@ def test_robot_by_name_tracks_the_seam(capsys, seam_start, tmp_path):
                  "--quiet"])
     assert code == 0, capsys.readouterr()
     header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
-    assert header[-14:] == ["z1", "z2", "z3", "z4", "z5", "z6", "x", "y", "z", "qx", "qy", "qz", "qw",
-                            "residual"]
+    k = header.index("z1")
+    assert header[k:k + 14] == ["z1", "z2", "z3", "z4", "z5", "z6", "x", "y", "z", "qx", "qy", "qz", "qw",
+                                "residual"]
 
 
 def bad(tmp_path, text):
