@@ -21,11 +21,12 @@ from . import __version__
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
 from .path import Path
+from .registry import load_robot, registry
 from .report import barriers_csv, to_json, trace_table, trajectory_csv, write_outputs
 from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, check_jobs, search
 from .search_report import ProgressBar, comparison_table, trials_table
-from .tasks import Task, make_task
+from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
@@ -48,14 +49,32 @@ def _floats(text: str, option: str) -> list[float]:
     return values
 
 
+def _locks(text: str) -> dict[str, float]:
+    """Joint values from ``--lock NAME=VALUE,...``."""
+    locks = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise OptionError(f"--lock takes NAME=VALUE pairs separated by commas, got '{item}'")
+        locks[name.strip()] = _floats(value, f"--lock {name.strip()}")[0]
+    return locks
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="kinsmooth", description="Plan kinematically smooth end-effector path tracking for a "
                 "serial arm: track the path from a start configuration without switching IK solution.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
-    p.add_argument("--urdf", required=True, help="URDF file of the arm")
-    p.add_argument("--frame", help="end-effector frame (default: the tip of the kinematic chain)")
-    p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z]; t strictly monotonic")
-    p.add_argument("--task", help="task kind: xy or xyz (default: from the path's columns)")
+    arm = p.add_mutually_exclusive_group(required=True)
+    arm.add_argument("--urdf", help="URDF file of the arm")
+    arm.add_argument("--robot", help="an example-robot-data arm by name (list them: kinsmooth robots)")
+    p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
+    p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
+                   "(default: neutral)")
+    p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
+                   "roll,pitch,yaw | ax,ay,az]; t strictly monotonic")
+    p.add_argument("--task", help=f"task kind: {', '.join(TASK_KINDS)} (default: from the path's columns)")
+    p.add_argument("--tool-axis", default="z", help=f"axis of the end-effector frame held by the axis task: "
+                   f"{', '.join(TOOL_AXES)} (default z)")
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
                    "search for the best start")
     p.add_argument("--step", type=float, default=DEFAULT_STEP,
@@ -104,6 +123,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        if argv[:1] == ["robots"]:
+            return _robots(argv[1:])
         if argv[:1] == ["barriers"]:
             return _run_barriers(build_barriers_parser().parse_args(argv[1:]))
         return _run(build_parser().parse_args(argv))
@@ -115,6 +136,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def _robots(argv: Sequence[str]) -> int:
+    """``kinsmooth robots``: the registry arms with their DOF and default frame."""
+    if argv:
+        raise OptionError(f"'kinsmooth robots' takes no arguments, got {' '.join(argv)}")
+    print(f"{'name':<14} {'dof':>3}  {'frame':<24} description")
+    for name, entry in registry().items():
+        print(f"{name:<14} {load_robot(name).nv:>3}  {entry.frame:<24} {entry.description}")
+    return EXIT_OK
+
+
 def _run(args: argparse.Namespace) -> int:
     if args.every < 1:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
@@ -123,12 +154,15 @@ def _run(args: argparse.Namespace) -> int:
     if args.plots:
         from .plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
-    robot = Robot.from_urdf(args.urdf, frame=args.frame)
+    locked = _locks(args.lock) if args.lock else None
+    robot = (load_robot(args.robot, frame=args.frame, locked=locked) if args.robot
+             else Robot.from_urdf(args.urdf, frame=args.frame, locked=locked))
     path = Path.from_csv(args.path)
+    task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     if args.start is None:
-        return _run_search(args, robot, path)
+        return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
-    result = track(robot, path, start, task=args.task, step=args.step,
+    result = track(robot, path, start, task=task, step=args.step,
                    z_correction=not args.no_z_correction)
     if not args.quiet:
         print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
@@ -150,7 +184,7 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
 
-def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
+def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
     """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
     check_jobs(args.jobs)
     if args.refine_evaluations < 0:
@@ -158,7 +192,6 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path) -> int:
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]
-    task = make_task(robot, path, args.task)
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,

@@ -10,14 +10,20 @@ move on the manifold.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import FrameNotFound, NotWithinConfigurationLimits, StartConfigurationError, URDFError
+from .errors import (
+    FrameNotFound,
+    NotWithinConfigurationLimits,
+    OptionError,
+    StartConfigurationError,
+    URDFError,
+)
 
 #: Pinocchio joint models with one coordinate and one velocity (revolute or prismatic, with limits).
 _BOUNDED = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
@@ -56,6 +62,8 @@ class Robot:
         name: a label for reports.
         source: the file the model came from, if any.
         package_dirs: folders where ``package://`` mesh paths resolve (used for visual geometry).
+        locked: values [rad or m] of joints off the chain to the frame (they are locked; the others at
+            their neutral value).
 
     Raises:
         URDFError: the model has a joint type kinsmooth cannot track.
@@ -63,18 +71,22 @@ class Robot:
     """
 
     def __init__(self, model: pin.Model, frame: str | None = None, name: str = "",
-                 source: str | None = None, package_dirs: Sequence[str] = ()):
+                 source: str | None = None, package_dirs: Sequence[str] = (),
+                 locked: Mapping[str, float] | None = None):
         self.name = name or model.name
         self.source = source
         self.package_dirs = list(package_dirs)
         frame = frame or _default_frame(model)
         if not model.existFrame(frame):
             raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"])
-        model = _reduce_to_chain(model, model.getFrameId(frame))
+        model = _reduce_to_chain(model, _frame_id(model, frame), locked or {})
+        if model.nv == 0:
+            raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"],
+                                reason="is not moved by any joint")
         self.model = model
         self.data = model.createData()
         self.frame_name = frame
-        self.frame_id = model.getFrameId(frame)
+        self.frame_id = _frame_id(model, frame)
         self.joints = _joint_infos(model)
         self.nq, self.nv = model.nq, model.nv
         self._euclidean = model.nq == model.nv
@@ -88,8 +100,8 @@ class Robot:
 
     # -- loading -------------------------------------------------------------------------------------
     @classmethod
-    def from_urdf(cls, urdf: str | FilePath, frame: str | None = None,
-                  package_dirs: Sequence[str] = ()) -> Robot:
+    def from_urdf(cls, urdf: str | FilePath, frame: str | None = None, package_dirs: Sequence[str] = (),
+                  locked: Mapping[str, float] | None = None) -> Robot:
         """Load a fixed-base arm from a URDF file.
 
         Raises:
@@ -105,10 +117,12 @@ class Robot:
             raise URDFError(f"{path}:{line}:{col}: malformed URDF (not well-formed XML)") from None
         if root.tag != "robot":
             raise URDFError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
-        for joint in root.iter("joint"):
-            if joint.find("mimic") is not None:
-                raise URDFError(f"{path}: joint '{joint.get('name')}' is a mimic joint; "
-                                "mimic joints are not supported")
+        mimic = {joint.get("name") for joint in root.iter("joint") if joint.find("mimic") is not None}
+        floating = [joint.get("name") for joint in root.iter("joint")
+                    if joint.get("type") in ("floating", "planar")]
+        if floating:
+            raise URDFError(f"{path}: joint '{floating[0]}' is a floating or planar joint; kinsmooth tracks "
+                            "fixed-base arms (revolute, continuous, prismatic and fixed joints)")
         try:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
@@ -116,8 +130,14 @@ class Robot:
             raise URDFError(f"{path}: malformed URDF: {reason}") from None
         if model.nv == 0:
             raise URDFError(f"{path}: the robot has no movable joint")
-        return cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
-                   package_dirs=package_dirs)
+        robot = cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
+                    package_dirs=package_dirs, locked=locked)
+        on_chain = mimic.intersection(robot.joint_names)
+        if on_chain:
+            raise URDFError(f"{path}: joint '{sorted(on_chain)[0]}' on the chain to frame "
+                            f"'{robot.frame_name}' is a mimic joint; mimic joints are not supported "
+                            "(mimic joints off the chain are locked)")
+        return robot
 
     # -- configurations ------------------------------------------------------------------------------
     def to_q(self, coordinates: Sequence[float]) -> np.ndarray:
@@ -185,9 +205,9 @@ class Robot:
 
     # -- kinematics ----------------------------------------------------------------------------------
     def placement(self, q: np.ndarray) -> pin.SE3:
-        """Pose of the end-effector frame in the world (translation [m])."""
+        """Pose of the end-effector frame in the world (translation [m]); a copy, safe to keep."""
         pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.frame_id]
+        return pin.SE3(self.data.oMf[self.frame_id])
 
     def placement_and_jacobian(self, q: np.ndarray,
                                reference: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED
@@ -224,6 +244,13 @@ def _joint_infos(model: pin.Model) -> list[JointInfo]:
     return infos
 
 
+def _frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``; a body frame wins when a joint frame has the same name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]
+
+
 def _default_frame(model: pin.Model) -> str:
     """The last body frame attached to the tip joint of the chain."""
     parents = set(model.parents[1:])
@@ -240,10 +267,30 @@ def _default_frame(model: pin.Model) -> str:
     return tips.get(leaves[0], model.frames[-1].name)
 
 
-def _reduce_to_chain(model: pin.Model, frame_id: int) -> pin.Model:
-    """Lock every joint that does not move ``frame_id`` at its neutral value."""
+def _reduce_to_chain(model: pin.Model, frame_id: int, values: Mapping[str, float]) -> pin.Model:
+    """Lock every joint that does not move ``frame_id``, at ``values[name]`` [rad or m] or neutral.
+
+    Raises:
+        OptionError: a name in ``values`` is not a joint, or is a joint of the chain.
+    """
     support = set(model.supports[model.frames[frame_id].parentJoint])
     locked = [j for j in range(1, model.njoints) if j not in support]
+    chain = [model.names[j] for j in support if j > 0]
+    reference = pin.neutral(model)
+    for name, value in values.items():
+        if not model.existJointName(name):
+            raise OptionError(f"cannot lock joint '{name}': no such joint; the model has "
+                              f"{', '.join(model.names[1:])}")
+        if name in chain:
+            raise OptionError(f"cannot lock joint '{name}': it moves frame '{model.frames[frame_id].name}' "
+                              f"(chain: {', '.join(chain)})")
+        joint = model.joints[model.getJointId(name)]
+        coords = [np.cos(value), np.sin(value)] if joint.nq == 2 else [value]
+        reference[joint.idx_q:joint.idx_q + joint.nq] = coords
     if not locked:
         return model
-    return pin.buildReducedModel(model, locked, pin.neutral(model))
+    try:
+        return pin.buildReducedModel(model, locked, reference)
+    except ValueError as exc:
+        raise URDFError(f"cannot lock the joints off the chain to frame '{model.frames[frame_id].name}': "
+                        f"{str(exc).strip()}") from None

@@ -286,6 +286,7 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
     reach = float(sum(np.linalg.norm(b - a) for a, b in zip(origins[:-1], origins[1:], strict=True)))
     base = origins[0][axes]
     fmt = ", ".join
+    point, achieved = point[:len(axes)], achieved[:len(axes)]  # the position components come first
     distance = float(np.linalg.norm(achieved - point))
     return UnreachableStart(
         f"the path's first point ({fmt(f'{v:.4g}' for v in point)}) at t = {t0:g} is out of reach: the "
@@ -310,8 +311,8 @@ def _check_given(robot: Robot, task: Task, t0: float, start: Sequence[float]) ->
 _WORKER: dict = {}
 
 
-def _init_worker(robot: Robot, path: Path, task_kind: str, options: dict) -> None:
-    _WORKER.update(robot=robot, path=path, task=make_task(robot, path, task_kind), options=options)
+def _init_worker(robot: Robot, path: Path, task_kind: str, tool_axis: str, options: dict) -> None:
+    _WORKER.update(robot=robot, path=path, task=make_task(robot, path, task_kind, tool_axis), options=options)
 
 
 def _track_in_worker(start: np.ndarray) -> TrackResult:
@@ -350,7 +351,8 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
                 progress(i + 1, len(starts), reached)
         return runs
     with cf.ProcessPoolExecutor(max_workers=min(jobs, len(starts)), initializer=_init_worker,
-                                initargs=(robot, path, task.kind, options)) as pool:
+                                initargs=(robot, path, task.kind, getattr(task, "tool_axis", "z"),
+                                          options)) as pool:
         futures = {pool.submit(_track_in_worker, s): i for i, s in enumerate(starts)}
         for done, fut in enumerate(cf.as_completed(futures), start=1):
             runs[futures[fut]] = fut.result()

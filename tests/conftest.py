@@ -1,11 +1,13 @@
-"""Shared fixtures: the paper's arm and path, and a real arm from example-robot-data."""
+"""Shared fixtures: the paper's arm and path, a real arm from example-robot-data, and registry arms."""
 
 from importlib.metadata import distribution
 from pathlib import Path as FilePath
 
+import numpy as np
 import pytest
 
 from kinsmooth import Path, Robot
+from kinsmooth.registry import load_robot
 
 ROOT = FilePath(__file__).resolve().parent.parent
 PLANAR3R = ROOT / "robots" / "planar3r.urdf"
@@ -34,3 +36,22 @@ def paper_path() -> Path:
 @pytest.fixture(scope="session")
 def ur5() -> Robot:
     return Robot.from_urdf(UR5, frame="tool0")
+
+
+@pytest.fixture(scope="session")
+def robots():
+    """A cache ``name -> Robot`` of registry arms."""
+    cache = {}
+
+    def get(name: str) -> Robot:
+        if name not in cache:
+            cache[name] = load_robot(name)
+        return cache[name]
+
+    return get
+
+
+def random_coordinates(robot: Robot, rng: np.random.Generator) -> np.ndarray:
+    """Joint coordinates drawn uniformly inside the limits; continuous joints in [-pi, pi) [rad or m]."""
+    bounded = np.isfinite(robot.lower) & np.isfinite(robot.upper)
+    return rng.uniform(np.where(bounded, robot.lower, -np.pi), np.where(bounded, robot.upper, np.pi))

@@ -118,7 +118,8 @@ def test_cli_plots(tmp_path, capsys):
     status = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--start", ",".join(map(str, TABLE1)),
                    "--quiet", "--plots", str(tmp_path / "plots")])
     assert status == 1  # the Table-1 trial does not reach B
-    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["joints.png", "monitors.png", "snapshots.png"]
+    written = sorted(p.name for p in (tmp_path / "plots").iterdir())
+    assert written == ["joints.png", "monitors.png", "snapshots.png"]
 
 
 def test_missing_matplotlib_is_a_one_line_hint(monkeypatch, tmp_path, capsys):
