@@ -486,15 +486,15 @@ def _singular_residual(G_free: np.ndarray, m: int) -> np.ndarray:
     return np.array([sigma_min(G_free)])
 
 
-def path_motion(task: Task, t: float, dt: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration of the task target with respect to the path parameter, in the path's
-    direction of travel (the acceleration by central differences of the velocity)."""
+def path_motion(task: Task, q: np.ndarray, t: float, dt: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration the path asks of the task coordinates at configuration ``q``, with
+    respect to the path parameter in the path's direction of travel: ``-g_t`` (in the constraints' own
+    coordinates, so orientation rows suit pose and axis tasks) and its central difference in ``t``."""
     path = task.path
-    s = path.direction
     lo, up = min(path.t_start, path.t_end), max(path.t_start, path.t_end)
     t0, t1 = max(t - dt, lo), min(t + dt, up)
-    acc = (task.target(t1)[1] - task.target(t0)[1]) / (t1 - t0)
-    return s * task.target(t)[1], acc
+    acc = -(task.g_t(q, t1) - task.g_t(q, t0)) / (t1 - t0)
+    return -path.direction * task.g_t(q, t), acc
 
 
 def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int = 2000,
@@ -537,9 +537,8 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
 
             def residual(u, b=b, free=free):
                 x = b.configuration(robot, u[1:])
-                q = robot.to_q(x)
-                G = task.evaluate(q, u[0])[1][:, free]
-                return np.r_[task.achieved(q) - task.target(u[0])[0], _singular_residual(G, m)]
+                g, G = task.evaluate(robot.to_q(x), u[0])
+                return np.r_[g, _singular_residual(G[:, free], m)]
 
             u0 = np.r_[t0, sample.joints[j, free]]
             res = least_squares(residual, u0, bounds=(np.r_[tmin, lo], np.r_[tmax, up]), xtol=1e-15,
@@ -549,7 +548,7 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
                 continue
             found.append(t)
             x = b.configuration(robot, res.x[1:])
-            velocity, acceleration = path_motion(task, t)
+            velocity, acceleration = path_motion(task, robot.to_q(x), t)
             verdict = crossability(task, x, velocity, acceleration, limit_tol, singular_tol)
             reverse = crossability(task, x, -velocity, acceleration, limit_tol, singular_tol)
             out.append(Intersection(b, t, task.target(t)[0].copy(), x, verdict, reverse))

@@ -11,6 +11,7 @@ output file written).
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -64,12 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="kinsmooth", description="Plan kinematically smooth end-effector path tracking for a "
                 "serial arm: track the path from a start configuration without switching IK solution.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
-    arm = p.add_mutually_exclusive_group(required=True)
-    arm.add_argument("--urdf", help="URDF file of the arm")
-    arm.add_argument("--robot", help="an example-robot-data arm by name (list them: kinsmooth robots)")
-    p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
-    p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
-                   "(default: neutral)")
+    _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
                    "roll,pitch,yaw | ax,ay,az]; t strictly monotonic")
     p.add_argument("--task", help=f"task kind: {', '.join(TASK_KINDS)} (default: from the path's columns)")
@@ -93,6 +89,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also show the failed trials of the start search in the replay and plots")
     p.add_argument("--port", type=int, help="HTTP port of the live replay (default: first free from 7000)")
     return p
+
+
+def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    arm = p.add_mutually_exclusive_group(required=True)
+    arm.add_argument("--urdf", help="URDF file of the arm")
+    arm.add_argument("--robot", help="an example-robot-data arm by name (list them: kinsmooth robots)")
+    p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
+    p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
+                   "(default: neutral)")
+
+
+def _load_robot(args: argparse.Namespace) -> Robot:
+    """The arm named by ``--urdf`` or ``--robot``, with ``--frame`` and ``--lock``."""
+    locked = _locks(args.lock) if args.lock else None
+    if args.robot:
+        return load_robot(args.robot, frame=args.frame, locked=locked)
+    return Robot.from_urdf(args.urdf, frame=args.frame, locked=locked)
 
 
 def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
@@ -121,7 +134,7 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _attach_negative_values(list(sys.argv[1:] if argv is None else argv))
     try:
         if argv[:1] == ["robots"]:
             return _robots(argv[1:])
@@ -134,6 +147,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("kinsmooth: interrupted", file=sys.stderr)
         return 130
+
+
+#: Options whose value is a list of numbers that may start with a minus sign.
+_NUMBER_LIST_OPTIONS = ("--start", "--neutral", "--also-try")
+
+
+def _attach_negative_values(argv: list[str]) -> list[str]:
+    """``--start -0.5,1`` -> ``--start=-0.5,1``: argparse would read ``-0.5,1`` as an option."""
+    out = []
+    for arg in argv:
+        if out and out[-1] in _NUMBER_LIST_OPTIONS and re.match(r"-[\d.]", arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
 
 
 def _robots(argv: Sequence[str]) -> int:
@@ -154,9 +182,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.plots:
         from .plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
-    locked = _locks(args.lock) if args.lock else None
-    robot = (load_robot(args.robot, frame=args.frame, locked=locked) if args.robot
-             else Robot.from_urdf(args.urdf, frame=args.frame, locked=locked))
+    robot = _load_robot(args)
     path = Path.from_csv(args.path)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     if args.start is None:
@@ -264,8 +290,7 @@ def build_barriers_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="kinsmooth barriers", description="Compute the barrier map of an arm (Jacobian, "
                 "joint-limit and coupled singularities), and where a path crosses it: barriers.png, "
                 "barriers.csv, barriers.json.")
-    p.add_argument("--urdf", required=True, help="URDF file of the arm")
-    p.add_argument("--frame", help="end-effector frame (default: the tip of the kinematic chain)")
+    _add_robot_arguments(p)
     p.add_argument("--path", help="CSV path file to intersect with the barriers (optional)")
     p.add_argument("--task", help="task kind: xy or xyz (default: from the path, else xy for a planar arm)")
     p.add_argument("--max-held", type=int, help="most joints held at limits at once (default: all for "
@@ -283,7 +308,7 @@ def _run_barriers(args: argparse.Namespace) -> int:
         raise OptionError(f"--budget must be at least 100, got {args.budget}")
     if args.max_held is not None and args.max_held < 0:
         raise OptionError(f"--max-held must be >= 0, got {args.max_held}")
-    robot = Robot.from_urdf(args.urdf, frame=args.frame)
+    robot = _load_robot(args)
     if args.path:
         path = Path.from_csv(args.path)
         task = make_task(robot, path, args.task)
