@@ -18,9 +18,14 @@ from pathlib import Path as FilePath
 import numpy as np
 import pinocchio as pin
 
-from kinsmooth import Path, Robot, track
+from kinsmooth import Path, Robot, load_robot, track
+from kinsmooth.search import inverse_kinematics
+from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parent.parent
+#: IK seeds at the first point of the shipped example paths (joint coordinates [rad]).
+UR5_SEAM_SEED = [-0.59, 4.76, 1.97, -1.87, -1.35, -2.18]
+PANDA_CIRCLE_SEED = [-0.88, 0.29, 0.95, -1.9, -0.27, 2.06, 1.75]
 
 
 def erd(relative: str) -> str:
@@ -59,12 +64,24 @@ def ur5_line() -> tuple[Robot, Path, np.ndarray]:
     return robot, Path(t, points, ("x", "y", "z"), source="ur5 line"), start
 
 
+def ik_start(robot: Robot, path: Path, task: str, seed) -> np.ndarray:
+    """An IK solution at the path's first point near ``seed`` (joint coordinates)."""
+    task = make_task(robot, path, task)
+    task.prepare([path.t_start])
+    return inverse_kinematics(robot, task, path.t_start, np.asarray(seed, dtype=float))[0]
+
+
 def cases():
     planar = Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
     yield "paper path, planar 3R, xy", planar, Path.from_csv(ROOT / "paths" / "paper_line.csv"), \
         np.array([0.7615, 0.5989, 0.2234]), {}
     robot, path, start = ur5_line()
     yield "UR5 line, xyz", robot, path, start, {"step": 0.001}
+    ur5, seam = load_robot("ur5"), Path.from_csv(ROOT / "paths" / "ur5_weld_seam.csv")
+    yield "UR5 weld seam, pose", ur5, seam, ik_start(ur5, seam, "pose", UR5_SEAM_SEED), {"task": "pose"}
+    panda, circle = load_robot("panda"), Path.from_csv(ROOT / "paths" / "panda_circle.csv")
+    yield "Panda circle, pose", panda, circle, ik_start(panda, circle, "pose", PANDA_CIRCLE_SEED), \
+        {"task": "pose"}
 
 
 def main() -> None:

@@ -6,8 +6,7 @@ import enum
 import math
 
 import numpy as np
-from scipy.linalg.lapack import dgetrf as _getrf
-from scipy.linalg.lapack import dgetri as _getri
+from scipy.linalg.lapack import dgesv as _gesv
 
 from .problem import IndexTwoDAE
 from .tableau import LOBATTO_IIIA_2, Tableau
@@ -110,6 +109,7 @@ class LobattoIIIA:
         self.status, self.message = StepStatus.RUNNING, ""
         self.stage_z: np.ndarray | None = None
         self.t, self.y = self.t0, np.asarray(y0, dtype=float).copy()
+        self._eye = np.eye(problem.n_z)
         # increments of y and of the last stage Z over the last steps of equal size, latest first
         self._dy_history = np.zeros((len(_EXTRAPOLATION), problem.n_v))
         self._dZ_history = np.zeros((len(_EXTRAPOLATION), problem.n_z))
@@ -163,9 +163,10 @@ class LobattoIIIA:
         """Evaluate and factor the frozen Newton matrix at the current point."""
         f_z, g_y = self.problem.jacobians(self.t, self.y, getattr(self, "z", None))
         self.njev += 1
-        lu, piv, info = _getrf(g_y @ f_z)
-        self._S_inv = _getri(lu, piv)[0] if info == 0 else np.full((len(g_y), len(g_y)), np.nan)
-        self._singular = info != 0 or not np.isfinite(self._S_inv).all()
+        m = len(g_y)
+        S_inv, info = _gesv(g_y @ f_z, self._eye)[2:]
+        self._singular = info != 0 or not np.isfinite(S_inv).all()
+        self._S_inv = np.full((m, m), np.nan) if self._singular else S_inv
         self.nlu += 1
         self._f_z, self._g_y = f_z, g_y
 
