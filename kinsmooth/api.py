@@ -1,22 +1,21 @@
 """One-line planning: ``plan(robot, path)`` from names, files or objects to a :class:`PlanResult`.
 
-With a start, :func:`plan` tracks the path from it; without one it hands over to the start search
-(:func:`kinsmooth.search.search`) when that module is available.
+With a start, :func:`plan` tracks the path from it; without one it runs the start search
+(:func:`kinsmooth.search.search`) and returns the chosen start's run.
 """
 
 from __future__ import annotations
 
-import importlib
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import OptionError
 from .path import Path
 from .registry import load_robot
 from .robot import Robot
+from .search import SearchResult, search
 from .tasks import Task, make_task
 from .tracker import DEFAULT_STEP, Event, TrackResult, track
 
@@ -36,7 +35,7 @@ class PlanResult:
     start: np.ndarray
     trajectory: TrackResult
     trials: list[TrackResult] = field(default_factory=list)
-    search: object | None = None
+    search: SearchResult | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -86,8 +85,7 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         **search_options: passed to the start search.
 
     Raises:
-        InputError: bad robot, path, task or start; OptionError if no start is given and the start
-            search is not available.
+        InputError: bad robot, path, task, start or search option.
     """
     robot = resolve_robot(robot, frame)
     path = path if isinstance(path, Path) else Path.from_csv(path)
@@ -96,12 +94,6 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if start is not None:
         run = track(robot, path, start, task=task, step=step)
         return PlanResult(run.joints[0], run, [run])
-    try:
-        search = importlib.import_module(".search", __package__)
-    except ModuleNotFoundError as exc:
-        if exc.name != f"{__package__}.search":
-            raise
-        raise OptionError("no start given and this kinsmooth has no start search; pass start=[...]") from None
-    found = search.search(robot, path, task=task, step=step, **search_options)
+    found = search(robot, path, task=task, step=step, **search_options)
     pick = found.chosen or found.furthest
     return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)
