@@ -123,3 +123,31 @@ def test_dense_output_interpolates_within_the_integration_error():
         assert err < 1.01 * node
         errors.append(err)
     assert np.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.1)
+
+
+class CubicSpiral(Spiral):
+    """The same solution with f nonlinear in z: y' = (z + z^3 - cos^3 t) y + (-y2, y1), z = cos t."""
+
+    linear_in_z = False
+
+    def evaluate(self, t, y, z):
+        f = (z[0] + z[0] ** 3 - np.cos(t) ** 3) * y + np.array([-y[1], y[0]])
+        return f, np.array([y @ y - np.exp(2 * np.sin(t))])
+
+    def jacobians(self, t, y, z):
+        return (1 + 3 * z[0] ** 2) * y.reshape(2, 1), 2 * y.reshape(1, 2)
+
+
+def test_nonlinear_in_z_problem_second_order_and_consistent_start():
+    fresh = LobattoIIIA(CubicSpiral(), 0.3, exact_y(0.3), 1.0, 0.01)
+    assert fresh.z[0] == pytest.approx(np.cos(0.3), abs=1e-9)
+    errors = []
+    hs = np.array([0.01, 0.005, 0.0025])
+    for h in hs:
+        solver = LobattoIIIA(CubicSpiral(), 0.0, exact_y(0.0), 1.0, h)
+        while solver.status is StepStatus.RUNNING:
+            solver.step()
+        assert solver.status is StepStatus.FINISHED
+        errors.append(np.max(np.abs(solver.y - exact_y(1.0))))
+    slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
+    assert 1.9 < slope < 2.1, slope

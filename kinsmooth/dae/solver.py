@@ -116,10 +116,12 @@ class LobattoIIIA:
         self._n_increments = 0
         self._last_h = 0.0
         self._step_start: tuple[float, np.ndarray, np.ndarray] | None = None
+        self.z = np.zeros(problem.n_z) if z0 is None else np.asarray(z0, dtype=float).copy()
         self._linearize()
         if z0 is None:
-            z0 = self._consistent_z(np.zeros(problem.n_z))
-        self.z = np.asarray(z0, dtype=float).copy()
+            self.z = self._consistent_z(self.z)
+            if not problem.linear_in_z:
+                self._linearize()
         self.f, g = problem.evaluate(self.t, self.y, self.z)
         self.nfev += 1
         self.residual = math.sqrt(g @ g)
@@ -148,20 +150,10 @@ class LobattoIIIA:
         t_old, y_old, f_old = self._step_start
         return StepInterpolant(self.problem, t_old, y_old, f_old, self.t, self.y, self.f)
 
-    def consistent_z(self, t: float, y: np.ndarray) -> np.ndarray:
-        """The ``z`` that satisfies the hidden constraint ``g_y f + g_t = 0`` at ``(t, y)``."""
-        saved = self.t, self.y, self._f_z, self._g_y, self._S_inv, self._singular
-        self.t, self.y = t, y
-        try:
-            self._linearize()
-            return self._consistent_z(np.zeros(self.problem.n_z))
-        finally:
-            self.t, self.y, self._f_z, self._g_y, self._S_inv, self._singular = saved
-
     # -- internals ---------------------------------------------------------------------------------
     def _linearize(self) -> None:
         """Evaluate and factor the frozen Newton matrix at the current point."""
-        f_z, g_y = self.problem.jacobians(self.t, self.y, getattr(self, "z", None))
+        f_z, g_y = self.problem.jacobians(self.t, self.y, self.z)
         self.njev += 1
         m = len(g_y)
         S_inv, info = _gesv(g_y @ f_z, self._eye)[2:]
@@ -171,12 +163,18 @@ class LobattoIIIA:
         self._f_z, self._g_y = f_z, g_y
 
     def _consistent_z(self, z: np.ndarray) -> np.ndarray:
-        gt = self.problem.g_t(self.t, self.y)
+        """Solve the hidden constraint ``g_y f(t, y, z) + g_t = 0`` for ``z`` at the current point: one
+        linear solve when ``f`` is linear in ``z``, else Newton iterations from ``z``."""
+        problem, gt = self.problem, self.problem.g_t(self.t, self.y)
+        if problem.linear_in_z:
+            f, _ = problem.evaluate(self.t, self.y, z)
+            return z - self._S_inv @ (self._g_y @ f + gt)
         for _ in range(self.newton_maxiter):
-            f, _ = self.problem.evaluate(self.t, self.y, z)
-            dz = self._S_inv @ (self._g_y @ f + gt)
+            f, _ = problem.evaluate(self.t, self.y, z)
+            f_z, g_y = problem.jacobians(self.t, self.y, z)
+            dz = np.linalg.solve(g_y @ f_z, g_y @ f + gt)
             z = z - dz
-            if self.problem.linear_in_z or abs(dz).max() <= self.newton_tol:
+            if abs(dz).max() <= self.newton_tol:
                 break
         return z
 
@@ -185,7 +183,7 @@ class LobattoIIIA:
             return False, f"g_y f_z is singular at t = {self.t:.6g}"
         problem, y, c = self.problem, self.y, self._c
         t_new = self.t0 + (self.n_steps + 1) * self.h
-        if (self.t_bound - t_new) * self.h <= T_BOUND_SNAP * abs(self.h):
+        if (self.t_bound - t_new) * math.copysign(1.0, self.h) <= T_BOUND_SNAP * abs(self.h):
             t_new = self.t_bound
         h = t_new - self.t
         ts = self.t + c * h
