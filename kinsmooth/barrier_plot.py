@@ -12,24 +12,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from .barriers import BarrierSample, Intersection
-from .errors import MissingDependency
+from .plots import pyplot
 from .robot import Robot
 
 #: Colour of each barrier kind.
 COLOURS = {"jacobian": "#d62728", "joint_limit": "#1f77b4", "coupled": "#2ca02c"}
 LABELS = {"jacobian": "Jacobian singularity", "joint_limit": "joint-limit singularity",
           "coupled": "coupled singularity"}
-
-
-def _pyplot():
-    try:
-        import matplotlib
-    except ImportError:
-        raise MissingDependency("drawing barrier maps needs matplotlib: "
-                                "pip install 'kinsmooth[plots]'") from None
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def render_barrier_map(robot: Robot, title: str, components: Sequence[str], samples: Sequence[BarrierSample],
@@ -49,7 +38,7 @@ def render_barrier_map(robot: Robot, title: str, components: Sequence[str], samp
     Raises:
         MissingDependency: matplotlib is not installed.
     """
-    plt = _pyplot()
+    plt = pyplot()
     planar = len(components) < 3
     planes = [(0, 1)] if planar else [(0, 1), (0, 2), (1, 2)]
     zoom = planar and path_points is not None

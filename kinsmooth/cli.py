@@ -21,9 +21,10 @@ import numpy as np
 from . import __version__
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
+from .outputs import write_outputs
 from .path import Path
 from .registry import load_robot, registry
-from .report import barriers_csv, to_json, trace_table, trajectory_csv, write_outputs
+from .report import barriers_csv, to_json, trace_table, trajectory_csv
 from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, check_jobs, search
 from .search_report import ProgressBar, comparison_table, trials_table

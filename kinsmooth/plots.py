@@ -12,8 +12,8 @@ path parameter goes.
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 import textwrap
 from collections.abc import Sequence
 from pathlib import Path as FilePath
@@ -21,7 +21,8 @@ from pathlib import Path as FilePath
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError
+from .errors import InputError, MissingDependency
+from .outputs import write_file
 from .path import Path
 from .robot import Robot
 from .tracker import TrackResult
@@ -35,10 +36,6 @@ RUN_COLOR, EVENT_COLOR, LIMIT_COLOR = "#1e9e3a", "#d62728", "#d62728"
 TRIAL_COLORS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
 
 
-class PlotsUnavailable(InputError):
-    """matplotlib is not installed."""
-
-
 def pyplot():
     """matplotlib's pyplot on the non-interactive Agg backend, or a one-line install hint."""
     try:
@@ -46,8 +43,8 @@ def pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise PlotsUnavailable("plots need matplotlib: pip install 'kinsmooth[plots]' "
-                               "(or pip install matplotlib)") from None
+        raise MissingDependency("plots need matplotlib: pip install 'kinsmooth[plots]' "
+                                "(or pip install matplotlib)") from None
     return plt
 
 
@@ -206,21 +203,12 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
 
 def save(fig, file: str | os.PathLike) -> FilePath:
     """Write a figure as PNG atomically (temporary file, then rename) and close it."""
-    plt = pyplot()
-    file = FilePath(file)
-    file.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
+    buffer = io.BytesIO()
     try:
-        with os.fdopen(fd, "wb") as fh:
-            os.fchmod(fh.fileno(), 0o644)
-            fig.savefig(fh, format="png", dpi=110)
-        os.replace(tmp, file)
-    except BaseException:
-        FilePath(tmp).unlink(missing_ok=True)
-        raise
+        fig.savefig(buffer, format="png", dpi=110)
     finally:
-        plt.close(fig)
-    return file
+        pyplot().close(fig)
+    return write_file(file, buffer.getvalue())
 
 
 def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),

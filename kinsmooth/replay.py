@@ -19,7 +19,6 @@ import contextlib
 import io
 import json
 import os
-import tempfile
 import threading
 import webbrowser
 from collections.abc import Sequence
@@ -35,6 +34,7 @@ from pinocchio.visualize import MeshcatVisualizer
 from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
 from .errors import InputError
+from .outputs import write_file
 from .path import Path
 from .plots import TRIAL_COLORS as PLOT_TRIAL_COLORS
 from .plots import run_events
@@ -266,19 +266,7 @@ def to_html(robot: Robot, result: TrackResult, file: str | os.PathLike, trials: 
     Returns:
         The file written.
     """
-    file = FilePath(file)
-    text = html(robot, result, trials, path, intersections)
-    file.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
-    try:
-        os.fchmod(fd, 0o644)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, file)
-    except BaseException:
-        FilePath(tmp).unlink(missing_ok=True)
-        raise
-    return file
+    return write_file(file, html(robot, result, trials, path, intersections))
 
 
 # -- live: a MeshCat server on 127.0.0.1 -------------------------------------------------------------

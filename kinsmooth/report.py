@@ -8,16 +8,13 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
-from collections.abc import Iterable, Mapping, Sequence
-from pathlib import Path as FilePath
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from .barriers import BarrierSample
 from .robot import Robot
-from .tracker import TrackResult
+from .tracker import TrackResult, format_point
 
 
 def trace_rows(result: TrackResult, every: int = 50) -> list[int]:
@@ -39,12 +36,8 @@ def trace_table(result: TrackResult, every: int = 50) -> str:
         stage = (" ".join(f"{v:8.4f}" for v in result.stage_z[k]) if k else " " * (9 * nz - 1))
         lines.append(f"{k:5d} {result.t[k]:8.4f}  " + " ".join(f"{v:8.4f}" for v in result.joints[k])
                      + "  " + stage + "  " + " ".join(f"{v:8.4f}" for v in result.z[k]) + "  "
-                     + f"{_point(result.achieved[k]):<{9 * m + 1}}  {_point(result.target[k])}")
+                     + f"{format_point(result.achieved[k]):<{9 * m + 1}}  {format_point(result.target[k])}")
     return "\n".join(lines)
-
-
-def _point(v: Iterable[float]) -> str:
-    return "(" + ",".join(f"{x:.4f}" for x in v) + ")"
 
 
 def trajectory_csv(result: TrackResult) -> str:
@@ -63,30 +56,6 @@ def trajectory_csv(result: TrackResult) -> str:
     for row in table:
         out.write(f"{int(row[0])}," + ",".join(f"{v:.12g}" for v in row[1:]) + "\n")
     return out.getvalue()
-
-
-def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes]) -> list[FilePath]:
-    """Write ``{name: text or bytes}`` into ``folder`` (created if needed), each file atomically.
-
-    All files are first written to temporary files; only when every one is complete are they renamed.
-    """
-    folder = FilePath(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    staged = []
-    try:
-        for name, text in files.items():
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
-            staged.append((tmp, folder / name))
-            binary = isinstance(text, bytes)
-            with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
-                fh.write(text)
-    except BaseException:
-        for tmp, _ in staged:
-            os.unlink(tmp)
-        raise
-    for tmp, final in staged:
-        os.replace(tmp, final)
-    return [final for _, final in staged]
 
 
 def to_json(data: Mapping) -> str:

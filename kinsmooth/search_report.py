@@ -14,15 +14,11 @@ from typing import TextIO
 import numpy as np
 
 from .search import SearchResult, Trial
-from .tracker import TrackResult
+from .tracker import TrackResult, format_point
 
 
 def _vec(v: Sequence[float]) -> str:
     return " ".join(f"{x:8.4f}" for x in v)
-
-
-def _point(v: Sequence[float]) -> str:
-    return "(" + ",".join(f"{x:.4f}" for x in v) + ")"
 
 
 def where_stopped(trial: Trial) -> str:
@@ -82,7 +78,8 @@ def comparison_table(result: SearchResult, neutral: Sequence[float], at: Sequenc
                 k = _row_at(run, where)
             d = run.joints[k] - neutral
             lines.append(f"{label + ' (' + tag + ')':<40} {run.t[k]:8.4f}  {_vec(run.joints[k])}  "
-                         f"{_point(run.achieved[k]):<24} {_point(run.target[k]):<24} {float(d @ d):10.4f}")
+                         f"{format_point(run.achieved[k]):<24} {format_point(run.target[k]):<24} "
+                         f"{float(d @ d):10.4f}")
     lines.append(f"search cost ({result.cost.describe()}): without optimisation {result.best.cost:.6f}, "
                  f"with optimisation {result.chosen.cost:.6f}")
     return "\n".join(lines)

@@ -411,12 +411,13 @@ def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str
                 f"{value:.4f} passed its {side} limit {bound:.4f} at t* = {e.t_star:.6f} after {covered}")
     if result.status is TrackStatus.SINGULARITY:
         return (f"stopped at step {e.step}: the task Jacobian became singular (smallest singular value "
-                f"below the tolerance) at t* = {e.t_star:.6f}, point {_point(e.point)}, after {covered}")
+                f"below the tolerance) at t* = {e.t_star:.6f}, point {format_point(e.point, ', ')}, "
+                f"after {covered}")
     if result.status is TrackStatus.COUPLED_SINGULARITY:
         held = ", ".join(f"'{j}'" for j in e.joints)
         return (f"stopped at step {e.step}: coupled singularity at t* = {e.t_star:.6f}, point "
-                f"{_point(e.point)}: with {held} at a limit the other joints cannot follow the path, "
-                f"after {covered}")
+                f"{format_point(e.point, ', ')}: with {held} at a limit the other joints cannot follow the "
+                f"path, after {covered}")
     near = ""
     if result.sigma_min is not None and result.sigma_min[-1] < NEAR_SINGULAR * result.sigma_min[0]:
         near = (f"; the task Jacobian's smallest singular value fell from {result.sigma_min[0]:.3g} to "
@@ -424,5 +425,6 @@ def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str
     return f"stopped at step {e.step}, t = {e.t:.4f}: {solver_message} after {covered}{near}"
 
 
-def _point(values: Sequence[float]) -> str:
-    return "(" + ", ".join(f"{v:.4f}" for v in values) + ")"
+def format_point(values: Sequence[float], sep: str = ",") -> str:
+    """``(x,y,...)`` with four decimals, as the paper prints points."""
+    return "(" + sep.join(f"{v:.4f}" for v in values) + ")"

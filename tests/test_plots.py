@@ -13,6 +13,7 @@ pytest.importorskip("matplotlib")
 
 from kinsmooth import plots  # noqa: E402
 from kinsmooth.cli import main  # noqa: E402
+from kinsmooth.errors import MissingDependency
 from kinsmooth.path import Path  # noqa: E402
 from kinsmooth.robot import Robot  # noqa: E402
 from kinsmooth.tracker import track  # noqa: E402
@@ -126,7 +127,7 @@ def test_missing_matplotlib_is_a_one_line_hint(monkeypatch, tmp_path, capsys):
     for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, "matplotlib", None)
-    with pytest.raises(plots.PlotsUnavailable, match=r"pip install 'kinsmooth\[plots\]'"):
+    with pytest.raises(MissingDependency, match=r"pip install 'kinsmooth\[plots\]'"):
         plots.pyplot()
     status = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--start", ",".join(map(str, CHOSEN)),
                    "--plots", str(tmp_path / "plots")])
