@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import OptionError
 from .path import Path
 from .registry import load_robot
 from .robot import Robot
@@ -70,7 +71,7 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
-         step: float = DEFAULT_STEP, **search_options) -> PlanResult:
+         step: float = DEFAULT_STEP, z_correction: bool = True, **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -82,7 +83,9 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         frame: end-effector frame (default: the registry's or the chain's tip).
         tool_axis: end-effector axis held by the ``axis`` task.
         step: |h| in path-parameter units.
-        **search_options: passed to the start search.
+        z_correction: re-solve ``z`` from paper Eq. 7 after each step.
+        **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
+            with a ``start``.
 
     Raises:
         InputError: bad robot, path, task, start or search option.
@@ -92,8 +95,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if not isinstance(task, Task):
         task = make_task(robot, path, task, tool_axis=tool_axis)
     if start is not None:
-        run = track(robot, path, start, task=task, step=step)
+        if search_options:
+            raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
+        run = track(robot, path, start, task=task, step=step, z_correction=z_correction)
         return PlanResult(run.joints[0], run, [run])
-    found = search(robot, path, task=task, step=step, **search_options)
+    found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
     pick = found.chosen or found.furthest
     return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)

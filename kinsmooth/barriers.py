@@ -24,6 +24,7 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, least_squares, linprog, lsq_linear, minimize
 from scipy.spatial import cKDTree
 
+from .errors import OptionError
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
@@ -31,6 +32,8 @@ from .tasks import Task, make_task
 if TYPE_CHECKING:
     from .tracker import TrackResult
 
+#: Tasks whose barriers are mapped: sets in the position workspace of the end-effector.
+MAP_TASKS = ("xy", "xyz")
 #: The tracker stops when the smallest singular value of the (reduced) task Jacobian drops below this
 #: [task units per rad or m].
 DEFAULT_SINGULAR_TOL = 1e-2
@@ -429,6 +432,9 @@ def stationary_task(robot: Robot, kind: str | None = None) -> Task:
         samples = lo + (up - lo) * rng.random((5, robot.nv))
         planar = all(np.allclose(robot.placement_and_jacobian(robot.to_q(x))[1][2], 0.0) for x in samples)
         kind = "xy" if planar else "xyz"
+    if kind not in MAP_TASKS:
+        raise OptionError(f"barrier maps are drawn for position tasks ({', '.join(MAP_TASKS)}), not for "
+                          f"task '{kind}'")
     columns = ("x", "y") if kind == "xy" else ("x", "y", "z")
     p0 = robot.placement(robot.to_q(robot.neutral_coordinates())).translation[:len(columns)].copy()
     return make_task(robot, Path([0.0, 1.0], np.array([p0, p0]), columns, source="<neutral pose>"), kind)
@@ -436,7 +442,14 @@ def stationary_task(robot: Robot, kind: str | None = None) -> Task:
 
 def barrier_map(task: Task, max_held: int | None = None, budget: int = 20000, seed: int = 0
                 ) -> list[BarrierSample]:
-    """The sampled singular sets of every barrier set of the task's arm (see :func:`barrier_sets`)."""
+    """The sampled singular sets of every barrier set of the task's arm (see :func:`barrier_sets`).
+
+    Raises:
+        OptionError: the task is not a position task (barrier maps live in the position workspace).
+    """
+    if task.kind not in MAP_TASKS:
+        raise OptionError(f"barrier maps are drawn for position tasks ({', '.join(MAP_TASKS)}), not for "
+                          f"task '{task.kind}'; map the position barriers with --task xyz")
     return [sample_barrier(task, b, budget, seed) for b in barrier_sets(task.robot, max_held)]
 
 

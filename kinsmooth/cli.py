@@ -11,6 +11,7 @@ output file written).
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 import time
@@ -145,6 +146,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"kinsmooth: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"kinsmooth: error: cannot write {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_INPUT
     except KeyboardInterrupt:
         print("kinsmooth: interrupted", file=sys.stderr)
         return 130
@@ -175,7 +180,28 @@ def _robots(argv: Sequence[str]) -> int:
     return EXIT_OK
 
 
+def _check_destinations(folders: Sequence[tuple[str, str | None]] = (),
+                        files: Sequence[tuple[str, str | None]] = ()) -> None:
+    """Refuse output destinations that cannot be written, before any work is done."""
+    def existing_ancestor(path: str) -> str:
+        path = os.path.abspath(path)
+        while not os.path.exists(path):
+            path = os.path.dirname(path)
+        return path
+
+    for option, folder in folders:
+        if folder and not os.path.isdir(existing_ancestor(folder)):
+            raise OptionError(f"{option} {folder}: {existing_ancestor(folder)} exists and is not a folder")
+    for option, file in files:
+        if file and os.path.isdir(file):
+            raise OptionError(f"{option} {file}: is a folder; give a file name")
+        if file and not os.path.isdir(existing_ancestor(os.path.dirname(os.path.abspath(file)))):
+            raise OptionError(f"{option} {file}: {existing_ancestor(os.path.dirname(os.path.abspath(file)))} "
+                              "is not a folder")
+
+
 def _run(args: argparse.Namespace) -> int:
+    _check_destinations([("--out", args.out), ("--plots", args.plots)], [("--html", args.html)])
     if args.every < 1:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
     if args.port is not None and not 0 < args.port < 65536:
@@ -239,7 +265,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
             print(f"furthest trial #{chosen.index}, start {chosen.q0.round(4).tolist()}:")
             print(trace_table(run, every=args.every))
         print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {chosen.q0.round(4).tolist()}, {run.message}")
+              f"furthest, #{chosen.index} from {chosen.q0.round(4).tolist()}, {chosen.message}")
     elif not args.quiet:
         ref = result.refinement
         if ref is not None:
@@ -258,7 +284,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     if args.out:
         report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
                   "step": args.step, "z_correction": not args.no_z_correction,
-                  "joint_names": robot.joint_names, "seed": args.seed, **run.to_dict(), **result.to_dict()}
+                  "joint_names": robot.joint_names, "seed": args.seed, **run.to_dict(),
+                  "status": chosen.status, "message": chosen.message, "t_end": chosen.t_stop,
+                  "fraction": chosen.fraction, **result.to_dict()}
         written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run),
                                            "report.json": to_json(report)})
         if not args.quiet:
@@ -276,8 +304,9 @@ def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], l
             return []
         from .barriers import barrier_map, path_intersections
 
-        print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
-              flush=True)
+        if not quiet:
+            print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
+                  flush=True)
         intersections = path_intersections(task, barrier_map(task))
         if not quiet:
             for k, inter in enumerate(intersections, start=1):
@@ -305,6 +334,7 @@ def _run_barriers(args: argparse.Namespace) -> int:
     from .barrier_plot import render_barrier_map
     from .barriers import barrier_map, path_intersections, stationary_task
 
+    _check_destinations([("--out", args.out)])
     if args.budget < 100:
         raise OptionError(f"--budget must be at least 100, got {args.budget}")
     if args.max_held is not None and args.max_held < 0:

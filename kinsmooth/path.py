@@ -112,9 +112,13 @@ class Path:
         path = FilePath(file)
         if not path.is_file():
             raise PathFileError(f"{path}: no such path file")
-        with path.open(newline="") as fh:
-            rows = [(n, row) for n, row in enumerate(csv.reader(fh), start=1)
-                    if row and not row[0].lstrip().startswith("#")]
+        try:
+            with path.open(newline="", encoding="utf-8-sig") as fh:
+                rows = [(n, row) for n, row in enumerate(csv.reader(fh), start=1)
+                        if row and not row[0].lstrip().startswith("#")]
+        except UnicodeDecodeError as exc:
+            raise PathFileError(f"{path}: not a UTF-8 text file (byte {exc.start}); expected CSV "
+                                "text") from None
         if not rows:
             raise PathFileError(f"{path}: empty path file; expected a header such as 't,x,y'")
         header = [c.strip() for c in rows[0][1]]

@@ -235,6 +235,8 @@ def _joint_infos(model: pin.Model) -> list[JointInfo]:
         kind = joint.shortname()
         if kind in _BOUNDED:
             lo, up = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if not lo <= up:
+                raise URDFError(f"joint '{name}' has lower limit {lo:g} above its upper limit {up:g}")
             infos.append(JointInfo(name, joint.idx_q, joint.idx_v, False, float(lo), float(up)))
         elif kind in _CONTINUOUS:
             infos.append(JointInfo(name, joint.idx_q, joint.idx_v, True, -np.inf, np.inf))

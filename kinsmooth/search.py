@@ -100,17 +100,30 @@ class Trial:
 
     @property
     def t_stop(self) -> float:
-        return self.run.t_stop
+        """Where the trial stopped: the end of its run, or the intersection that interrupted it."""
+        return self.interruption["t"] if self.interruption else self.run.t_stop
 
     @property
     def fraction(self) -> float:
-        return self.run.fraction
+        """Fraction of the path covered before the trial stopped (0 to 1)."""
+        run = self.run
+        return float((self.t_stop - run.t_start) / (run.t_end_path - run.t_start))
+
+    @property
+    def message(self) -> str:
+        """How the trial ended, in words."""
+        if self.interruption:
+            i = self.interruption
+            return (f"interrupted at t = {i['t']:.4f}: it arrives in the singular configuration of the "
+                    f"non-crossable barrier {i['barrier']} (paper Eq. 15, ||q_c - q_s||^2 = "
+                    f"{i['distance2']:.3g})")
+        return self.run.message
 
     def to_dict(self) -> dict:
         """The trial as written to ``report.json``."""
         return {"q0": self.q0.tolist(), "status": self.status, "t_stop": self.t_stop,
                 "fraction": self.fraction, "cost": self.cost, "origin": self.origin,
-                "event": self.run.event.to_dict() if self.run.event else None, "message": self.run.message,
+                "event": self.run.event.to_dict() if self.run.event else None, "message": self.message,
                 "interruption": self.interruption}
 
 

@@ -187,8 +187,7 @@ class AxisTask(Task):
     dim = 5
 
     def __init__(self, robot: Robot, path: Path, tool_axis: str = "z"):
-        if tool_axis not in TOOL_AXES:
-            raise OptionError(f"unknown tool axis '{tool_axis}'; choose one of {', '.join(TOOL_AXES)}")
+        check_tool_axis(tool_axis)
         super().__init__(robot, path)
         self.tool_axis = tool_axis
         self._k = TOOL_AXES.index(tool_axis)
@@ -262,6 +261,12 @@ def default_task_kind(path: Path) -> str:
                         "(pose), or x,y,z,ax,ay,az (axis)")
 
 
+def check_tool_axis(tool_axis: str) -> None:
+    """Raise :class:`OptionError` unless ``tool_axis`` names an axis of the end-effector frame."""
+    if tool_axis not in TOOL_AXES:
+        raise OptionError(f"unknown tool axis '{tool_axis}'; choose one of {', '.join(TOOL_AXES)}")
+
+
 def make_task(robot: Robot, path: Path, kind: str | None = None, tool_axis: str = "z") -> Task:
     """Build the task ``kind`` (default: implied by the path's columns) for ``robot`` on ``path``.
 
@@ -275,6 +280,7 @@ def make_task(robot: Robot, path: Path, kind: str | None = None, tool_axis: str 
         OptionError: unknown task kind or tool axis.
         PathFileError: the path lacks the columns the task needs.
     """
+    check_tool_axis(tool_axis)
     kind = kind or default_task_kind(path)
     if kind in PositionTask._AXES:
         return PositionTask(robot, path, kind)

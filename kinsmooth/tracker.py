@@ -149,7 +149,7 @@ class TrackResult:
     @property
     def fraction(self) -> float:
         """Fraction of the path parameter range covered (1.0 when the end was reached)."""
-        return float((self.t[-1] - self.t_start) / (self.t_end_path - self.t_start))
+        return float((self.t[-1] - self.t_start) / (self.t_end_path - self.t_start)) + 0.0  # no -0.0
 
     @property
     def max_residual(self) -> float:
@@ -285,7 +285,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         solver.step()
         if solver.status is StepStatus.FAILED:
             status = TrackStatus.NEWTON_FAILURE
-            event = Event("newton_failure", None, None, solver.n_steps + 1, solver.t,
+            event = Event("newton_failure", None, None, solver.n_steps, solver.t,
                           tuple(robot.coordinates(solver.y)))
             break
         rows_q.append(solver.y)

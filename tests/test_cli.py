@@ -52,6 +52,12 @@ def bad(tmp_path, name, text):
 
 
 
+def bad_bytes(tmp_path, name, data):
+    f = tmp_path / name
+    f.write_bytes(data)
+    return str(f)
+
+
 def arm(d, path_text):
     return ["--urdf", str(PLANAR3R), "--path", bad(d, "p.csv", path_text), "--start", "0,0,0"]
 
@@ -77,6 +83,19 @@ CASES = {
     "bad step": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--step", "-1"], "positive number"),
     "unknown task": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--task", "xyzw"], "unknown task"),
     "unknown option": (lambda d: BASE + ["--strat", "0,0,0"], "unrecognized arguments"),
+    "binary path": (lambda d: ["--urdf", str(PLANAR3R), "--path", bad_bytes(d, "p.csv", b"t,x\n\xff\xfe\n"),
+                               "--start", "0,0,0"], "not a UTF-8 text file"),
+    "limits crossed": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace(
+        'lower="-1.0471975511965976" upper="1.0471975511965976"', 'lower="1" upper="-1"', 1)),
+        "--path", str(PAPER_PATH), "--start", "0,0,0"], "lower limit 1 above its upper limit -1"),
+    "out is a file": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--out", bad(d, "f", "")],
+                      "exists and is not a folder"),
+    "html is a folder": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--html", str(d)],
+                         "is a folder"),
+    "tool axis": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--tool-axis", "w"],
+                  "unknown tool axis"),
+    "barrier map of a pose task": (lambda d: ["barriers", "--robot", "ur5", "--task", "pose", "--out",
+                                              str(d / "b")], "barrier maps are drawn for position tasks"),
 }
 
 
@@ -84,7 +103,8 @@ CASES = {
 def test_bad_input_one_line_exit_2_no_files(tmp_path, capsys, case):
     make, message = CASES[case]
     out = tmp_path / "out"
-    status = main(make(tmp_path) + ["--out", str(out)])
+    args = make(tmp_path)
+    status = main(args + ([] if "--out" in args else ["--out", str(out)]))
     captured = capsys.readouterr()
     assert status == 2
     lines = captured.err.strip().splitlines()
@@ -92,3 +112,24 @@ def test_bad_input_one_line_exit_2_no_files(tmp_path, capsys, case):
     assert message in lines[0]
     assert "Traceback" not in captured.err
     assert not out.exists()
+
+
+def test_negative_start_values_need_no_equals_sign(capsys):
+    # the paper's Table 1 start has a negative last value; a negative first value must parse too
+    assert main(BASE + ["--start", "0.8030,0.7816,-0.5946", "--quiet"]) == 1
+    status = main(BASE + ["--start", "-0.8030,0.7816,-0.5946", "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2 and "from the path's first point" in err  # parsed, and rejected as off the path
+
+
+def test_path_file_with_a_byte_order_mark(tmp_path, capsys):
+    path = tmp_path / "bom.csv"
+    path.write_text("\ufeff" + PAPER_PATH.read_text(), encoding="utf-8")
+    assert main(["--urdf", str(PLANAR3R), "--path", str(path), "--start", "0.7615,0.5989,0.2234",
+                 "--quiet"]) == 0
+
+
+def test_newton_failure_is_reported_at_the_last_accepted_step(capsys):
+    status = main(BASE[:-2] + ["--step", "10", "--start", "0.7615,0.5989,0.2234", "--quiet"])
+    out = capsys.readouterr().out
+    assert status == 1 and "stopped at step 0, t = 3.3000" in out and "after 0.0% of the path" in out
