@@ -119,14 +119,15 @@ class Crossability:
         return {"crossable": self.crossable, "order": self.order, "explanation": self.explanation}
 
 
-def task_jacobian(task: Task, x: np.ndarray) -> np.ndarray:
-    """Task Jacobian (m x nv) at joint coordinates ``x`` (evaluated at the path's first parameter)."""
-    return task.evaluate(task.robot.to_q(x), task.path.t_start)[1]
+def task_jacobian(task: Task, x: np.ndarray, t: float | None = None) -> np.ndarray:
+    """Task Jacobian (m x nv) at joint coordinates ``x`` and path parameter ``t`` (default: the path's
+    first; position tasks do not depend on it)."""
+    return task.evaluate(task.robot.to_q(x), task.path.t_start if t is None else t)[1]
 
 
 def crossability(task: Task, x: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray | None = None,
-                 limit_tol: float = DEFAULT_LIMIT_TOL, singular_tol: float = DEFAULT_SINGULAR_TOL
-                 ) -> Crossability:
+                 limit_tol: float = DEFAULT_LIMIT_TOL, singular_tol: float = DEFAULT_SINGULAR_TOL,
+                 t: float | None = None) -> Crossability:
     """Can the arm at ``x`` give the task coordinates the velocity ``velocity`` (and ``acceleration``)?
 
     First order: some joint velocity ``qd`` with ``G qd = velocity`` where joints at an upper limit may
@@ -143,11 +144,12 @@ def crossability(task: Task, x: np.ndarray, velocity: np.ndarray, acceleration: 
         acceleration: desired task acceleration (default zero: a straight path at constant speed).
         limit_tol: joints this close to a limit are held there [rad or m].
         singular_tol: below this smallest singular value ``G`` counts as singular.
+        t: path parameter (the Jacobian of pose and axis tasks depends on it; default: the path's first).
     """
     x = np.asarray(x, dtype=float)
     v = np.asarray(velocity, dtype=float)
     a = np.zeros_like(v) if acceleration is None else np.asarray(acceleration, dtype=float)
-    G = task_jacobian(task, x)
+    G = task_jacobian(task, x, t)
     held = held_joints(task.robot, x, limit_tol)
     names = ", ".join(f"q{i + 1} (at its {'upper' if s == UPPER else 'lower'} limit)" for i, s in held)
     speed = float(np.linalg.norm(v))
@@ -163,7 +165,7 @@ def crossability(task: Task, x: np.ndarray, velocity: np.ndarray, acceleration: 
     if margin > STRICT_MARGIN * max(speed, 1.0) and not singular:
         who = f" moving {names} away from the limit" if held else ""
         return Crossability(True, 1, f"crossable: a joint velocity{who} produces the path tangent.")
-    ok = bool(_second_order(task, x, G, v, a, held, qd))
+    ok = bool(_second_order(task, x, G, v, a, held, qd, t))
     what = "the Jacobian is singular" if singular else f"{names} can only stand still to first order"
     verdict = "crossable" if ok else "not crossable"
     return Crossability(ok, 2, f"{verdict}: {what}, and the path's acceleration is "
@@ -194,17 +196,19 @@ def _first_order(G: np.ndarray, v: np.ndarray, held: Sequence[tuple[int, int]]
     return float(res.x[-1]), res.x[:nv]
 
 
-def _velocity_product(task: Task, x: np.ndarray, qd: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+def _velocity_product(task: Task, x: np.ndarray, qd: np.ndarray, t: float | None,
+                      eps: float = 1e-6) -> np.ndarray:
     """``G'(qd) qd``: the task acceleration produced by ``qd`` with zero joint acceleration."""
     robot = task.robot
     q = robot.to_q(x)
-    Gp = task.evaluate(robot.integrate(q, eps * qd), task.path.t_start)[1]
-    Gm = task.evaluate(robot.integrate(q, -eps * qd), task.path.t_start)[1]
+    t = task.path.t_start if t is None else t
+    Gp = task.evaluate(robot.integrate(q, eps * qd), t)[1]
+    Gm = task.evaluate(robot.integrate(q, -eps * qd), t)[1]
     return (Gp - Gm) @ qd / (2 * eps)
 
 
 def _second_order(task: Task, x: np.ndarray, G: np.ndarray, v: np.ndarray, a: np.ndarray,
-                  held: Sequence[tuple[int, int]], qd0: np.ndarray) -> bool:
+                  held: Sequence[tuple[int, int]], qd0: np.ndarray, t: float | None) -> bool:
     """Whether some admissible ``qd = qd0 + N w`` (N: null space of G) admits an admissible ``qdd``.
 
     The search over ``w`` minimises the residual of ``G qdd = a - G'(qd) qd`` (bounded least squares in
@@ -218,7 +222,7 @@ def _second_order(task: Task, x: np.ndarray, G: np.ndarray, v: np.ndarray, a: np
 
     def infeasibility(w: np.ndarray) -> float:
         qd = qd0 + null @ w
-        b = a - _velocity_product(task, x, qd)
+        b = a - _velocity_product(task, x, qd, t)
         still = [(i, side) for i, side in held if abs(qd[i]) <= 1e-9 * max(1.0, np.abs(qd).max())]
         res = lsq_linear(G, b, bounds=_sign_bounds(nv, still))
         outside = float(np.sum(np.maximum(lo - qd, 0) + np.maximum(qd - up, 0)))
@@ -562,8 +566,8 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
             found.append(t)
             x = b.configuration(robot, res.x[1:])
             velocity, acceleration = path_motion(task, robot.to_q(x), t)
-            verdict = crossability(task, x, velocity, acceleration, limit_tol, singular_tol)
-            reverse = crossability(task, x, -velocity, acceleration, limit_tol, singular_tol)
+            verdict = crossability(task, x, velocity, acceleration, limit_tol, singular_tol, t)
+            reverse = crossability(task, x, -velocity, acceleration, limit_tol, singular_tol, t)
             out.append(Intersection(b, t, task.target(t)[0].copy(), x, verdict, reverse))
     out.sort(key=lambda i: path.fraction(i.t))
     return out

@@ -239,14 +239,16 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         robot: the arm.
         path: the desired end-effector path; it is traversed in the order of its rows.
         start: joint coordinates at the first path point [rad or m].
-        task: a :class:`Task`, a task kind (``"xy"``, ``"xyz"``), or ``None`` for the path's default.
+        task: a :class:`Task`, a task kind (``xy``, ``xyz``, ``pose``, ``axis``), or ``None`` for the
+            path's default.
         step: |h| in path-parameter units; the sign follows the path direction.
         z_correction: re-solve ``z`` from paper Eq. 7 after each step.
         newton_tol: Newton tolerance of the DAE solver.
         start_tolerance: largest accepted ``||g(q0, t0)||`` of the start.
         progress: called with the fraction of the path covered, now and then.
-        monitors: record the barrier monitors and stop on Jacobian and coupled singularities (joint
-            limits are watched either way).
+        monitors: record the barrier monitors and stop on Jacobian singularities and on coupled
+            singularities the arm cannot cross in the path's direction (joint limits are watched either
+            way).
         singular_tol: stop when the smallest singular value of the task Jacobian, or of the Jacobian of
             the joints held at a limit removed, drops below this [task units per rad or m].
         limit_tol: joints this close to a limit count as held there [rad or m].
@@ -373,7 +375,7 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
             robot, robot.coordinates(q))[i]))
     if watch and watch.singular_entered():
         gaps.append(("singularity", [], watch.sigma_gap))
-    if watch and watch.coupled_entered():
+    if watch and watch.coupled_entered() and not _crossable_here(task, solver):
         gaps.append(("coupled_singularity", watch.held[-1].tolist(), watch.coupled_gap))
     if not gaps:
         return None
@@ -384,6 +386,13 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
         located.append((abs(t_star - interp.t_old), t_star, kind, joints))
     _, t_star, kind, joints = min(located)
     return _event(robot, task, solver, interp, kind, joints, t_star)
+
+
+def _crossable_here(task: Task, solver: LobattoIIIA) -> bool:
+    """Whether the arm, at the solver's point, can move on along the path (first/second-order test)."""
+    x = task.robot.coordinates(solver.y)
+    velocity, acceleration = barriers.path_motion(task, solver.y, solver.t)
+    return barriers.crossability(task, x, velocity, acceleration, t=solver.t).crossable
 
 
 def _event(robot: Robot, task: Task, solver: LobattoIIIA, interp: StepInterpolant, kind: str,

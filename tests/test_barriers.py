@@ -162,3 +162,19 @@ def test_sampled_barrier_without_held_joints_of_the_2r(planar2r):
     robot, task = planar2r
     jac = sample_barrier(task, barrier_sets(robot, max_held=0)[0], budget=400)
     assert len(jac.points) > 5 and np.allclose(np.hypot(*jac.points.T), 2.0, atol=1e-9)
+
+
+def test_a_run_leaving_q_s_against_the_path_crosses_and_along_it_stops(planar3r):
+    """Fig. 3: in q_s at C the arc q2 = pi/3, q3 = -pi/3 is crossable towards A only."""
+    robot = planar3r[0]
+    t_c = np.sqrt(39) / 2
+    q_s = [np.pi / 3 - np.arctan(np.sqrt(3) / 6), np.pi / 3, -np.pi / 3]
+    towards_a = np.linspace(t_c, 3.3, 5)
+    run = track(robot, Path(towards_a, np.column_stack([towards_a, np.sqrt(3) * towards_a]), ("x", "y")),
+                q_s)
+    assert run.reached and run.max_residual < 1e-9
+    towards_b = np.linspace(t_c, 2.9, 5)
+    run = track(robot, Path(towards_b, np.column_stack([towards_b, np.sqrt(3) * towards_b]), ("x", "y")),
+                q_s)
+    assert run.status.value == "joint_limit" and run.steps == 1 and run.event.joint == "joint2"
+    assert run.event.t_star == pytest.approx(t_c, abs=1e-6)
