@@ -39,7 +39,7 @@ MAP_TASKS = ("xy", "xyz")
 DEFAULT_SINGULAR_TOL = 1e-2
 #: A joint closer than this to a limit counts as held there [rad or m].
 DEFAULT_LIMIT_TOL = 1e-3
-#: Tolerance of the located event parameter ``t*``.
+#: Tolerance of the located event parameter ``t*`` [path-parameter units].
 EVENT_XTOL = 1e-13
 #: Eq. 15's epsilon: a trial arriving closer than this (squared norm) to ``q_s`` is interrupted [rad^2].
 DEFAULT_EPS = 1e-3
@@ -93,7 +93,8 @@ def coupled_sigma_min(G: np.ndarray, held: Sequence[int]) -> float:
 
 
 def locate(fun: Callable[[float], float], t0: float, t1: float) -> float:
-    """Root of ``fun`` between ``t0`` (fun >= 0) and ``t1`` (fun <= 0), by Brent's method."""
+    """Root of ``fun`` between ``t0`` (fun >= 0) and ``t1`` (fun <= 0), by Brent's method; ``t1`` when
+    ``fun`` does not change sign (the crossing is then placed at the step's end)."""
     f0, f1 = fun(t0), fun(t1)
     if f0 * f1 > 0:
         return t1

@@ -49,11 +49,8 @@ def pyplot():
 
 
 def run_events(result: TrackResult) -> list:
-    """The run's barrier events: ``result.events`` if the run lists them, else its stop ``result.event``."""
-    events = getattr(result, "events", None)
-    if events is None:
-        events = [result.event] if result.event is not None else []
-    return [e for e in events if e is not None]
+    """The run's barrier events (the event that stopped it, if any)."""
+    return [result.event] if result.event is not None else []
 
 
 def _along_path(ax, result: TrackResult) -> None:

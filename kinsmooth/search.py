@@ -38,7 +38,7 @@ from .tracker import DEFAULT_STEP, START_TOLERANCE, TrackResult, track
 DEFAULT_CANDIDATES = 64
 #: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
 SEEDS_PER_CANDIDATE = 4
-#: IK converged when the task residual norm is below this [m].
+#: IK converged when the task residual norm is below this [task units: m, and rad for orientation].
 IK_TOL = 1e-12
 #: Largest number of Levenberg-Marquardt iterations per IK solve.
 IK_MAXITER = 100

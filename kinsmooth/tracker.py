@@ -25,7 +25,7 @@ from .tasks import Task, make_task
 
 #: Default step in path-parameter units (the paper's |h|).
 DEFAULT_STEP = 0.0005
-#: A start farther than this from the first path point (norm of the task residual) is rejected.
+#: A start farther than this from the first path point (norm of the task residual [m, rad]) is rejected.
 START_TOLERANCE = 1e-2
 #: A Newton failure is reported as near a singularity when sigma_min fell below this fraction of its start.
 NEAR_SINGULAR = 0.2
@@ -95,6 +95,7 @@ class TrackResult:
         newton_iterations: per step (0 in row 0).
         event: why it stopped early, or ``None`` if it reached the end.
         t_start, t_end_path: the path's parameter range.
+        counters: solver work (``nfev``, ``njev``, ``nlu``); ``tolerances``: the thresholds of the run.
         sigma_min: smallest singular value of the task Jacobian per step (``None`` without monitors).
         limit_distance: signed distance of each joint to its nearer limit per step [rad or m].
         coupled_sigma_min: smallest singular value of the Jacobian of the joints not held at a limit
@@ -120,6 +121,7 @@ class TrackResult:
     t_start: float
     t_end_path: float
     counters: dict = field(default_factory=dict)
+    tolerances: dict = field(default_factory=dict)
     sigma_min: np.ndarray | None = None
     limit_distance: np.ndarray | None = None
     coupled_sigma_min: np.ndarray | None = None
@@ -179,7 +181,8 @@ class TrackResult:
                 "event": self.event.to_dict() if self.event else None,
                 "max_residual": self.max_residual, "start_residual": float(self.residual[0]),
                 "q_start": self.joints[0].tolist(), "q_end": self.joints[-1].tolist(),
-                "counters": dict(self.counters), "monitors": self._monitor_summary()}
+                "counters": dict(self.counters), "tolerances": dict(self.tolerances),
+                "monitors": self._monitor_summary()}
 
     def _monitor_summary(self) -> dict | None:
         """Smallest monitor values over the run and where they occurred (``None`` without monitors)."""
@@ -314,6 +317,9 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         target=np.array([task.target(t)[0] for t in rows_t]), residual=np.array(rows_res),
         newton_iterations=np.array(rows_it), event=event, t_start=path.t_start, t_end_path=path.t_end,
         counters={"nfev": solver.nfev, "njev": solver.njev, "nlu": solver.nlu},
+        tolerances={"newton_tol": newton_tol, "start_tolerance": start_tolerance,
+                    "singular_tol": singular_tol if monitors else None,
+                    "limit_tol": limit_tol if monitors else None},
         robot=robot, path=path, **(watch.arrays() if watch else {}))
     result.message = describe(result, robot, solver.message)
     return result

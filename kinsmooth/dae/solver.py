@@ -11,7 +11,7 @@ from scipy.linalg.lapack import dgesv as _gesv
 from .problem import IndexTwoDAE
 from .tableau import LOBATTO_IIIA_2, Tableau
 
-#: Newton stops when the largest correction of y, and of h*z, is at most this.
+#: Newton stops when the largest correction of y, and of h*z, is at most this [units of y].
 NEWTON_TOL = 1e-10
 #: Newton iterations allowed per step before the step fails.
 NEWTON_MAXITER = 10
