@@ -36,6 +36,8 @@ PAPER_PATH = ROOT / "paths" / "paper_line.csv"
 CHOSEN, TABLE1 = [0.7615, 0.5989, 0.2234], [0.8030, 0.7816, -0.5946]
 B = np.array([2.9, np.sqrt(3) * 2.9])  # the paper path's end point p(2.9)
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+#: Seconds one headless Chromium run may take, and how many runs a page gets (it sometimes hangs).
+CHROMIUM_TIMEOUT, CHROMIUM_TRIES = 60, 2
 #: Headless Chromium with no background traffic (the network is not needed and may be closed).
 HEADLESS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
             "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -107,13 +109,22 @@ def _chromium(tmp_path: FilePath, *args: str) -> str:
     """Run headless Chromium and return its stdout.
 
     The output goes to a file, not a pipe: a helper process Chromium leaves behind may hold a pipe open.
+    Chromium now and then hangs after its work is done; its whole process group is then killed and the
+    run is tried once more.
     """
-    n = len(list(tmp_path.iterdir()))
-    out = tmp_path / f"chromium-{n}.out"
-    cmd = [CHROMIUM, *HEADLESS, f"--user-data-dir={tmp_path / f'profile-{n}'}", *args]
-    with out.open("w") as fh:
-        subprocess.run(cmd, stdout=fh, stderr=subprocess.DEVNULL, timeout=60, check=False)
-    return out.read_text()
+    for _ in range(CHROMIUM_TRIES):
+        n = len(list(tmp_path.iterdir()))
+        out = tmp_path / f"chromium-{n}.out"
+        cmd = [CHROMIUM, *HEADLESS, f"--user-data-dir={tmp_path / f'profile-{n}'}", *args]
+        with out.open("w") as fh:
+            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.DEVNULL, start_new_session=True)
+            try:
+                proc.wait(timeout=CHROMIUM_TIMEOUT)
+                return out.read_text()
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+    raise AssertionError(f"Chromium did not finish within {CHROMIUM_TIMEOUT} s, {CHROMIUM_TRIES} times")
 
 
 def _probe(page: FilePath, tmp_path: FilePath, tip: str) -> dict:
