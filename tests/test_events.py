@@ -14,7 +14,7 @@ import pytest
 
 from kinsmooth import Path, Robot, track
 from kinsmooth.report import trajectory_csv
-from kinsmooth.tasks import TASK_KINDS, make_task
+from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
 TABLE1_START = [0.8030, 0.7816, -0.5946]
@@ -145,7 +145,6 @@ def joint_line_poses(robot, x0, x1, n=40):
     return Path(ts, np.array(rows), ("x", "y", "z", "roll", "pitch", "yaw"))
 
 
-@pytest.mark.skipif("pose" not in TASK_KINDS, reason="the 6-D pose task (issue 5) is not available")
 def test_ur5_pose_task_stops_at_the_wrist_singularity():
     """Pose task: a pose path swept by a joint motion through q5 = 0 (wrist axes 4 and 6 aligned) stops
     with a located Jacobian singularity; the same sweep kept at q5 <= -0.3 does not."""
