@@ -292,7 +292,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
-    _show(args, robot, path, run, failed, result.intersections)
+    _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
 
 
@@ -368,7 +368,7 @@ def _run_barriers(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResult,
-          trials: Sequence[TrackResult] = (), intersections: Sequence = ()) -> None:
+          trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = ()) -> None:
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
         from .plots import plot

@@ -1,8 +1,10 @@
 """Start-configuration search: the paper's example, a UR5 position path, the command line."""
 
+import base64
 import importlib.metadata
 import io
 import json
+import re
 from pathlib import Path as FilePath
 
 import numpy as np
@@ -304,3 +306,14 @@ def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar
     assert rejected.interruption["distance2"] < 1e-3
     assert accepted.interruption is None and accepted.status == "joint_limit"
     assert rejected.to_dict()["interruption"]["interrupted"] is True
+
+
+def test_cli_search_with_barrier_check_writes_the_html_replay(tmp_path, capsys):
+    page = tmp_path / "replay.html"
+    code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--candidates", "4",
+                 "--refine-evaluations", "0", "--barrier-check", "on", "--html", str(page), "--quiet"])
+    assert code == 0
+    commands = json.loads(re.search(r"var commands = (\[.*?\]);", page.read_text()).group(1))
+    scene = b"".join(base64.b64decode(c) for c in commands)
+    # both crossings of the paper's path (C1: q2 = pi/3, C2: the coupled arc) are marked
+    assert b"events/intersection/0" in scene and b"events/intersection/1" in scene
