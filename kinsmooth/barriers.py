@@ -626,19 +626,20 @@ def check_intersections(result: TrackResult, intersections: Sequence[Intersectio
     Returns:
         One verdict per non-crossable intersection; a trial is rejected if any has ``interrupted``.
     """
+    intersections = [i for i in intersections if not i.crossability.crossable]
+    if not intersections:
+        return []
     ts, xs = np.asarray(result.t), np.asarray(result.joints)
     order = np.argsort(ts)
     spline = CubicSpline(ts[order], xs[order], axis=0) if len(ts) > 1 else None
     h = float(np.median(np.abs(np.diff(ts)))) if len(ts) > 1 else 0.0
     verdicts = []
     for inter in intersections:
-        if inter.crossability.crossable:
-            continue
         reached = spline is not None and min(ts) - 2 * h <= inter.t <= max(ts) + 2 * h
         if not reached:
             verdicts.append(ArrivalVerdict(inter, False, None, None, False))
             continue
         q_c = spline(inter.t)
         d2 = float(np.sum((q_c - inter.q_s) ** 2))
-        verdicts.append(ArrivalVerdict(inter, True, q_c, d2, d2 < eps))
+        verdicts.append(ArrivalVerdict(inter, True, q_c, d2, arrives_in(q_c, inter.q_s, eps)))
     return verdicts

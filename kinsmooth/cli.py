@@ -27,7 +27,7 @@ from .path import Path
 from .registry import load_robot, registry
 from .report import barriers_csv, to_json, trace_table, trajectory_csv
 from .robot import Robot
-from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, check_jobs, search
+from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
 from .search_report import ProgressBar, comparison_table, trials_table
 from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, track
@@ -239,9 +239,6 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
     """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
-    check_jobs(args.jobs)
-    if args.refine_evaluations < 0:
-        raise OptionError(f"--refine-evaluations must be >= 0, got {args.refine_evaluations}")
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]

@@ -33,12 +33,13 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-from .errors import InputError
+from .errors import InputError, URDFError
 from .outputs import write_file
 from .path import Path
 from .plots import TRIAL_COLORS as PLOT_TRIAL_COLORS
 from .plots import run_events
-from .robot import Robot
+from .registry import share_dir
+from .robot import Robot, chain_lock, frame_id_of
 from .tracker import TrackResult
 
 #: Animation frame rate [1/s] and largest number of frames of an animation.
@@ -77,20 +78,18 @@ def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ReplayError(f"{robot.source}: cannot load the visual meshes ({reason}); package:// paths "
                           f"are looked up in: {', '.join(dirs) or 'no folder'}") from None
-    locked = [full.getJointId(n) for n in full.names[1:] if not robot.model.existJointName(n)]
+    locked, reference = chain_lock(full, frame_id_of(full, robot.frame_name), robot.locked)
     if locked:
-        full, geom = pin.buildReducedModel(full, geom, locked, pin.neutral(full))
+        full, geom = pin.buildReducedModel(full, geom, locked, reference)
     return full, geom
 
 
 def _example_robot_data_dirs() -> list[str]:
     """The folder where ``package://example-robot-data/...`` mesh paths resolve, if installed."""
-    from importlib import metadata
     try:
-        share = metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
-    except metadata.PackageNotFoundError:
+        return [str(share_dir())]
+    except URDFError:
         return []
-    return [str(share)] if FilePath(str(share)).is_dir() else []
 
 
 def _positions(robot: Robot, qs: np.ndarray) -> np.ndarray:

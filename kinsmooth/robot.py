@@ -79,14 +79,15 @@ class Robot:
         frame = frame or _default_frame(model)
         if not model.existFrame(frame):
             raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"])
-        model = _reduce_to_chain(model, _frame_id(model, frame), locked or {})
+        self.locked = dict(locked or {})
+        model = _reduce_to_chain(model, frame_id_of(model, frame), self.locked)
         if model.nv == 0:
             raise FrameNotFound(frame, [f.name for f in model.frames if f.name != "universe"],
                                 reason="is not moved by any joint")
         self.model = model
         self.data = model.createData()
         self.frame_name = frame
-        self.frame_id = _frame_id(model, frame)
+        self.frame_id = frame_id_of(model, frame)
         self.joints = _joint_infos(model)
         self.nq, self.nv = model.nq, model.nv
         self._euclidean = model.nq == model.nv
@@ -246,7 +247,7 @@ def _joint_infos(model: pin.Model) -> list[JointInfo]:
     return infos
 
 
-def _frame_id(model: pin.Model, name: str) -> int:
+def frame_id_of(model: pin.Model, name: str) -> int:
     """Index of the frame ``name``; a body frame wins when a joint frame has the same name."""
     ids = [i for i, f in enumerate(model.frames) if f.name == name]
     bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
@@ -269,8 +270,9 @@ def _default_frame(model: pin.Model) -> str:
     return tips.get(leaves[0], model.frames[-1].name)
 
 
-def _reduce_to_chain(model: pin.Model, frame_id: int, values: Mapping[str, float]) -> pin.Model:
-    """Lock every joint that does not move ``frame_id``, at ``values[name]`` [rad or m] or neutral.
+def chain_lock(model: pin.Model, frame_id: int, values: Mapping[str, float]) -> tuple[list[int], np.ndarray]:
+    """The joints that do not move ``frame_id``, and the configuration locking them at
+    ``values[name]`` [rad or m] (neutral for the others).
 
     Raises:
         OptionError: a name in ``values`` is not a joint, or is a joint of the chain.
@@ -289,6 +291,12 @@ def _reduce_to_chain(model: pin.Model, frame_id: int, values: Mapping[str, float
         joint = model.joints[model.getJointId(name)]
         coords = [np.cos(value), np.sin(value)] if joint.nq == 2 else [value]
         reference[joint.idx_q:joint.idx_q + joint.nq] = coords
+    return locked, reference
+
+
+def _reduce_to_chain(model: pin.Model, frame_id: int, values: Mapping[str, float]) -> pin.Model:
+    """The model with every joint that does not move ``frame_id`` locked (see :func:`chain_lock`)."""
+    locked, reference = chain_lock(model, frame_id, values)
     if not locked:
         return model
     try:

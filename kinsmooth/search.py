@@ -28,11 +28,11 @@ from scipy.optimize import minimize
 
 from .barriers import DEFAULT_EPS, Intersection, check_intersections
 from .costs import DEFAULT_COST, Cost, StartCost, make_cost
-from .errors import InputError, OptionError, StartConfigurationError
+from .errors import InputError, OptionError
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
-from .tracker import DEFAULT_STEP, START_TOLERANCE, TrackResult, track
+from .tracker import DEFAULT_STEP, TrackResult, check_start, track
 
 #: Default number of candidate starts.
 DEFAULT_CANDIDATES = 64
@@ -309,17 +309,6 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
         f"reaches at most about {reach:.4g} m)", point, achieved, distance, reach)
 
 
-def _check_given(robot: Robot, task: Task, t0: float, start: Sequence[float]) -> np.ndarray:
-    """Validate an extra start as :func:`track` would, in this process (errors stay one line)."""
-    q = robot.to_q(start)
-    robot.check_within_limits(q)
-    residual = float(np.linalg.norm(task.evaluate(q, t0)[0]))
-    if residual > START_TOLERANCE:
-        raise StartConfigurationError(f"extra start {list(start)} puts the end-effector {residual:.4g} from "
-                                      f"the path's first point (accepted: {START_TOLERANCE:g})")
-    return robot.coordinates(q)
-
-
 # -- trials ------------------------------------------------------------------------------------------
 _WORKER: dict = {}
 
@@ -330,7 +319,9 @@ def _init_worker(robot: Robot, path: Path, task_kind: str, tool_axis: str, optio
 
 def _track_in_worker(start: np.ndarray) -> TrackResult:
     w = _WORKER
-    return track(w["robot"], w["path"], start, task=w["task"], **w["options"])
+    run = track(w["robot"], w["path"], start, task=w["task"], **w["options"])
+    run.robot = run.path = None  # the parent has them: do not pickle them back
+    return run
 
 
 def check_jobs(jobs: int) -> None:
@@ -369,6 +360,7 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
         futures = {pool.submit(_track_in_worker, s): i for i, s in enumerate(starts)}
         for done, fut in enumerate(cf.as_completed(futures), start=1):
             runs[futures[fut]] = fut.result()
+            runs[futures[fut]].robot, runs[futures[fut]].path = robot, path
             reached += runs[futures[fut]].reached
             if progress:
                 progress(done, len(starts), reached)
@@ -470,7 +462,9 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     if not isinstance(cost, Cost):
         cost = make_cost(cost or DEFAULT_COST, robot)
     check_jobs(jobs)
-    given = [_check_given(robot, task, path.t_start, s) for s in extra_starts]
+    if refine_evaluations < 0:
+        raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
+    given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
     starts = sampled + given
     if callable(intersections):

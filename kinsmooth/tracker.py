@@ -231,6 +231,24 @@ class TrackingDAE(IndexTwoDAE):
         return self.robot.difference(y0, y1)
 
 
+def check_start(robot: Robot, task: Task, t0: float, start: Sequence[float],
+                tolerance: float = START_TOLERANCE) -> np.ndarray:
+    """The Pinocchio configuration of a start given in joint coordinates, checked.
+
+    Raises:
+        StartConfigurationError: wrong length, not finite, outside the limits, or farther than
+            ``tolerance`` (norm of the task residual [m, rad]) from the path's point at ``t0``.
+    """
+    q0 = robot.to_q(start)
+    robot.check_within_limits(q0)
+    residual = float(np.linalg.norm(task.evaluate(q0, t0)[0]))
+    if residual > tolerance:
+        raise StartConfigurationError(
+            f"start {np.round(robot.coordinates(q0), 6).tolist()} puts the end-effector "
+            f"{residual:.4g} from the path's first point (accepted: {tolerance:g})")
+    return q0
+
+
 def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | None = None,
           step: float = DEFAULT_STEP, z_correction: bool = True, newton_tol: float = NEWTON_TOL,
           start_tolerance: float = START_TOLERANCE,
@@ -264,18 +282,12 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         raise OptionError(f"step must be a positive number, got {step}")
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
-    q0 = robot.to_q(start)
-    robot.check_within_limits(q0)
+    q0 = check_start(robot, task, path.t_start, start, start_tolerance)
     h = step * path.direction
     n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
     grid = path.t_start + h * np.arange(n + 1)
     grid[-1] = path.t_end
     task.prepare(grid)
-    start_residual = float(np.linalg.norm(task.evaluate(q0, path.t_start)[0]))
-    if start_residual > start_tolerance:
-        raise StartConfigurationError(
-            f"start {np.round(robot.coordinates(q0), 6).tolist()} puts the end-effector "
-            f"{start_residual:.4g} from the path's first point (accepted: {start_tolerance:g})")
     dae = TrackingDAE(task)
     solver = LobattoIIIA(dae, path.t_start, q0, path.t_end, h, z_correction=z_correction,
                          newton_tol=newton_tol)
@@ -376,7 +388,7 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
     ``distance``: the joints' distances to their limits at the step's end [rad or m].
     """
     gaps: list[tuple[str, list[int], Callable[[np.ndarray, float], float]]] = []
-    for i in np.flatnonzero(distance < 0) if distance.min() < 0 else ():
+    for i in np.flatnonzero(distance < 0):
         gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
             robot, robot.coordinates(q))[i]))
     if watch and watch.singular_entered():
