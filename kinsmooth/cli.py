@@ -65,7 +65,11 @@ def _locks(text: str) -> dict[str, float]:
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="kinsmooth", description="Plan kinematically smooth end-effector path tracking for a "
-                "serial arm: track the path from a start configuration without switching IK solution.")
+                "serial arm: track the path from a start configuration without switching IK solution, or "
+                "search the best start (without --start).",
+                epilog="Other commands: 'kinsmooth robots' lists the example-robot-data arms; 'kinsmooth "
+                "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end, 1 not, 2 bad "
+                "input.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
