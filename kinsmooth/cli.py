@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import __version__
+from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
 from .outputs import write_outputs
@@ -83,6 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"step |h| in path-parameter units (default {DEFAULT_STEP})")
     p.add_argument("--no-z-correction", action="store_true",
                    help="keep z = Z2 after each step instead of re-solving it from Eq. 7")
+    p.add_argument("--singular-tol", type=float, default=DEFAULT_SINGULAR_TOL,
+                   help="stop where the smallest singular value of the task Jacobian (or of the joints not "
+                   f"held at a limit) drops below this (default {DEFAULT_SINGULAR_TOL:g})")
+    p.add_argument("--limit-tol", type=float, default=DEFAULT_LIMIT_TOL,
+                   help=f"joints this close to a limit count as held there [rad or m] (default "
+                   f"{DEFAULT_LIMIT_TOL:g})")
     p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
@@ -104,6 +111,14 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
     p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
                    "(default: neutral)")
+
+
+def _tolerances(args: argparse.Namespace) -> dict:
+    """The tracker's barrier tolerances from ``--singular-tol`` and ``--limit-tol``."""
+    for option, value in (("--singular-tol", args.singular_tol), ("--limit-tol", args.limit_tol)):
+        if not (np.isfinite(value) and value > 0):
+            raise OptionError(f"{option} must be a positive number, got {value:g}")
+    return {"singular_tol": args.singular_tol, "limit_tol": args.limit_tol}
 
 
 def _load_robot(args: argparse.Namespace) -> Robot:
@@ -219,8 +234,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
-    result = track(robot, path, start, task=task, step=args.step,
-                   z_correction=not args.no_z_correction)
+    result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
+                   **_tolerances(args))
     if not args.quiet:
         print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
               f"(t = {path.t_start:g} to {path.t_end:g}), task {result.task}, "
@@ -250,7 +265,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
-                    progress=ProgressBar())
+                    progress=ProgressBar(), **_tolerances(args))
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:

@@ -332,8 +332,10 @@ def check_jobs(jobs: int) -> None:
 
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
                step: float = DEFAULT_STEP, z_correction: bool = True, jobs: int = 1,
-               progress: Progress | None = None) -> list[TrackResult]:
+               progress: Progress | None = None, **track_options) -> list[TrackResult]:
     """Track ``path`` from every start; ``jobs`` > 1 uses that many worker processes.
+
+    ``track_options`` (e.g. ``singular_tol``, ``limit_tol``) go to :func:`kinsmooth.tracker.track`.
 
     Returns:
         The runs, in the order of ``starts``.
@@ -344,7 +346,7 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     check_jobs(jobs)
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
-    options = {"step": step, "z_correction": z_correction}
+    options = {"step": step, "z_correction": z_correction, **track_options}
     runs: list[TrackResult | None] = [None] * len(starts)
     reached = 0
     if jobs == 1 or len(starts) < 2:
@@ -370,14 +372,14 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
 # -- refinement --------------------------------------------------------------------------------------
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float = DEFAULT_STEP,
            z_correction: bool = True, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
-           intersections: Sequence[Intersection] = ()) -> tuple[Trial | None, Refinement]:
+           intersections: Sequence[Intersection] = (), **track_options) -> tuple[Trial | None, Refinement]:
     """Nelder-Mead over the self-motion manifold at the first point, from a feasible trial.
 
     A point ``u`` of the null space of the task Jacobian at ``start.q0`` maps to the start found by
     :func:`inverse_kinematics` from ``start.q0 + N u``; its cost is that of its tracked run, or a penalty
     above ``start.cost`` if the run does not reach the end or is interrupted at one of ``intersections``.
-    For a cost that depends on the start only,
-    a start no cheaper than the best so far is not tracked (it cannot be chosen).
+    For a cost that depends on the start only, a start no cheaper than the best so far is not tracked
+    (it cannot be chosen). ``track_options`` go to :func:`kinsmooth.tracker.track`.
 
     Returns:
         The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
@@ -400,7 +402,7 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
             if c >= best[0]:
                 return c
         summary.evaluations += 1
-        run = track(robot, path, x, task=task, step=step, z_correction=z_correction)
+        run = track(robot, path, x, task=task, step=step, z_correction=z_correction, **track_options)
         if not run.reached or interruption(robot, run, intersections):
             return penalty_base + (1.0 - run.fraction)
         c = cost(run)
@@ -431,7 +433,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
            jobs: int = 1, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
            step: float = DEFAULT_STEP, z_correction: bool = True,
            intersections: Sequence[Intersection] | Callable[[], Sequence[Intersection]] = (),
-           progress: Progress | None = None) -> SearchResult:
+           progress: Progress | None = None, **track_options) -> SearchResult:
     """Find starts that track the whole path, and pick and refine the cheapest.
 
     Args:
@@ -451,6 +453,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
             or a function computing them, called once the candidates are found (so that bad input fails
             before the costly barrier map).
         progress: called as ``progress(done, total, reached)`` while trials run.
+        **track_options: more options of :func:`kinsmooth.tracker.track` (``singular_tol``, ...).
 
     Raises:
         UnreachableStart: the first point is out of reach.
@@ -470,7 +473,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     if callable(intersections):
         intersections = intersections()
     runs = run_trials(robot, path, starts, task, step=step, z_correction=z_correction, jobs=jobs,
-                      progress=progress)
+                      progress=progress, **track_options)
     trials = [Trial(i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run, cost(run),
                     interruption(robot, run, intersections))
               for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
@@ -479,7 +482,8 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     chosen, refinement = best, None
     if best is not None and refine_evaluations > 0:
         refined, refinement = refine(robot, path, task, cost, best, step=step, z_correction=z_correction,
-                                     evaluations=refine_evaluations, intersections=intersections)
+                                     evaluations=refine_evaluations, intersections=intersections,
+                                     **track_options)
         if refined is not None and refined.cost <= best.cost:
             refined.index = len(trials)
             chosen = refined

@@ -83,6 +83,8 @@ CASES = {
     "bad step": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--step", "-1"], "positive number"),
     "unknown task": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--task", "xyzw"], "unknown task"),
     "unknown option": (lambda d: BASE + ["--strat", "0,0,0"], "unrecognized arguments"),
+    "singular tol": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--singular-tol", "0"],
+                     "--singular-tol must be a positive number"),
     "binary path": (lambda d: ["--urdf", str(PLANAR3R), "--path", bad_bytes(d, "p.csv", b"t,x\n\xff\xfe\n"),
                                "--start", "0,0,0"], "not a UTF-8 text file"),
     "limits crossed": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace(
@@ -133,3 +135,10 @@ def test_newton_failure_is_reported_at_the_last_accepted_step(capsys):
     status = main(BASE[:-2] + ["--step", "10", "--start", "0.7615,0.5989,0.2234", "--quiet"])
     out = capsys.readouterr().out
     assert status == 1 and "stopped at step 0, t = 3.3000" in out and "after 0.0% of the path" in out
+
+
+def test_tolerance_flags_reach_the_tracker_and_the_report(tmp_path, capsys):
+    assert main(BASE + ["--start", "0.7615,0.5989,0.2234", "--singular-tol", "0.05", "--limit-tol", "0.002",
+                        "--quiet", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["tolerances"]["singular_tol"] == 0.05 and report["tolerances"]["limit_tol"] == 0.002
