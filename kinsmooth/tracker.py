@@ -388,9 +388,10 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
     ``distance``: the joints' distances to their limits at the step's end [rad or m].
     """
     gaps: list[tuple[str, list[int], Callable[[np.ndarray, float], float]]] = []
-    for i in np.flatnonzero(distance < 0):
-        gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
-            robot, robot.coordinates(q))[i]))
+    if distance.min() < 0:  # cheaper than flatnonzero on every step
+        for i in np.flatnonzero(distance < 0):
+            gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
+                robot, robot.coordinates(q))[i]))
     if watch and watch.singular_entered():
         gaps.append(("singularity", [], watch.sigma_gap))
     if watch and watch.coupled_entered() and not _crossable_here(task, solver):
