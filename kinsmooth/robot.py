@@ -162,6 +162,8 @@ class Robot:
 
     def coordinates(self, q: np.ndarray) -> np.ndarray:
         """Joint coordinates [rad or m] of a configuration; continuous joints in (-pi, pi]."""
+        if self._euclidean:  # revolute and prismatic joints only: q is the coordinates
+            return q.copy()
         x = np.empty(self.nv)
         x[self._bounded_v] = q[self._bounded_q]
         for j in self._continuous:

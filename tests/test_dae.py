@@ -12,7 +12,7 @@ from kinsmooth.dae import LOBATTO_IIIA_2, LOBATTO_IIIA_3, NEWTON_MAXITER, IndexT
 
 
 class Spiral(IndexTwoDAE):
-    n_v, n_z, linear_in_z = 2, 1, True
+    n_v, n_z = 2, 1  # f is affine in z, not linear: the consistent z takes Newton iterations
 
     def evaluate(self, t, y, z):
         f = z[0] * y + np.array([-y[1], y[0]])
@@ -71,7 +71,8 @@ def test_constraint_holds_after_every_step_and_counters_add_up():
         assert solver.residual < 1e-9
         assert 1 <= solver.newton_iterations < NEWTON_MAXITER
     assert solver.n_steps == steps == 100
-    assert solver.njev == solver.nlu == steps + 1
+    # one factorisation per step, two at the start (at z = 0, then at the consistent z: f is not linear in z)
+    assert solver.njev == solver.nlu == steps + 2
 
 
 def test_backward_steps_and_shortened_last_step():

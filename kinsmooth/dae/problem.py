@@ -17,7 +17,8 @@ class IndexTwoDAE(ABC):
     Attributes:
         n_v: size of the tangent space of ``y`` (of ``f``).
         n_z: number of algebraic variables (of ``z`` and of ``g``).
-        linear_in_z: ``f`` is linear in ``z`` (then the consistent ``z`` is one linear solve).
+        linear_in_z: ``f(t, y, z) = f_z(t, y) z`` exactly (then the consistent ``z`` is one linear solve
+            and ``f`` at a new ``z`` needs no evaluation).
     """
 
     n_v: int

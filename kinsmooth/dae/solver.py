@@ -100,10 +100,11 @@ class LobattoIIIA:
         self.problem, self.tableau = problem, tableau
         self.t0, self.t_bound, self.h = float(t0), float(t_bound), float(h)
         self.z_correction, self.newton_tol, self.newton_maxiter = z_correction, newton_tol, newton_maxiter
-        self._a1 = tableau.A[1:, 0]
+        self._a1 = tableau.A[1:, 0][:, None]  # column: the weights of f(t_n, y_n, z_n) in stages 2..s
         self._At = tableau.A[1:, 1:]
         self._At_inv = np.linalg.inv(self._At)
-        self._c = tableau.c[1:]
+        self._c = tableau.c[1:][:, None]  # column: the stage times of stages 2..s
+        self._c_list = tableau.c[1:].tolist()
         self.n_steps = self.nfev = self.njev = self.nlu = 0
         self.newton_iterations = 0
         self.status, self.message = StepStatus.RUNNING, ""
@@ -167,8 +168,7 @@ class LobattoIIIA:
         linear solve when ``f`` is linear in ``z``, else Newton iterations from ``z``."""
         problem, gt = self.problem, self.problem.g_t(self.t, self.y)
         if problem.linear_in_z:
-            f, _ = problem.evaluate(self.t, self.y, z)
-            return z - self._S_inv @ (self._g_y @ f + gt)
+            return -(self._S_inv @ gt)
         for _ in range(self.newton_maxiter):
             f, _ = problem.evaluate(self.t, self.y, z)
             f_z, g_y = problem.jacobians(self.t, self.y, z)
@@ -186,18 +186,18 @@ class LobattoIIIA:
         if (self.t_bound - t_new) * math.copysign(1.0, self.h) <= T_BOUND_SNAP * abs(self.h):
             t_new = self.t_bound
         h = t_new - self.t
-        ts = self.t + c * h
+        ts = [self.t + ci * h for ci in self._c_list]
         # Predictors: y's increments and the last stage Z of the previous steps of this size extrapolated by
         # a polynomial through them (up to cubic), or an Euler step with Z = z at the start.
         k = self._n_increments
         if k == 0:
-            dY, Z = c[:, None] * (h * self.f), np.tile(self.z, (len(c), 1))
+            dY, Z = c * (h * self.f), np.tile(self.z, (len(c), 1))
         else:
             w, ratio = _EXTRAPOLATION[k], h / self._last_h
-            dY = c[:, None] * (ratio * (w @ self._dy_history[:k]))
-            Z = self.stage_z + c[:, None] * (ratio * (w @ self._dZ_history[:k]))
+            dY = c * (ratio * (w @ self._dy_history[:k]))
+            Z = self.stage_z + c * (ratio * (w @ self._dZ_history[:k]))
         F, G = np.empty_like(dY), np.empty_like(Z)
-        hf1 = (h * self._a1)[:, None] * self.f
+        hf1 = (h * self._a1) * self.f
         S_inv_T, g_y_T, f_z_T, At = self._S_inv.T, self._g_y.T, self._f_z.T, self._At
         previous = np.inf
         for iteration in range(1, self.newton_maxiter + 1):
