@@ -137,6 +137,7 @@ class PoseTask(Task):
     def __init__(self, robot: Robot, path: Path):
         super().__init__(robot, path)
         self._q_ref = Rotation.from_matrix(path.rotation(path.t_start)).as_quat()
+        self._last_error: tuple | None = None
 
     def required_columns(self, path: Path) -> Sequence[str]:
         return (*POSITION, *(EULER if path.has(*EULER) else QUATERNION))
@@ -150,19 +151,22 @@ class PoseTask(Task):
                 np.hstack([self.path.derivative(ts)[:, cols], omega]), rotations)
 
     def _error(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Position [m], Jacobian, ``log3(E)`` [rad] and ``Jlog3(E) R^T`` at ``(q, t)``; the last result
+        is kept for the ``g_t`` that follows an ``evaluate`` at the same point."""
         p, R, J = self._frame(q)
-        E = self.target(t)[2].T @ R
-        return p, R, J, E
+        if self._last_error is None or self._last_error[0] != t or self._last_error[1] is not J:
+            E = self.target(t)[2].T @ R
+            self._last_error = t, J, (p, J, pin.log3(E), pin.Jlog3(E) @ R.T)
+        return self._last_error[2]
 
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        p, R, J, E = self._error(q, t)
-        G = np.vstack([J[:3], pin.Jlog3(E) @ R.T @ J[3:]])
-        return np.concatenate([p - self.target(t)[0][:3], pin.log3(E)]), G
+        p, J, e, M = self._error(q, t)
+        return np.concatenate([p - self.target(t)[0][:3], e]), np.vstack([J[:3], M @ J[3:]])
 
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
-        _, R, _, E = self._error(q, t)
+        M = self._error(q, t)[3]
         rate = self.target(t)[1]
-        return np.concatenate([-rate[:3], -pin.Jlog3(E) @ R.T @ rate[3:]])
+        return np.concatenate([-rate[:3], -M @ rate[3:]])
 
     def achieved(self, q: np.ndarray) -> np.ndarray:
         placement = self.robot.placement(q)
