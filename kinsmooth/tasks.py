@@ -93,8 +93,9 @@ class Task(ABC):
         """Partial derivative of the residual with respect to ``t`` (m,)."""
 
     @abstractmethod
-    def achieved(self, q: np.ndarray) -> np.ndarray:
-        """Task coordinates the arm realises at ``q``, comparable with ``target(t)[0]``."""
+    def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:
+        """Task coordinates the arm realises at ``q``, comparable with ``target(t)[0]`` (``t`` picks the
+        representation where it is not unique, e.g. a quaternion's sign)."""
 
 
 class PositionTask(Task):
@@ -116,7 +117,7 @@ class PositionTask(Task):
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
         return -self.target(t)[1]
 
-    def achieved(self, q: np.ndarray) -> np.ndarray:
+    def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:
         return self.robot.placement(q).translation[self._rows]
 
 
@@ -125,8 +126,8 @@ class PoseTask(Task):
 
     The orientation error ``e = log3(E)``, ``E = R_d^T R``, has the Jacobian ``Jlog3(E) R^T J_w`` (``J_w``:
     angular rows of the world-aligned frame Jacobian) and ``e_t = -Jlog3(E) R^T w_d``, ``w_d`` the path's
-    angular velocity in world axes. Task coordinates: position and the quaternion ``qx,qy,qz,qw``, its sign
-    chosen on the side of the path's first orientation.
+    angular velocity in world axes. Task coordinates: position and the quaternion ``qx,qy,qz,qw``; the
+    targets' quaternions are continuous along the step grid, and the arm's take the sign of the target's.
     """
 
     kind = "pose"
@@ -146,7 +147,10 @@ class PoseTask(Task):
         cols = self.path.index(POSITION)
         rotations, omega = self.path.rotation(ts), self.path.angular_velocity(ts)
         quats = Rotation.from_matrix(rotations).as_quat()
-        quats *= np.where(quats @ self._q_ref >= 0, 1.0, -1.0)[:, None]
+        # continuous along ts (no sign flip between neighbours), on the side of the first orientation
+        flips = np.cumprod(np.where(np.sum(quats[1:] * quats[:-1], axis=1) < 0, -1.0, 1.0))
+        quats[1:] *= flips[:, None]
+        quats *= 1.0 if quats[0] @ self._q_ref >= 0 else -1.0
         return (np.hstack([self.path.value(ts)[:, cols], quats]),
                 np.hstack([self.path.derivative(ts)[:, cols], omega]), rotations)
 
@@ -168,10 +172,11 @@ class PoseTask(Task):
         rate = self.target(t)[1]
         return np.concatenate([-rate[:3], -M @ rate[3:]])
 
-    def achieved(self, q: np.ndarray) -> np.ndarray:
+    def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:
         placement = self.robot.placement(q)
         quat = pin.Quaternion(placement.rotation).coeffs()  # (x, y, z, w)
-        return np.concatenate([placement.translation, quat if quat @ self._q_ref >= 0 else -quat])
+        ref = self._q_ref if t is None else self.target(t)[0][3:]
+        return np.concatenate([placement.translation, quat if quat @ ref >= 0 else -quat])
 
 
 class AxisTask(Task):
@@ -236,7 +241,7 @@ class AxisTask(Task):
         _, rate, _, dB = self.target(t)
         return np.concatenate([-rate[:3], 2.0 / c1 * (dB @ a) - 2.0 * s / c1**2 * (rate[3:] @ a)])
 
-    def achieved(self, q: np.ndarray) -> np.ndarray:
+    def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:
         placement = self.robot.placement(q)
         return np.concatenate([placement.translation, placement.rotation[:, self._k]])
 

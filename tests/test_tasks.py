@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 from kinsmooth.path import Path
 from kinsmooth.registry import load_robot, registry
 from kinsmooth.tasks import make_task
+from kinsmooth.tracker import track
 
 EPS = 1e-6
 
@@ -100,3 +101,22 @@ def test_default_task_from_columns(robots):
     axis_path = Path(path.t, path.values[:, cols], ["x", "y", "z", "ax", "ay", "az"])
     assert make_task(robot, axis_path).kind == "axis"
     assert make_task(robot, axis_path).dim == 5
+
+
+def test_pose_run_turning_270_degrees_keeps_continuous_quaternions():
+    """A tool spin of 3*pi/2 about its own z (the UR5's wrist 3 alone): the quaternion columns of the run
+    do not flip sign, and the arm's agree with the path's at every step."""
+    robot = load_robot("ur5")
+    start = np.array([0.3, -1.2, 1.5, -1.9, -1.6, -2.0])
+    M0 = robot.placement(robot.to_q(start))
+    t = np.linspace(0.0, 1.0, 31)
+    quats = [Rotation.from_matrix(M0.rotation @ Rotation.from_rotvec([0, 0, 1.5 * np.pi * s]).as_matrix())
+             .as_quat() for s in t]
+    path = Path(t, np.column_stack([np.tile(M0.translation, (len(t), 1)), quats]), ("x", "y", "z", "qx", "qy",
+                                                                                 "qz", "qw"))
+    run = track(robot, path, start, task="pose", step=0.002)
+    assert run.reached and run.max_residual < 1e-8
+    assert np.max(np.abs(np.diff(run.achieved[:, 3:], axis=0))) < 0.01  # no sign flip between steps
+    assert np.max(np.abs(np.diff(run.target[:, 3:], axis=0))) < 0.01
+    assert np.max(np.abs(run.achieved - run.target)) < 1e-7
+    assert run.joints[-1, 5] - start[5] == pytest.approx(1.5 * np.pi, abs=1e-6)
