@@ -113,6 +113,11 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
                    "(default: neutral)")
 
 
+def _rounded(values: np.ndarray, digits: int) -> list[float]:
+    """Values rounded for printing, without negative zeros."""
+    return (np.round(values, digits) + 0.0).tolist()
+
+
 def _tolerances(args: argparse.Namespace) -> dict:
     """The tracker's barrier tolerances from ``--singular-tol`` and ``--limit-tol``."""
     for option, value in (("--singular-tol", args.singular_tol), ("--limit-tol", args.limit_tol)):
@@ -270,7 +275,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     run = chosen.run
     if not args.quiet:
         print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
-              f"(t = {path.t_start:g} to {path.t_end:g}), task {'/'.join(run.components)}, "
+              f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, "
               f"h = {args.step * path.direction:g}")
         print(f"search: {len(result.trials)} candidate starts at the first point "
               f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}")
@@ -278,17 +283,17 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path")
     if result.chosen is None:
         if not args.quiet:
-            print(f"furthest trial #{chosen.index}, start {chosen.q0.round(4).tolist()}:")
+            print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
             print(trace_table(run, every=args.every))
         print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {chosen.q0.round(4).tolist()}, {chosen.message}")
+              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}")
     elif not args.quiet:
         ref = result.refinement
         if ref is not None:
             print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
-        print(f"chosen start: {result.chosen.q0.round(6).tolist()} ({result.chosen.origin}), "
+        print(f"chosen start: {_rounded(result.chosen.q0, 6)} ({result.chosen.origin}), "
               f"cost {result.chosen.cost:.6f}")
         print(trace_table(run, every=args.every))
         print(f"max constraint residual after a step: {run.max_residual:.3g}")
@@ -296,7 +301,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         print(comparison_table(result, getattr(cost, "neutral", robot.neutral_coordinates()),
                                at=args.compare_at))
     if result.chosen is not None:
-        print(f"OK: start {result.chosen.q0.round(6).tolist()} (cost {result.chosen.cost:.6g}) {run.message}")
+        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
     if args.out:
         report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
                   "step": args.step, "z_correction": not args.no_z_correction,

@@ -31,6 +31,8 @@ from .errors import PathFileError
 QUATERNION = ("qx", "qy", "qz", "qw")
 EULER = ("roll", "pitch", "yaw")
 AXIS = ("ax", "ay", "az")
+#: The column groups a path file may have (besides t); a group is given whole or not at all.
+COLUMN_GROUPS = (("x", "y"), ("z",), QUATERNION, EULER, AXIS)
 #: Rows whose orientation columns have a smaller norm than this are rejected.
 MIN_NORM = 1e-9
 
@@ -58,6 +60,7 @@ class Path:
         self.columns = tuple(columns)
         if len(self.columns) != values.shape[1]:
             raise PathFileError(f"{source}: {values.shape[1]} value columns but {len(self.columns)} names")
+        _check_columns(self.columns, source)
         if len(t) < 2:
             raise PathFileError(f"{source}: a path needs at least two rows, got {len(t)}")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
@@ -220,3 +223,18 @@ def _is_number(cell: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+def _check_columns(columns: Sequence[str], source: str) -> None:
+    """Reject unknown columns and partial groups (e.g. qx,qy,qz without qw), which would be ignored."""
+    known = [c for group in COLUMN_GROUPS for c in group]
+    unknown = [c for c in columns if c not in known]
+    if unknown:
+        raise PathFileError(f"{source}: unknown column{'s' if len(unknown) > 1 else ''} {','.join(unknown)}; "
+                            f"path columns are t and {','.join(known)}")
+    for group in COLUMN_GROUPS:
+        present = [c for c in group if c in columns]
+        if present and len(present) < len(group):
+            missing = ",".join(c for c in group if c not in columns)
+            raise PathFileError(f"{source}: has {','.join(present)} but not {missing}; give all of "
+                                f"{','.join(group)}")
