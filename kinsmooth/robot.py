@@ -41,6 +41,7 @@ class JointInfo:
         idx_q: index of its first entry in Pinocchio's configuration vector.
         idx_v: index in the velocity vector (and in the joint coordinates).
         continuous: stored as (cos, sin) with no limits.
+        angular: an angle (revolute or continuous joint), not a length (prismatic joint).
         lower: lower limit [rad or m] (-inf for continuous joints).
         upper: upper limit [rad or m] (+inf for continuous joints).
     """
@@ -49,6 +50,7 @@ class JointInfo:
     idx_q: int
     idx_v: int
     continuous: bool
+    angular: bool
     lower: float
     upper: float
 
@@ -240,9 +242,10 @@ def _joint_infos(model: pin.Model) -> list[JointInfo]:
             lo, up = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
             if not lo <= up:
                 raise URDFError(f"joint '{name}' has lower limit {lo:g} above its upper limit {up:g}")
-            infos.append(JointInfo(name, joint.idx_q, joint.idx_v, False, float(lo), float(up)))
+            infos.append(JointInfo(name, joint.idx_q, joint.idx_v, False, not kind.startswith("JointModelP"),
+                                   float(lo), float(up)))
         elif kind in _CONTINUOUS:
-            infos.append(JointInfo(name, joint.idx_q, joint.idx_v, True, -np.inf, np.inf))
+            infos.append(JointInfo(name, joint.idx_q, joint.idx_v, True, True, -np.inf, np.inf))
         else:
             raise URDFError(f"joint '{name}' is of type {kind}; kinsmooth tracks revolute, continuous "
                             "and prismatic joints of a fixed-base arm")

@@ -238,11 +238,25 @@ def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
     return x, float(np.sqrt(err))
 
 
-def _distances(points: np.ndarray, x: np.ndarray, continuous: np.ndarray) -> np.ndarray:
-    """Max-norm joint distance from each row of ``points`` to ``x``, continuous joints wrapped."""
+def _distances(points: np.ndarray, x: np.ndarray, wrapped: np.ndarray) -> np.ndarray:
+    """Max-norm joint distance from each row of ``points`` to ``x``, the ``wrapped`` joints modulo 2 pi."""
     d = points - x
-    d[:, continuous] = (d[:, continuous] + np.pi) % (2 * np.pi) - np.pi
+    d[:, wrapped] = (d[:, wrapped] + np.pi) % (2 * np.pi) - np.pi
     return np.max(np.abs(d), axis=1)
+
+
+def _farthest_points(points: np.ndarray, chosen: list[int], count: int, wrapped: np.ndarray) -> list[int]:
+    """Extend ``chosen`` (indices into ``points``) by farthest-point selection up to ``count`` points,
+    stopping when every remaining point is within :data:`DEDUP_TOL` of a chosen one."""
+    chosen = list(chosen)
+    nearest = np.min([_distances(points, points[k], wrapped) for k in chosen], axis=0)
+    while len(chosen) < count:
+        k = int(np.argmax(nearest))
+        if nearest[k] <= DEDUP_TOL:
+            break
+        chosen.append(k)
+        nearest = np.minimum(nearest, _distances(points, points[k], wrapped))
+    return chosen
 
 
 def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
@@ -251,7 +265,9 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
 
     ``SEEDS_PER_CANDIDATE * count`` seeds drawn uniformly inside the limits (continuous joints in
     [-pi, pi]) are solved with :func:`inverse_kinematics`; converged solutions are deduplicated and
-    thinned to ``count`` by farthest-point selection, starting from the solution nearest the mid-range.
+    thinned to ``count`` by farthest-point selection, starting from the solution nearest the mid-range:
+    first over postures (angles modulo 2 pi, so each IK branch is represented once), then over the joint
+    values themselves (a 2 pi-shifted copy of a posture reaches other joint limits).
 
     Raises:
         OptionError: ``count`` < 1.
@@ -276,15 +292,10 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     if not solutions:
         raise _unreachable(robot, task, t0, closest[1])
     points = np.array(solutions)
-    mid = robot.neutral_coordinates()
-    chosen = [int(np.argmin(_distances(points, mid, continuous)))]
-    nearest = _distances(points, points[chosen[0]], continuous)
-    while len(chosen) < count:
-        k = int(np.argmax(nearest))
-        if nearest[k] <= DEDUP_TOL:
-            break
-        chosen.append(k)
-        nearest = np.minimum(nearest, _distances(points, points[k], continuous))
+    angular = np.array([j.angular for j in robot.joints])
+    chosen = [int(np.argmin(_distances(points, robot.neutral_coordinates(), continuous)))]
+    chosen = _farthest_points(points, chosen, count, angular)
+    chosen = _farthest_points(points, chosen, count, continuous)
     return [points[k] for k in chosen]
 
 

@@ -12,7 +12,7 @@ import pytest
 import yourdfpy
 from scipy.optimize import minimize
 
-from kinsmooth import Path, Robot, TrackStatus
+from kinsmooth import Path, Robot, TrackStatus, load_robot
 from kinsmooth.barriers import barrier_map, path_intersections
 from kinsmooth.cli import main
 from kinsmooth.costs import make_cost
@@ -317,3 +317,21 @@ def test_cli_search_with_barrier_check_writes_the_html_replay(tmp_path, capsys):
     scene = b"".join(base64.b64decode(c) for c in commands)
     # both crossings of the paper's path (C1: q2 = pi/3, C2: the coupled arc) are marked
     assert b"events/intersection/0" in scene and b"events/intersection/1" in scene
+
+
+def test_ur5_pose_candidates_cover_the_eight_ik_branches_first():
+    """A 6-DOF pose task has at most 8 IK branches for the UR5 (shoulder, elbow, wrist flips); with 16
+    candidates every branch is represented before 2 pi-shifted copies are added."""
+    robot = load_robot("ur5")
+    starts = np.array(sample_starts(robot, Path.from_csv(ROOT / "paths" / "ur5_weld_seam.csv"), "pose", 16))
+    wrapped = (starts + np.pi) % (2 * np.pi) - np.pi
+    postures = []
+    for x in wrapped:
+        if not any(np.max(np.abs((x - y + np.pi) % (2 * np.pi) - np.pi)) < 1e-3 for y in postures):
+            postures.append(x)
+    assert len(postures) == 8
+    # the first 8 candidates are the 8 postures
+    firsts = wrapped[:8]
+    gaps = [np.max(np.abs((a - b + np.pi) % (2 * np.pi) - np.pi)) for i, a in enumerate(firsts)
+            for b in firsts[i + 1:]]
+    assert min(gaps) > 1e-3
