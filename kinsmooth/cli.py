@@ -289,7 +289,10 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
               f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}")
     elif not args.quiet:
         ref = result.refinement
-        if ref is not None:
+        if ref is not None and ref.dim == 0:
+            print("no refinement: the task is not redundant, so the IK branches are isolated points and the "
+                  "best sampled start is kept")
+        elif ref is not None:
             print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
