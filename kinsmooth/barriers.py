@@ -327,9 +327,8 @@ class BarrierSample:
 
 
 def _free_box(robot: Robot, free: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.array([robot.lower[i] if np.isfinite(robot.lower[i]) else -np.pi for i in free])
-    up = np.array([robot.upper[i] if np.isfinite(robot.upper[i]) else np.pi for i in free])
-    return lo, up
+    lo, up = robot.sampling_box()
+    return lo[list(free)], up[list(free)]
 
 
 def _candidates(lo: np.ndarray, up: np.ndarray, budget: int, rng: np.random.Generator

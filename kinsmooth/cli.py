@@ -242,23 +242,30 @@ def _run(args: argparse.Namespace) -> int:
     result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
                    **_tolerances(args))
     if not args.quiet:
-        print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
-              f"(t = {path.t_start:g} to {path.t_end:g}), task {result.task}, "
-              f"h = {args.step * path.direction:g}")
+        print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
     print(("OK: " if result.reached else "NOT SMOOTH: ") + result.message)
     if args.out:
-        report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name,
-                  "path": path.source,
-                  "step": args.step, "z_correction": not args.no_z_correction,
-                  "joint_names": robot.joint_names, **result.to_dict()}
-        written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(result),
-                                           "report.json": to_json(report)})
-        if not args.quiet:
-            print("wrote " + ", ".join(str(w) for w in written))
+        _write_run(args, robot, path, result, result.to_dict())
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
+
+
+def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult) -> str:
+    """The first line of a run's printout: arm, path, task and step."""
+    return (f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
+            f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, h = {args.step * path.direction:g}")
+
+
+def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict) -> None:
+    """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``."""
+    report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
+              "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
+              **summary}
+    written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
+    if not args.quiet:
+        print("wrote " + ", ".join(str(w) for w in written))
 
 
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
@@ -274,9 +281,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
-        print(f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
-              f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, "
-              f"h = {args.step * path.direction:g}")
+        print(_header(args, robot, path, run))
         print(f"search: {len(result.trials)} candidate starts at the first point "
               f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}")
         print(trials_table(result))
@@ -306,15 +311,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     if result.chosen is not None:
         print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
     if args.out:
-        report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
-                  "step": args.step, "z_correction": not args.no_z_correction,
-                  "joint_names": robot.joint_names, "seed": args.seed, **run.to_dict(),
-                  "status": chosen.status, "message": chosen.message, "t_end": chosen.t_stop,
-                  "fraction": chosen.fraction, **result.to_dict()}
-        written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run),
-                                           "report.json": to_json(report)})
-        if not args.quiet:
-            print("wrote " + ", ".join(str(w) for w in written))
+        _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), "status": chosen.status,
+                                            "message": chosen.message, "t_end": chosen.t_stop,
+                                            "fraction": chosen.fraction, **result.to_dict()})
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
     _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH

@@ -193,6 +193,12 @@ class Robot:
         mid[self._bounded_v] = 0.5 * (self.lower[self._bounded_v] + self.upper[self._bounded_v])
         return mid
 
+    def sampling_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint coordinates to sample from [rad or m]: the limits, and [-pi, pi] for
+        continuous joints."""
+        bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
+        return np.where(bounded, self.lower, -np.pi), np.where(bounded, self.upper, np.pi)
+
     def limit_violation(self, q: np.ndarray, tol: float = 0.0) -> int | None:
         """Index (in joint coordinates) of the first joint outside its limits by more than ``tol``."""
         x = q[self._bounded_q]

@@ -40,6 +40,8 @@ DEFAULT_CANDIDATES = 64
 SEEDS_PER_CANDIDATE = 4
 #: IK converged when the task residual norm is below this [task units: m, and rad for orientation].
 IK_TOL = 1e-12
+#: An IK solution whose residual is at most this counts as on the path [task units].
+IK_ACCEPT = 10 * IK_TOL
 #: Largest number of Levenberg-Marquardt iterations per IK solve.
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
@@ -279,13 +281,12 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
         task = make_task(robot, path, task)
     t0 = path.t_start
     rng = np.random.default_rng(seed)
-    continuous = ~(np.isfinite(robot.lower) & np.isfinite(robot.upper))
-    lo = np.where(continuous, -np.pi, robot.lower)
-    hi = np.where(continuous, np.pi, robot.upper)
+    continuous = np.array([j.continuous for j in robot.joints])
+    lo, hi = robot.sampling_box()
     solutions, closest = [], (np.inf, None)
     for s in rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv)):
         x, residual = inverse_kinematics(robot, task, t0, s)
-        if residual <= IK_TOL * 10:
+        if residual <= IK_ACCEPT:
             solutions.append(x)
         elif residual < closest[0]:
             closest = (residual, x)
@@ -406,7 +407,7 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
 
     def objective(u: np.ndarray) -> float:
         x, residual = inverse_kinematics(robot, task, t0, start.q0 + N @ u)
-        if residual > IK_TOL * 10:
+        if residual > IK_ACCEPT:
             return penalty_base + 1.0
         if start_only:
             c = cost.evaluate(np.array([t0]), x[None, :], t0, path.t_end)
