@@ -37,7 +37,7 @@ CHOSEN, TABLE1 = [0.7615, 0.5989, 0.2234], [0.8030, 0.7816, -0.5946]
 B = np.array([2.9, np.sqrt(3) * 2.9])  # the paper path's end point p(2.9)
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 #: Seconds one headless Chromium run may take, and how many runs a page gets (it sometimes hangs).
-CHROMIUM_TIMEOUT, CHROMIUM_TRIES = 60, 2
+CHROMIUM_TIMEOUT, CHROMIUM_TRIES = 30, 4  # a normal run takes under 15 s; about 1 in 8 hangs
 #: Headless Chromium with no background traffic (the network is not needed and may be closed).
 HEADLESS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
             "--disable-background-networking", "--disable-component-update", "--disable-sync"]
