@@ -20,16 +20,16 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import __version__
-from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
+from .barrier_map import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
-from .outputs import write_outputs
 from .path import Path
 from .registry import load_robot, registry
-from .report import barriers_csv, to_json, trace_table, trajectory_csv
 from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
-from .search_report import ProgressBar, comparison_table, trials_table
+from .show.outputs import write_outputs
+from .show.report import barriers_csv, to_json, trace_table, trajectory_csv
+from .show.search_report import ProgressBar, comparison_table, trials_table
 from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, track
 
@@ -231,7 +231,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.port is not None and not 0 < args.port < 65536:
         raise OptionError(f"--port must be a TCP port number (1-65535), got {args.port}")
     if args.plots:
-        from .plots import pyplot
+        from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
@@ -325,7 +325,7 @@ def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], l
     def compute() -> list:
         if mode == "off" or (mode == "auto" and task.kind != "xy"):
             return []
-        from .barriers import barrier_map, path_intersections
+        from .barrier_map import barrier_map, path_intersections
 
         if not quiet:
             print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
@@ -354,8 +354,8 @@ def build_barriers_parser() -> argparse.ArgumentParser:
 
 
 def _run_barriers(args: argparse.Namespace) -> int:
-    from .barrier_plot import render_barrier_map
-    from .barriers import barrier_map, path_intersections, stationary_task
+    from .barrier_map import barrier_map, path_intersections, stationary_task
+    from .show.barrier_plot import render_barrier_map
 
     _check_destinations([("--out", args.out)])
     if args.budget < 100:
@@ -394,17 +394,17 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
           trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = ()) -> None:
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
-        from .plots import plot
+        from .show.plots import plot
         written = plot(robot, result, args.plots, trials=trials, path=path)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:
-        from .replay import to_html
+        from .show.replay import to_html
         written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections)
         if not args.quiet:
             print(f"wrote {written}")
     if args.replay:
-        from .replay import replay
+        from .show.replay import replay
         live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:

@@ -26,7 +26,7 @@ import pinocchio as pin
 from scipy.linalg import null_space
 from scipy.optimize import minimize
 
-from .barriers import DEFAULT_EPS, Intersection, check_intersections
+from .barrier_map import DEFAULT_EPS, Intersection, check_intersections
 from .costs import DEFAULT_COST, Cost, StartCost, make_cost
 from .errors import InputError, OptionError
 from .path import Path
@@ -460,7 +460,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         jobs: worker processes for the trials.
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
         step: |h| of the tracker; ``z_correction``: as in :func:`track`.
-        intersections: path-barrier intersections (:func:`kinsmooth.barriers.path_intersections`) at
+        intersections: path-barrier intersections (:func:`kinsmooth.barrier_map.path_intersections`) at
             which the paper's Eq. 15 rejects a trial that arrives in the barrier's singular configuration;
             or a function computing them, called once the candidates are found (so that bad input fails
             before the costly barrier map).

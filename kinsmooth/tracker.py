@@ -1,7 +1,7 @@
 """Track a path with the minimum-norm joint motion ``q' = G(q)^T z``, ``0 = g(q, t)`` (paper Eqs. 6-7).
 
 :func:`track` builds the index-2 DAE from a robot, a task and a path, integrates it with the Lobatto IIIA
-solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.barriers` at every
+solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.barrier_map` at every
 step, stops at the first barrier met (a joint leaving its limits, the task Jacobian or the Jacobian of the
 joints not held at a limit becoming singular), locates where the barrier was crossed within that step, and
 returns a :class:`TrackResult` holding the whole trace.
@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import barriers
-from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
+from . import barrier_map as barriers
+from .barrier_map import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
 from .errors import OptionError, StartConfigurationError
 from .path import Path
@@ -158,20 +158,20 @@ class TrackResult:
         """Largest constraint residual after an accepted step (0 if no step was taken)."""
         return float(np.max(self.residual[1:])) if self.steps else 0.0
 
-    # -- views: kinsmooth.replay and kinsmooth.plots, imported when used ------------------------------
+    # -- views: kinsmooth.show.replay and kinsmooth.show.plots, imported when used ---------------------
     def replay(self, **kw):
-        """Serve a live MeshCat replay of this run; see :func:`kinsmooth.replay.replay`."""
-        from .replay import replay
+        """Serve a live MeshCat replay of this run; see :func:`kinsmooth.show.replay.replay`."""
+        from .show.replay import replay
         return replay(self.robot, self, **{"path": self.path, **kw})
 
     def to_html(self, file, **kw):
-        """Write a self-contained HTML replay of this run; see :func:`kinsmooth.replay.to_html`."""
-        from .replay import to_html
+        """Write a self-contained HTML replay of this run; see :func:`kinsmooth.show.replay.to_html`."""
+        from .show.replay import to_html
         return to_html(self.robot, self, file, **{"path": self.path, **kw})
 
     def plot(self, folder, **kw):
-        """Write the PNG plots of this run into ``folder``; see :func:`kinsmooth.plots.plot`."""
-        from .plots import plot
+        """Write the PNG plots of this run into ``folder``; see :func:`kinsmooth.show.plots.plot`."""
+        from .show.plots import plot
         return plot(self.robot, self, folder, **{"path": self.path, **kw})
 
     def to_dict(self) -> dict:

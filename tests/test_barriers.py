@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from kinsmooth import Path, Robot, track
-from kinsmooth.barriers import (
+from kinsmooth.barrier_map import (
     LOWER,
     UPPER,
     arrives_in,

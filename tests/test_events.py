@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from kinsmooth import Path, Robot, track
-from kinsmooth.report import trajectory_csv
+from kinsmooth.show.report import trajectory_csv
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]

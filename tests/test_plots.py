@@ -11,11 +11,11 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from kinsmooth import plots  # noqa: E402
 from kinsmooth.cli import main  # noqa: E402
 from kinsmooth.errors import MissingDependency
 from kinsmooth.path import Path  # noqa: E402
 from kinsmooth.robot import Robot  # noqa: E402
+from kinsmooth.show import plots  # noqa: E402
 from kinsmooth.tracker import track  # noqa: E402
 
 ROOT = FilePath(__file__).resolve().parents[1]

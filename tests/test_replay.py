@@ -26,8 +26,8 @@ import zmq
 
 from kinsmooth.cli import main
 from kinsmooth.path import Path
-from kinsmooth.replay import replay, to_html
 from kinsmooth.robot import Robot
+from kinsmooth.show.replay import replay, to_html
 from kinsmooth.tracker import track
 
 ROOT = FilePath(__file__).resolve().parents[1]

@@ -13,11 +13,11 @@ import yourdfpy
 from scipy.optimize import minimize
 
 from kinsmooth import Path, Robot, TrackStatus, load_robot
-from kinsmooth.barriers import barrier_map, path_intersections
+from kinsmooth.barrier_map import barrier_map, path_intersections
 from kinsmooth.cli import main
 from kinsmooth.costs import make_cost
 from kinsmooth.search import UnreachableStart, refine, run_trials, sample_starts, search
-from kinsmooth.search_report import ProgressBar
+from kinsmooth.show.search_report import ProgressBar
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]

@@ -13,8 +13,8 @@ from typing import TextIO
 
 import numpy as np
 
-from .search import SearchResult, Trial
-from .tracker import TrackResult, format_point
+from ..search import SearchResult, Trial
+from ..tracker import TrackResult, format_point
 
 
 def _vec(v: Sequence[float]) -> str:

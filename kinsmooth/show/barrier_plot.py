@@ -11,9 +11,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .barriers import BarrierSample, Intersection
+from ..barrier_map import BarrierSample, Intersection
+from ..robot import Robot
 from .plots import pyplot
-from .robot import Robot
 
 #: Colour of each barrier kind.
 COLOURS = {"jacobian": "#d62728", "joint_limit": "#1f77b4", "coupled": "#2ca02c"}

@@ -21,11 +21,11 @@ from pathlib import Path as FilePath
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError, MissingDependency
+from ..errors import InputError, MissingDependency
+from ..path import Path
+from ..robot import Robot
+from ..tracker import TrackResult
 from .outputs import write_file
-from .path import Path
-from .robot import Robot
-from .tracker import TrackResult
 
 #: Monitor arrays a run may carry (one value per row), with their axis labels.
 MONITORS = {"sigma_min": "smallest singular value of the task Jacobian",

@@ -33,14 +33,14 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-from .errors import InputError, URDFError
+from ..errors import InputError, URDFError
+from ..path import Path
+from ..registry import share_dir
+from ..robot import Robot, chain_lock, frame_id_of
+from ..tracker import TrackResult
 from .outputs import write_file
-from .path import Path
 from .plots import TRIAL_COLORS as PLOT_TRIAL_COLORS
 from .plots import run_events
-from .registry import share_dir
-from .robot import Robot, chain_lock, frame_id_of
-from .tracker import TrackResult
 
 #: Animation frame rate [1/s] and largest number of frames of an animation.
 FPS, MAX_FRAMES = 30, 300

@@ -12,9 +12,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .barriers import BarrierSample
-from .robot import Robot
-from .tracker import TrackResult, format_point
+from ..barrier_map import BarrierSample
+from ..robot import Robot
+from ..tracker import TrackResult, format_point
 
 
 def trace_rows(result: TrackResult, every: int = 50) -> list[int]:
