@@ -1,4 +1,4 @@
-"""Barriers to smooth motion: Jacobian, joint-limit and coupled singularities (paper EXAMPLE, after Yeh).
+"""Barrier maps, path-barrier intersections and the paper's rejection test (Eq. 15).
 
 A *barrier set* holds a set ``S`` of joints at a lower or upper limit and lets the other joints ``F`` move
 within their limits; its singular configurations are those where the task Jacobian restricted to ``F``
@@ -6,236 +6,46 @@ loses rank (all of them when ``|F| < m``, the task dimension). ``S`` empty gives
 singularities, one held joint the joint-limit singularities, two or more the coupled singularities. Their
 images in the task space are the singular curves of the paper's Fig. 2 for a planar arm.
 
-This module holds the per-step monitors the tracker records, the crossability test of a configuration
-on a barrier, the sampling of barrier sets into maps, the path-barrier intersections and the paper's
-rejection test (Eq. 15).
+This module sits above the tracker: it samples barrier sets into maps, solves where a path meets them,
+and applies Eq. 15 to tracked runs. The per-step measures live in :mod:`kinsmooth.monitors`.
 """
 
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.optimize import brentq, least_squares, linprog, lsq_linear, minimize
+from scipy.optimize import brentq, least_squares
 from scipy.spatial import cKDTree
 
 from .errors import OptionError
+from .monitors import (
+    DEFAULT_LIMIT_TOL,
+    DEFAULT_SINGULAR_TOL,
+    LOWER,
+    UPPER,
+    Crossability,
+    crossability,
+    path_motion,
+    sigma_min,
+    task_jacobian,
+)
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
-
-if TYPE_CHECKING:
-    from .tracker import TrackResult
+from .tracker import TrackResult
 
 #: Tasks whose barriers are mapped: sets in the position workspace of the end-effector.
 MAP_TASKS = ("xy", "xyz")
-#: The tracker stops when the smallest singular value of the (reduced) task Jacobian drops below this
-#: [task units per rad or m].
-DEFAULT_SINGULAR_TOL = 1e-2
-#: A joint closer than this to a limit counts as held there [rad or m].
-DEFAULT_LIMIT_TOL = 1e-3
-#: Tolerance of the located event parameter ``t*`` [path-parameter units].
-EVENT_XTOL = 1e-13
 #: Eq. 15's epsilon: a trial arriving closer than this (squared norm) to ``q_s`` is interrupted [rad^2].
 DEFAULT_EPS = 1e-3
-#: Smallest margin of a strictly feasible first-order motion, relative to the path speed.
-STRICT_MARGIN = 1e-7
 #: A wide Jacobian counts as rank deficient when lambda_min / lambda_max of ``G G^T`` is below this.
 RANK_DROP = 1e-10
 #: Samples tried as seeds of the path-barrier intersection solve, per barrier set.
 MAX_SEEDS = 50
-
-LOWER, UPPER = -1, 1
-
-
-# -- monitors ------------------------------------------------------------------------------------------
-def sigma_min(G: np.ndarray) -> float:
-    """Smallest singular value of an m x k Jacobian (0 when k < m), from the eigenvalues of ``G G^T``."""
-    m, k = G.shape
-    if k < m:
-        return 0.0
-    A = G @ G.T
-    if m == 1:
-        lam = float(A[0, 0])
-    elif m == 2:
-        a, b, c = A.ravel()[[0, 1, 3]].tolist()
-        lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
-    else:
-        lam = np.linalg.eigvalsh(A)[0]
-    return float(np.sqrt(max(lam, 0.0)))
-
-
-def limit_distances(robot: Robot, x: np.ndarray) -> np.ndarray:
-    """Signed distance of each joint coordinate to its nearer limit [rad or m]; negative outside, inf if
-    the joint has no limits."""
-    return np.minimum(x - robot.lower, robot.upper - x)
-
-
-def held_joints(robot: Robot, x: np.ndarray, tol: float = DEFAULT_LIMIT_TOL) -> list[tuple[int, int]]:
-    """Joints within ``tol`` of (or past) a limit, as ``(index, LOWER or UPPER)``."""
-    held = []
-    for i in np.flatnonzero(limit_distances(robot, x) <= tol):
-        held.append((int(i), LOWER if x[i] - robot.lower[i] <= robot.upper[i] - x[i] else UPPER))
-    return held
-
-
-def coupled_sigma_min(G: np.ndarray, held: Sequence[int]) -> float:
-    """Smallest singular value of the Jacobian of the joints not in ``held`` (NaN when none is held)."""
-    if len(held) == 0:
-        return float("nan")
-    free = np.setdiff1d(np.arange(G.shape[1]), held)
-    return sigma_min(G[:, free])
-
-
-def locate(fun: Callable[[float], float], t0: float, t1: float) -> float:
-    """Root of ``fun`` between ``t0`` (fun >= 0) and ``t1`` (fun <= 0), by Brent's method; ``t1`` when
-    ``fun`` does not change sign (the crossing is then placed at the step's end)."""
-    f0, f1 = fun(t0), fun(t1)
-    if f0 * f1 > 0:
-        return t1
-    return float(brentq(fun, min(t0, t1), max(t0, t1), xtol=EVENT_XTOL))
-
-
-# -- crossability --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Crossability:
-    """Whether the arm can move on with the path's velocity (and acceleration) from a configuration.
-
-    Attributes:
-        crossable: the verdict.
-        order: 1 when the velocity cone decided, 2 when the acceleration test did.
-        explanation: one sentence.
-    """
-
-    crossable: bool
-    order: int
-    explanation: str
-
-    def to_dict(self) -> dict:
-        return {"crossable": self.crossable, "order": self.order, "explanation": self.explanation}
-
-
-def task_jacobian(task: Task, x: np.ndarray, t: float | None = None) -> np.ndarray:
-    """Task Jacobian (m x nv) at joint coordinates ``x`` and path parameter ``t`` (default: the path's
-    first; position tasks do not depend on it)."""
-    return task.evaluate(task.robot.to_q(x), task.path.t_start if t is None else t)[1]
-
-
-def crossability(task: Task, x: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray | None = None,
-                 limit_tol: float = DEFAULT_LIMIT_TOL, singular_tol: float = DEFAULT_SINGULAR_TOL,
-                 t: float | None = None) -> Crossability:
-    """Can the arm at ``x`` give the task coordinates the velocity ``velocity`` (and ``acceleration``)?
-
-    First order: some joint velocity ``qd`` with ``G qd = velocity`` where joints at an upper limit may
-    only decrease and joints at a lower limit only increase (a linear program). If such a ``qd`` exists
-    strictly (held joints moving away from their limits, ``G`` of full rank) the barrier is crossable; if
-    none exists it is not. Otherwise (a held joint must stay still, or ``G`` is singular) the second-order
-    test asks whether some admissible ``qd`` and ``qdd`` give ``G qdd + G'(qd) qd = acceleration``, the
-    held joints that stay still accelerating only away from their limits.
-
-    Args:
-        task: the task (its Jacobian).
-        x: joint coordinates [rad or m].
-        velocity: desired task velocity (e.g. the path tangent in the direction of travel).
-        acceleration: desired task acceleration (default zero: a straight path at constant speed).
-        limit_tol: joints this close to a limit are held there [rad or m].
-        singular_tol: below this smallest singular value ``G`` counts as singular.
-        t: path parameter (the Jacobian of pose and axis tasks depends on it; default: the path's first).
-    """
-    x = np.asarray(x, dtype=float)
-    v = np.asarray(velocity, dtype=float)
-    a = np.zeros_like(v) if acceleration is None else np.asarray(acceleration, dtype=float)
-    G = task_jacobian(task, x, t)
-    held = held_joints(task.robot, x, limit_tol)
-    names = ", ".join(f"q{i + 1} (at its {'upper' if s == UPPER else 'lower'} limit)" for i, s in held)
-    speed = float(np.linalg.norm(v))
-    margin, qd = _first_order(G, v, held)
-    if qd is None:
-        residual = np.linalg.norm(G @ np.linalg.lstsq(G, v, rcond=None)[0] - v)
-        if residual > 1e-9 * max(speed, 1.0):
-            why = "the path tangent lies outside the range of the Jacobian"
-        else:
-            why = f"producing the path tangent would drive {names} past the limit"
-        return Crossability(False, 1, f"not crossable: {why}.")
-    singular = sigma_min(G) < singular_tol
-    if margin > STRICT_MARGIN * max(speed, 1.0) and not singular:
-        who = f" moving {names} away from the limit" if held else ""
-        return Crossability(True, 1, f"crossable: a joint velocity{who} produces the path tangent.")
-    ok = bool(_second_order(task, x, G, v, a, held, qd, t))
-    what = "the Jacobian is singular" if singular else f"{names} can only stand still to first order"
-    verdict = "crossable" if ok else "not crossable"
-    return Crossability(ok, 2, f"{verdict}: {what}, and the path's acceleration is "
-                               f"{'' if ok else 'not '}achievable to second order.")
-
-
-def _sign_bounds(nv: int, held: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds on joint rates: held at an upper limit <= 0, at a lower limit >= 0."""
-    lo, up = np.full(nv, -np.inf), np.full(nv, np.inf)
-    for i, side in held:
-        (up if side == UPPER else lo)[i] = 0.0
-    return lo, up
-
-
-def _first_order(G: np.ndarray, v: np.ndarray, held: Sequence[tuple[int, int]]
-                 ) -> tuple[float, np.ndarray | None]:
-    """Largest margin s <= 1 of a ``qd`` with ``G qd = v`` and held joints moving away by >= s."""
-    nv = G.shape[1]
-    A_ub = np.zeros((len(held), nv + 1))
-    for row, (i, side) in enumerate(held):
-        A_ub[row, i] = side            # side * qd_i + s <= 0
-        A_ub[row, nv] = 1.0
-    res = linprog(np.r_[np.zeros(nv), -1.0], A_ub=A_ub if held else None,
-                  b_ub=np.zeros(len(held)) if held else None, A_eq=np.c_[G, np.zeros(len(G))], b_eq=v,
-                  bounds=[(None, None)] * nv + [(0.0, 1.0)], method="highs")
-    if res.status != 0:
-        return 0.0, None
-    return float(res.x[-1]), res.x[:nv]
-
-
-def _velocity_product(task: Task, x: np.ndarray, qd: np.ndarray, t: float | None,
-                      eps: float = 1e-6) -> np.ndarray:
-    """``G'(qd) qd``: the task acceleration produced by ``qd`` with zero joint acceleration."""
-    robot = task.robot
-    q = robot.to_q(x)
-    t = task.path.t_start if t is None else t
-    Gp = task.evaluate(robot.integrate(q, eps * qd), t)[1]
-    Gm = task.evaluate(robot.integrate(q, -eps * qd), t)[1]
-    return (Gp - Gm) @ qd / (2 * eps)
-
-
-def _second_order(task: Task, x: np.ndarray, G: np.ndarray, v: np.ndarray, a: np.ndarray,
-                  held: Sequence[tuple[int, int]], qd0: np.ndarray, t: float | None) -> bool:
-    """Whether some admissible ``qd = qd0 + N w`` (N: null space of G) admits an admissible ``qdd``.
-
-    The search over ``w`` minimises the residual of ``G qdd = a - G'(qd) qd`` (bounded least squares in
-    ``qdd``) with a penalty keeping ``qd`` admissible.
-    """
-    nv = G.shape[1]
-    scale = max(float(np.linalg.norm(a)), float(np.linalg.norm(v)) ** 2, 1e-12)
-    _, s, Vt = np.linalg.svd(G)
-    null = Vt[int(np.sum(s > 1e-9 * max(s[0], 1.0))):].T
-    lo, up = _sign_bounds(nv, held)
-
-    def infeasibility(w: np.ndarray) -> float:
-        qd = qd0 + null @ w
-        b = a - _velocity_product(task, x, qd, t)
-        still = [(i, side) for i, side in held if abs(qd[i]) <= 1e-9 * max(1.0, np.abs(qd).max())]
-        res = lsq_linear(G, b, bounds=_sign_bounds(nv, still))
-        outside = float(np.sum(np.maximum(lo - qd, 0) + np.maximum(qd - up, 0)))
-        return float(np.linalg.norm(G @ res.x - b)) / scale + 1e3 * outside / np.sqrt(scale)
-
-    w0 = np.zeros(null.shape[1])
-    if not len(w0) or infeasibility(w0) <= 1e-7:
-        return infeasibility(w0) <= 1e-7
-    options = {"xtol": 1e-10, "ftol": 1e-12} if len(w0) == 1 else {"xatol": 1e-10, "fatol": 1e-12}
-    best = minimize(infeasibility, w0, method="Powell" if len(w0) == 1 else "Nelder-Mead", options=options)
-    return float(best.fun) <= 1e-6
-
 
 # -- barrier sets and maps -----------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -501,17 +311,6 @@ def _singular_residual(G_free: np.ndarray, m: int) -> np.ndarray:
     if k == m:
         return np.array([np.linalg.det(G_free)])
     return np.array([sigma_min(G_free)])
-
-
-def path_motion(task: Task, q: np.ndarray, t: float, dt: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration the path asks of the task coordinates at configuration ``q``, with
-    respect to the path parameter in the path's direction of travel: ``-g_t`` (in the constraints' own
-    coordinates, so orientation rows suit pose and axis tasks) and its central difference in ``t``."""
-    path = task.path
-    lo, up = min(path.t_start, path.t_end), max(path.t_start, path.t_end)
-    t0, t1 = max(t - dt, lo), min(t + dt, up)
-    acc = -(task.g_t(q, t1) - task.g_t(q, t0)) / (t1 - t0)
-    return -path.direction * task.g_t(q, t), acc
 
 
 def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int = 2000,

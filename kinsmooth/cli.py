@@ -20,9 +20,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import __version__
-from .barrier_map import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
+from .monitors import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .path import Path
 from .registry import load_robot, registry
 from .robot import Robot

@@ -1,7 +1,7 @@
 """Track a path with the minimum-norm joint motion ``q' = G(q)^T z``, ``0 = g(q, t)`` (paper Eqs. 6-7).
 
 :func:`track` builds the index-2 DAE from a robot, a task and a path, integrates it with the Lobatto IIIA
-solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.barrier_map` at every
+solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.monitors` at every
 step, stops at the first barrier met (a joint leaving its limits, the task Jacobian or the Jacobian of the
 joints not held at a limit becoming singular), locates where the barrier was crossed within that step, and
 returns a :class:`TrackResult` holding the whole trace.
@@ -15,10 +15,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import barrier_map as barriers
-from .barrier_map import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
-from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
+from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus, locate
 from .errors import OptionError, StartConfigurationError
+from .monitors import (
+    DEFAULT_LIMIT_TOL,
+    DEFAULT_SINGULAR_TOL,
+    coupled_sigma_min,
+    crossability,
+    limit_distances,
+    path_motion,
+    sigma_min,
+)
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
@@ -293,7 +300,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
                          newton_tol=newton_tol)
     watch = _Watch(robot, task, singular_tol, limit_tol) if monitors else None
     if watch:
-        watch.record(dae.jacobian(solver.t, solver.y), barriers.limit_distances(robot, robot.coordinates(q0)))
+        watch.record(dae.jacobian(solver.t, solver.y), limit_distances(robot, robot.coordinates(q0)))
     rows_q, rows_z, rows_Z = [solver.y], [solver.z], [np.full(task.dim, np.nan)]
     rows_t, rows_res, rows_it = [solver.t], [solver.residual], [0]
     status, event = TrackStatus.REACHED, None
@@ -311,7 +318,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         rows_t.append(solver.t)
         rows_res.append(solver.residual)
         rows_it.append(solver.newton_iterations)
-        distance = barriers.limit_distances(robot, robot.coordinates(solver.y))
+        distance = limit_distances(robot, robot.coordinates(solver.y))
         if watch:
             watch.record(dae.jacobian(solver.t, solver.y), distance)
         event = _crossing(robot, task, solver, watch, distance)
@@ -351,10 +358,10 @@ class _Watch:
     def record(self, G: np.ndarray, distance: np.ndarray) -> None:
         """Store the monitors of an accepted step from its Jacobian and joint-limit distances."""
         held = np.flatnonzero(distance <= self.limit_tol)
-        self.sigma.append(barriers.sigma_min(G))
+        self.sigma.append(sigma_min(G))
         self.distance.append(distance)
         self.held.append(held)
-        self.coupled.append(barriers.coupled_sigma_min(G, held))
+        self.coupled.append(coupled_sigma_min(G, held))
 
     def arrays(self) -> dict:
         return {"sigma_min": np.array(self.sigma), "limit_distance": np.array(self.distance),
@@ -372,13 +379,13 @@ class _Watch:
         return not (same and self.coupled[-2] < self.singular_tol)
 
     def sigma_gap(self, q: np.ndarray, t: float) -> float:
-        return barriers.sigma_min(self.task.evaluate(q, t)[1]) - self.singular_tol
+        return sigma_min(self.task.evaluate(q, t)[1]) - self.singular_tol
 
     def coupled_gap(self, q: np.ndarray, t: float) -> float:
         """<= 0 where every joint held now is within the tolerance and its complement is singular."""
         held = self.held[-1]
-        distance = barriers.limit_distances(self.robot, self.robot.coordinates(q))[held]
-        sigma = barriers.coupled_sigma_min(self.task.evaluate(q, t)[1], held)
+        distance = limit_distances(self.robot, self.robot.coordinates(q))[held]
+        sigma = coupled_sigma_min(self.task.evaluate(q, t)[1], held)
         return max(float(distance.max()) - self.limit_tol, sigma - self.singular_tol)
 
 
@@ -391,7 +398,7 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
     gaps: list[tuple[str, list[int], Callable[[np.ndarray, float], float]]] = []
     if distance.min() < 0:  # cheaper than flatnonzero on every step
         for i in np.flatnonzero(distance < 0):
-            gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
+            gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: limit_distances(
                 robot, robot.coordinates(q))[i]))
     if watch and watch.singular_entered():
         gaps.append(("singularity", [], watch.sigma_gap))
@@ -402,7 +409,7 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
     interp = solver.dense_output()
     located = []
     for kind, joints, gap in gaps:
-        t_star = barriers.locate(lambda t, gap=gap: gap(interp(t), t), interp.t_old, interp.t_new)
+        t_star = locate(lambda t, gap=gap: gap(interp(t), t), interp.t_old, interp.t_new)
         located.append((abs(t_star - interp.t_old), t_star, kind, joints))
     _, t_star, kind, joints = min(located)
     return _event(robot, task, solver, interp, kind, joints, t_star)
@@ -411,8 +418,8 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
 def _crossable_here(task: Task, solver: LobattoIIIA) -> bool:
     """Whether the arm, at the solver's point, can move on along the path (first/second-order test)."""
     x = task.robot.coordinates(solver.y)
-    velocity, acceleration = barriers.path_motion(task, solver.y, solver.t)
-    return barriers.crossability(task, x, velocity, acceleration, t=solver.t).crossable
+    velocity, acceleration = path_motion(task, solver.y, solver.t)
+    return crossability(task, x, velocity, acceleration, t=solver.t).crossable
 
 
 def _event(robot: Robot, task: Task, solver: LobattoIIIA, interp: StepInterpolant, kind: str,

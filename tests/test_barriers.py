@@ -12,18 +12,14 @@ import pytest
 
 from kinsmooth import Path, Robot, track
 from kinsmooth.barrier_map import (
-    LOWER,
-    UPPER,
     arrives_in,
     barrier_map,
     barrier_sets,
     check_intersections,
-    coupled_sigma_min,
-    crossability,
     path_intersections,
     sample_barrier,
-    sigma_min,
 )
+from kinsmooth.monitors import LOWER, UPPER, coupled_sigma_min, crossability, sigma_min
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
