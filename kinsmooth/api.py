@@ -31,12 +31,15 @@ class PlanResult:
         trajectory: the tracked run from that start.
         trials: every run tried.
         search: the start search's own result (:class:`kinsmooth.search.SearchResult`), when a search ran.
+        robot, path: the arm and the path planned for (used by :meth:`plot`, :meth:`to_html`, :meth:`replay`).
     """
 
     start: np.ndarray
     trajectory: TrackResult
     trials: list[TrackResult] = field(default_factory=list)
     search: SearchResult | None = None
+    robot: Robot | None = None
+    path: Path | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -57,6 +60,28 @@ class PlanResult:
     def events(self) -> list[Event]:
         """Why each trial that stopped early stopped."""
         return [trial.event for trial in self.trials if trial.event is not None]
+
+    @property
+    def message(self) -> str:
+        """How the chosen run ended, in words (see :func:`kinsmooth.show.text.describe`)."""
+        from .show.text import describe
+        return describe(self.trajectory, self.robot)
+
+    # -- views: the free functions of kinsmooth.show, imported when used -------------------------------
+    def plot(self, folder, **kw):
+        """Write the PNG plots of the chosen run into ``folder``; see :func:`kinsmooth.show.plots.plot`."""
+        from .show.plots import plot
+        return plot(self.robot, self.trajectory, folder, **{"path": self.path, **kw})
+
+    def to_html(self, file, **kw):
+        """Write a self-contained HTML replay of the chosen run; see :func:`kinsmooth.show.replay.to_html`."""
+        from .show.replay import to_html
+        return to_html(self.robot, self.trajectory, file, **{"path": self.path, **kw})
+
+    def replay(self, **kw):
+        """Serve a live MeshCat replay of the chosen run; see :func:`kinsmooth.show.replay.replay`."""
+        from .show.replay import replay
+        return replay(self.robot, self.trajectory, **{"path": self.path, **kw})
 
 
 def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) -> Robot:
@@ -98,7 +123,8 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         if search_options:
             raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
         run = track(robot, path, start, task=task, step=step, z_correction=z_correction)
-        return PlanResult(run.joints[0], run, [run])
+        return PlanResult(run.joints[0], run, [run], robot=robot, path=path)
     found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
     pick = found.chosen or found.furthest
-    return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)
+    trials = [trial.run for trial in found.trials]
+    return PlanResult(np.asarray(pick.q0), pick.run, trials, found, robot, path)

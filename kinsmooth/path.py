@@ -210,11 +210,17 @@ class Path:
 
     def fraction(self, t: float) -> float:
         """Fraction of the path parameter range covered from the start to ``t`` (0 to 1)."""
-        return float((t - self.t_start) / (self.t_end - self.t_start))
+        return covered_fraction(t, self.t_start, self.t_end)
 
     def __repr__(self) -> str:
         return (f"Path({self.source!r}, t={self.t_start:g}..{self.t_end:g}, "
                 f"columns={','.join(self.columns)}, rows={len(self.t)})")
+
+
+def covered_fraction(t: float | np.ndarray, t_start: float, t_end: float) -> float | np.ndarray:
+    """Fraction of the parameter range ``t_start`` to ``t_end`` covered at ``t`` (0 to 1; no -0.0)."""
+    fraction = (np.asarray(t, dtype=float) - t_start) / (t_end - t_start) + 0.0
+    return float(fraction) if fraction.ndim == 0 else fraction
 
 
 def _is_number(cell: str) -> bool:

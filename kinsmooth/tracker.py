@@ -26,7 +26,7 @@ from .monitors import (
     path_motion,
     sigma_min,
 )
-from .path import Path
+from .path import Path, covered_fraction
 from .robot import Robot
 from .tasks import Task, make_task
 
@@ -34,8 +34,6 @@ from .tasks import Task, make_task
 DEFAULT_STEP = 0.0005
 #: A start farther than this from the first path point (norm of the task residual [m, rad]) is rejected.
 START_TOLERANCE = 1e-2
-#: A Newton failure is reported as near a singularity when sigma_min fell below this fraction of its start.
-NEAR_SINGULAR = 0.2
 
 
 class TrackStatus(str, enum.Enum):
@@ -89,7 +87,8 @@ class TrackResult:
     """The trace of one tracked run, one row per accepted step (row 0 is the start).
 
     Attributes:
-        status: how the run ended; ``message`` says it in words.
+        status: how the run ended (:func:`kinsmooth.show.text.describe` says it in words).
+        solver_message: the solver's own account of a failed step (empty otherwise).
         task: the task kind (``xy``, ``xyz``, ...).
         joint_names: names of the joint coordinates; ``components``: names of the task coordinates.
         t: path parameter of each step.
@@ -111,7 +110,7 @@ class TrackResult:
     """
 
     status: TrackStatus
-    message: str
+    solver_message: str
     task: str
     joint_names: list[str]
     components: list[str]
@@ -158,46 +157,16 @@ class TrackResult:
     @property
     def fraction(self) -> float:
         """Fraction of the path parameter range covered (1.0 when the end was reached)."""
-        return float((self.t[-1] - self.t_start) / (self.t_end_path - self.t_start)) + 0.0  # no -0.0
+        return self.fraction_at(self.t[-1])
+
+    def fraction_at(self, t: float | np.ndarray) -> float | np.ndarray:
+        """Fraction of the path parameter range covered from the path's start to ``t`` (0 to 1)."""
+        return covered_fraction(t, self.t_start, self.t_end_path)
 
     @property
     def max_residual(self) -> float:
         """Largest constraint residual after an accepted step (0 if no step was taken)."""
         return float(np.max(self.residual[1:])) if self.steps else 0.0
-
-    # -- views: kinsmooth.show.replay and kinsmooth.show.plots, imported when used ---------------------
-    def replay(self, **kw):
-        """Serve a live MeshCat replay of this run; see :func:`kinsmooth.show.replay.replay`."""
-        from .show.replay import replay
-        return replay(self.robot, self, **{"path": self.path, **kw})
-
-    def to_html(self, file, **kw):
-        """Write a self-contained HTML replay of this run; see :func:`kinsmooth.show.replay.to_html`."""
-        from .show.replay import to_html
-        return to_html(self.robot, self, file, **{"path": self.path, **kw})
-
-    def plot(self, folder, **kw):
-        """Write the PNG plots of this run into ``folder``; see :func:`kinsmooth.show.plots.plot`."""
-        from .show.plots import plot
-        return plot(self.robot, self, folder, **{"path": self.path, **kw})
-
-    def to_dict(self) -> dict:
-        """The run summary written to ``report.json``."""
-        return {"status": self.status.value, "message": self.message, "task": self.task, "steps": self.steps,
-                "t_start": self.t_start, "t_end": self.t_stop, "fraction": self.fraction,
-                "event": self.event.to_dict() if self.event else None,
-                "max_residual": self.max_residual, "start_residual": float(self.residual[0]),
-                "q_start": self.joints[0].tolist(), "q_end": self.joints[-1].tolist(),
-                "counters": dict(self.counters), "tolerances": dict(self.tolerances),
-                "monitors": self._monitor_summary()}
-
-    def _monitor_summary(self) -> dict | None:
-        """Smallest monitor values over the run and where they occurred (``None`` without monitors)."""
-        if self.sigma_min is None:
-            return None
-        k, j = int(np.argmin(self.sigma_min)), int(np.argmin(self.limit_margin))
-        return {"sigma_min": float(self.sigma_min[k]), "sigma_min_t": float(self.t[k]),
-                "limit_margin": float(self.limit_margin[j]), "limit_margin_t": float(self.t[j])}
 
 
 class TrackingDAE(IndexTwoDAE):
@@ -329,7 +298,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
             progress(path.fraction(solver.t))
     q = np.array(rows_q)
     result = TrackResult(
-        status=status, message="", task=task.kind, joint_names=list(robot.joint_names),
+        status=status, solver_message=solver.message, task=task.kind, joint_names=list(robot.joint_names),
         components=list(task.components),
         t=np.array(rows_t), q=q, joints=robot.coordinates_along(q), z=np.array(rows_z),
         stage_z=np.array(rows_Z),
@@ -341,7 +310,6 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
                     "singular_tol": singular_tol if monitors else None,
                     "limit_tol": limit_tol if monitors else None},
         robot=robot, path=path, **(watch.arrays() if watch else {}))
-    result.message = describe(result, robot, solver.message)
     return result
 
 
@@ -430,37 +398,3 @@ def _event(robot: Robot, task: Task, solver: LobattoIIIA, interp: StepInterpolan
                  tuple(robot.coordinates(solver.y)), joints=tuple(robot.joint_names[i] for i in joints),
                  t_star=float(t_star), q_star=tuple(float(v) for v in robot.coordinates(q_star)),
                  point=tuple(float(v) for v in task.achieved(q_star)))
-
-
-def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str:
-    """One sentence saying how a run ended."""
-    e = result.event
-    if result.status is TrackStatus.REACHED:
-        return (f"reached the end of the path (t = {result.t_stop:.4f}) in {result.steps} steps, "
-                f"every joint inside its limits")
-    covered = f"{100 * result.fraction:.1f}% of the path"
-    if result.status is TrackStatus.JOINT_LIMIT:
-        j = robot.joints[e.joint_index]
-        value = e.q[e.joint_index]
-        side, bound = ("upper", j.upper) if value > j.upper else ("lower", j.lower)
-        return (f"stopped at step {e.step}, t = {e.t:.4f}: joint {e.joint_index + 1} ('{e.joint}') = "
-                f"{value:.4f} passed its {side} limit {bound:.4f} at t* = {e.t_star:.6f} after {covered}")
-    if result.status is TrackStatus.SINGULARITY:
-        return (f"stopped at step {e.step}: the task Jacobian became singular (smallest singular value "
-                f"below the tolerance) at t* = {e.t_star:.6f}, point {format_point(e.point, ', ')}, "
-                f"after {covered}")
-    if result.status is TrackStatus.COUPLED_SINGULARITY:
-        held = ", ".join(f"'{j}'" for j in e.joints)
-        return (f"stopped at step {e.step}: coupled singularity at t* = {e.t_star:.6f}, point "
-                f"{format_point(e.point, ', ')}: with {held} at a limit the other joints cannot follow the "
-                f"path, after {covered}")
-    near = ""
-    if result.sigma_min is not None and result.sigma_min[-1] < NEAR_SINGULAR * result.sigma_min[0]:
-        near = (f"; the task Jacobian's smallest singular value fell from {result.sigma_min[0]:.3g} to "
-                f"{result.sigma_min[-1]:.3g}: the arm is close to a singularity")
-    return f"stopped at step {e.step}, t = {e.t:.4f}: {solver_message} after {covered}{near}"
-
-
-def format_point(values: Sequence[float], sep: str = ",") -> str:
-    """``(x,y,...)`` with four decimals, as the paper prints points."""
-    return "(" + sep.join(f"{v:.4f}" for v in values) + ")"

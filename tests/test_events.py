@@ -14,6 +14,7 @@ import pytest
 
 from kinsmooth import Path, Robot, track
 from kinsmooth.show.report import trajectory_csv
+from kinsmooth.show.text import describe
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -73,7 +74,7 @@ def test_joint_limit_crossing_located_at_the_root_of_the_interpolated_motion(tab
     assert e.point == pytest.approx([e.t_star, np.sqrt(3) * e.t_star], abs=1e-7)
     d = e.to_dict()
     assert {"kind", "joint", "step", "t", "q", "t_star", "point"} <= set(d)
-    assert "t* = 3.1434" in result.message
+    assert "t* = 3.1434" in describe(result, robot)
 
 
 def planar2r():
@@ -94,7 +95,7 @@ def test_2r_stops_at_a_located_jacobian_singularity_and_not_on_a_path_avoiding_i
     assert np.linalg.svd(J, compute_uv=False)[-1] == pytest.approx(0.05, abs=1e-6)
     assert np.linalg.norm(e.point) < 2.0
     assert result.t[-2] <= e.t_star <= result.t[-1]
-    assert "singular" in result.message
+    assert "singular" in describe(result, robot)
     short = Path(ts, p0 + np.outer(0.3 * ts, direction), ("x", "y"))
     assert track(robot, short, start, step=0.001, singular_tol=0.05).reached
 

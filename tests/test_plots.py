@@ -11,6 +11,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+from kinsmooth.api import plan  # noqa: E402
 from kinsmooth.cli import main  # noqa: E402
 from kinsmooth.errors import MissingDependency
 from kinsmooth.path import Path  # noqa: E402
@@ -138,7 +139,9 @@ def test_missing_matplotlib_is_a_one_line_hint(monkeypatch, tmp_path, capsys):
 
 
 def test_result_api(paper, tmp_path):
-    _, _, chosen, table1 = paper
+    robot, path, _, table1 = paper
+    chosen = plan(robot, path, start=CHOSEN)
+    assert chosen.message.startswith("reached the end of the path")
     written = chosen.plot(tmp_path / "plots", trials=[table1])
     assert [w.name for w in written] == ["joints.png", "monitors.png", "snapshots.png"]
     page = chosen.to_html(tmp_path / "replay.html", trials=[table1])

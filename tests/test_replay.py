@@ -28,6 +28,7 @@ from kinsmooth.cli import main
 from kinsmooth.path import Path
 from kinsmooth.robot import Robot
 from kinsmooth.show.replay import replay, to_html
+from kinsmooth.show.text import describe
 from kinsmooth.tracker import track
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -101,7 +102,7 @@ def ur5_run(tmp_path_factory):
                                                                                                    strict=True)))
     path = Path.from_csv(csv)
     result = track(robot, path, start, step=0.01)
-    assert result.reached, result.message
+    assert result.reached, describe(result, robot)
     return robot, path, result
 
 

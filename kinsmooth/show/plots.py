@@ -26,6 +26,7 @@ from ..path import Path
 from ..robot import Robot
 from ..tracker import TrackResult
 from .outputs import write_file
+from .text import describe
 
 #: Monitor arrays a run may carry (one value per row), with their axis labels.
 MONITORS = {"sigma_min": "smallest singular value of the task Jacobian",
@@ -94,7 +95,7 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
                                 textcoords="offset points", xytext=(8, -18), fontsize=8, color=EVENT_COLOR)
         ax.set_ylabel(f"q{i + 1} ({j.name})", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 100), fontsize=8)
+    axes[0].set_title(textwrap.fill(title or f"{robot.name}: {describe(result, robot)}", 100), fontsize=8)
     if trials:
         axes[0].legend(fontsize=7, loc="best")
     _along_path(axes[-1], result)
@@ -193,7 +194,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    ax.set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 90), fontsize=8)
+    ax.set_title(textwrap.fill(title or f"{robot.name}: {describe(result, robot)}", 90), fontsize=8)
     fig.tight_layout()
     return fig
 

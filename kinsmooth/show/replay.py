@@ -33,7 +33,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-from ..errors import InputError, URDFError
+from ..errors import ReplayError, URDFError
 from ..path import Path
 from ..registry import share_dir
 from ..robot import Robot, chain_lock, frame_id_of
@@ -49,10 +49,6 @@ ROBOT_NODE = "robot"
 #: Colours (0xRRGGBB) of the scene.
 PATH_COLOR, TRACE_COLOR, EVENT_COLOR, INTERSECTION_COLOR = 0x555555, 0x1E9E3A, 0xD62728, 0xE6C619
 TRIAL_COLORS = tuple(int(c[1:], 16) for c in PLOT_TRIAL_COLORS)  # as in the plots
-
-
-class ReplayError(InputError):
-    """The run cannot be replayed (e.g. the robot has no URDF file to read its meshes from)."""
 
 
 class _Recorder:
@@ -134,13 +130,10 @@ def _event_point(robot: Robot, event) -> np.ndarray:
     return robot.placement(robot.to_q(event.q)).translation.copy()
 
 
-def _fractions(result: TrackResult) -> np.ndarray:
-    return (result.t - result.t_start) / (result.t_end_path - result.t_start)
-
-
 def _frame_rows(result: TrackResult, fractions: np.ndarray) -> np.ndarray:
     """Row of ``result`` shown at each path fraction (held at its last row once it stopped)."""
-    return np.clip(np.searchsorted(_fractions(result), fractions, side="right") - 1, 0, len(result.t) - 1)
+    rows = np.searchsorted(result.fraction_at(result.t), fractions, side="right") - 1
+    return np.clip(rows, 0, len(result.t) - 1)
 
 
 def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
@@ -194,7 +187,7 @@ def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
 def _animate(vis: meshcat.Visualizer, robot: Robot, model: pin.Model, geom: pin.GeometryModel,
              result: TrackResult, trials: Sequence[TrackResult]) -> None:
     """The chosen run moves the meshes; each trial moves its tip sphere along its trace."""
-    last = max([_fractions(r)[-1] for r in (result, *trials)])
+    last = max([r.fraction for r in (result, *trials)])
     fractions = np.linspace(0.0, last, min(MAX_FRAMES, len(result.t)))
     data, gdata = model.createData(), geom.createData()
     anim = Animation(default_framerate=FPS)

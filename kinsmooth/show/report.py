@@ -14,7 +14,8 @@ import numpy as np
 
 from ..barrier_map import BarrierSample
 from ..robot import Robot
-from ..tracker import TrackResult, format_point
+from ..tracker import TrackResult
+from .text import format_point
 
 
 def trace_rows(result: TrackResult, every: int = 50) -> list[int]:

@@ -14,7 +14,8 @@ from typing import TextIO
 import numpy as np
 
 from ..search import SearchResult, Trial
-from ..tracker import TrackResult, format_point
+from ..tracker import TrackResult
+from .text import format_point
 
 
 def _vec(v: Sequence[float]) -> str:
