@@ -8,11 +8,25 @@ the 2-stage Lobatto IIIA method, generalised to any URDF arm through Pinocchio.
 __version__ = "0.1.0"
 
 from .api import PlanResult, plan  # noqa: E402
-from .errors import InputError, KinsmoothError  # noqa: E402
+from .errors import (  # noqa: E402
+    FrameNotFound,
+    InputError,
+    KinsmoothError,
+    MissingDependency,
+    NotWithinConfigurationLimits,
+    OptionError,
+    PathFileError,
+    ReplayError,
+    StartConfigurationError,
+    UnreachableStart,
+    URDFError,
+)
 from .path import Path  # noqa: E402
 from .registry import load_robot  # noqa: E402
 from .robot import Robot  # noqa: E402
 from .tracker import TrackResult, TrackStatus, track  # noqa: E402
 
 __all__ = ["Robot", "Path", "track", "TrackResult", "TrackStatus", "plan", "PlanResult", "load_robot",
-           "KinsmoothError", "InputError", "__version__"]
+           "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
+           "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
+           "UnreachableStart", "ReplayError", "__version__"]

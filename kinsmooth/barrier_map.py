@@ -263,7 +263,7 @@ def barrier_map(task: Task, max_held: int | None = None, budget: int = 20000, se
     """
     if task.kind not in MAP_TASKS:
         raise OptionError(f"barrier maps are drawn for position tasks ({', '.join(MAP_TASKS)}), not for "
-                          f"task '{task.kind}'; map the position barriers with --task xyz")
+                          f"task '{task.kind}'; map the position barriers with an xyz task")
     return [sample_barrier(task, b, budget, seed) for b in barrier_sets(task.robot, max_held)]
 
 

@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import __version__
+from .cli_args import int_at_least, one_of, port, positive_float
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
 from .monitors import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
@@ -27,9 +28,11 @@ from .path import Path
 from .registry import load_robot, registry
 from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
+from .show.json_report import barriers_report, run_report, search_report
 from .show.outputs import write_outputs
 from .show.report import barriers_csv, to_json, trace_table, trajectory_csv
 from .show.search_report import ProgressBar, comparison_table, trials_table
+from .show.text import describe, trial_message
 from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, track
 
@@ -40,7 +43,7 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line and raise :class:`OptionError`."""
 
     def error(self, message: str):
-        raise OptionError(message)
+        raise OptionError(re.sub(r"^argument ([^:]+): ", r"\1: ", message))
 
 
 def _floats(text: str, option: str) -> list[float]:
@@ -80,17 +83,18 @@ def build_parser() -> argparse.ArgumentParser:
                    f"{', '.join(TOOL_AXES)} (default z)")
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
                    "search for the best start")
-    p.add_argument("--step", type=float, default=DEFAULT_STEP,
+    p.add_argument("--step", type=positive_float, default=DEFAULT_STEP,
                    help=f"step |h| in path-parameter units (default {DEFAULT_STEP})")
     p.add_argument("--no-z-correction", action="store_true",
                    help="keep z = Z2 after each step instead of re-solving it from Eq. 7")
-    p.add_argument("--singular-tol", type=float, default=DEFAULT_SINGULAR_TOL,
+    p.add_argument("--singular-tol", type=positive_float, default=DEFAULT_SINGULAR_TOL,
                    help="stop where the smallest singular value of the task Jacobian (or of the joints not "
                    f"held at a limit) drops below this (default {DEFAULT_SINGULAR_TOL:g})")
-    p.add_argument("--limit-tol", type=float, default=DEFAULT_LIMIT_TOL,
+    p.add_argument("--limit-tol", type=positive_float, default=DEFAULT_LIMIT_TOL,
                    help=f"joints this close to a limit count as held there [rad or m] (default "
                    f"{DEFAULT_LIMIT_TOL:g})")
-    p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
+    p.add_argument("--every", type=int_at_least(1), default=50,
+                   help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
@@ -100,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")
     p.add_argument("--replay-trials", action="store_true",
                    help="also show the failed trials of the start search in the replay and plots")
-    p.add_argument("--port", type=int, help="HTTP port of the live replay (default: first free from 7000)")
+    p.add_argument("--port", type=port, help="HTTP port of the live replay (default: first free from 7000)")
     return p
 
 
@@ -120,9 +124,6 @@ def _rounded(values: np.ndarray, digits: int) -> list[float]:
 
 def _tolerances(args: argparse.Namespace) -> dict:
     """The tracker's barrier tolerances from ``--singular-tol`` and ``--limit-tol``."""
-    for option, value in (("--singular-tol", args.singular_tol), ("--limit-tol", args.limit_tol)):
-        if not (np.isfinite(value) and value > 0):
-            raise OptionError(f"{option} must be a positive number, got {value:g}")
     return {"singular_tol": args.singular_tol, "limit_tol": args.limit_tol}
 
 
@@ -135,17 +136,19 @@ def _load_robot(args: argparse.Namespace) -> Robot:
 
 
 def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
-    g.add_argument("--candidates", type=int, default=DEFAULT_CANDIDATES,
+    g.add_argument("--candidates", type=int_at_least(1, "candidate starts"), default=DEFAULT_CANDIDATES,
                    help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
     g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
-    g.add_argument("--cost", default=DEFAULT_COST,
+    g.add_argument("--cost", type=one_of(COSTS, "cost"), default=DEFAULT_COST,
                    help=f"cost of a run: {', '.join(COSTS)} (default {DEFAULT_COST})")
-    g.add_argument("--checkpoints", type=int, default=DEFAULT_CHECKPOINTS,
+    g.add_argument("--checkpoints", type=int_at_least(2, "both path ends count"), default=DEFAULT_CHECKPOINTS,
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
                    "(default: mid-range of the joint limits)")
-    g.add_argument("--jobs", type=int, default=1, help="worker processes for the trials (default 1)")
-    g.add_argument("--refine-evaluations", type=int, default=DEFAULT_REFINE_EVALUATIONS,
+    g.add_argument("--jobs", type=int_at_least(1, "worker processes"), default=1,
+                   help="worker processes for the trials (default 1)")
+    g.add_argument("--refine-evaluations", type=int_at_least(0, "tracked runs"),
+                   default=DEFAULT_REFINE_EVALUATIONS,
                    help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
                    f"refine; default {DEFAULT_REFINE_EVALUATIONS})")
     g.add_argument("--also-try", action="append", default=[], metavar="Q",
@@ -226,10 +229,6 @@ def _check_destinations(folders: Sequence[tuple[str, str | None]] = (),
 
 def _run(args: argparse.Namespace) -> int:
     _check_destinations([("--out", args.out), ("--plots", args.plots)], [("--html", args.html)])
-    if args.every < 1:
-        raise OptionError(f"--every must be a positive integer, got {args.every}")
-    if args.port is not None and not 0 < args.port < 65536:
-        raise OptionError(f"--port must be a TCP port number (1-65535), got {args.port}")
     if args.plots:
         from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
@@ -245,9 +244,9 @@ def _run(args: argparse.Namespace) -> int:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
-    print(("OK: " if result.reached else "NOT SMOOTH: ") + result.message)
+    print(("OK: " if result.reached else "NOT SMOOTH: ") + describe(result, robot))
     if args.out:
-        _write_run(args, robot, path, result, result.to_dict())
+        _write_run(args, result, run_report(robot, path, result, _settings(args)))
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
@@ -258,11 +257,13 @@ def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult
             f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, h = {args.step * path.direction:g}")
 
 
-def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict) -> None:
-    """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``."""
-    report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
-              "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
-              **summary}
+def _settings(args: argparse.Namespace) -> dict:
+    """The run settings ``report.json`` records."""
+    return {"step": args.step, "z_correction": not args.no_z_correction}
+
+
+def _write_run(args: argparse.Namespace, run: TrackResult, report: dict) -> None:
+    """Write ``trajectory.csv`` (the run) and ``report.json`` to ``--out``."""
     written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
@@ -271,6 +272,9 @@ def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackRes
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
     """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
+    if neutral is not None and len(neutral) != robot.nv:
+        raise OptionError(f"--neutral takes {robot.nv} numbers, one per joint "
+                          f"({', '.join(robot.joint_names)}), got {len(neutral)}")
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
@@ -291,7 +295,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
             print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
             print(trace_table(run, every=args.every))
         print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}")
+              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {trial_message(chosen, robot)}")
     elif not args.quiet:
         ref = result.refinement
         if ref is not None and ref.dim == 0:
@@ -309,11 +313,10 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         print(comparison_table(result, getattr(cost, "neutral", robot.neutral_coordinates()),
                                at=args.compare_at))
     if result.chosen is not None:
-        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
+        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) "
+              f"{describe(run, robot)}")
     if args.out:
-        _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), "status": chosen.status,
-                                            "message": chosen.message, "t_end": chosen.t_stop,
-                                            "fraction": chosen.fraction, **result.to_dict()})
+        _write_run(args, run, search_report(robot, path, result, _settings(args), args.seed))
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
     _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
@@ -346,9 +349,10 @@ def build_barriers_parser() -> argparse.ArgumentParser:
     _add_robot_arguments(p)
     p.add_argument("--path", help="CSV path file to intersect with the barriers (optional)")
     p.add_argument("--task", help="task kind: xy or xyz (default: from the path, else xy for a planar arm)")
-    p.add_argument("--max-held", type=int, help="most joints held at limits at once (default: all for "
-                   "up to 3 joints, else 1)")
-    p.add_argument("--budget", type=int, default=20000, help="Jacobians evaluated per barrier set")
+    p.add_argument("--max-held", type=int_at_least(0), help="most joints held at limits at once (default: "
+                   "all for up to 3 joints, else 1)")
+    p.add_argument("--budget", type=int_at_least(100), default=20000,
+                   help="Jacobians evaluated per barrier set")
     p.add_argument("--out", required=True, help="folder for barriers.png, barriers.csv, barriers.json")
     return p
 
@@ -358,10 +362,6 @@ def _run_barriers(args: argparse.Namespace) -> int:
     from .show.barrier_plot import render_barrier_map
 
     _check_destinations([("--out", args.out)])
-    if args.budget < 100:
-        raise OptionError(f"--budget must be at least 100, got {args.budget}")
-    if args.max_held is not None and args.max_held < 0:
-        raise OptionError(f"--max-held must be >= 0, got {args.max_held}")
     robot = _load_robot(args)
     if args.path:
         path = Path.from_csv(args.path)
@@ -378,10 +378,7 @@ def _run_barriers(args: argparse.Namespace) -> int:
         print(f"{s.barrier.kind:12s} {s.barrier.label(robot):32s} {len(s.points):6d} points")
     for k, inter in enumerate(intersections, start=1):
         print(f"C{k}: {inter.describe(robot)}")
-    report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "task": task.kind,
-              "path": args.path, "barriers": [{**s.barrier.to_dict(robot), "points": len(s.points)}
-                                               for s in samples],
-              "intersections": [i.to_dict(robot) for i in intersections]}
+    report = barriers_report(robot, task, args.path, samples, intersections)
     png = render_barrier_map(robot, f"Barriers of {robot.name} ({task.kind} task)", task.components, samples,
                              path_points, intersections)
     written = write_outputs(args.out, {"barriers.png": png, "barriers.csv": barriers_csv(robot, samples),

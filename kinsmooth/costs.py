@@ -86,7 +86,7 @@ class CheckpointCost(_NeutralDistance):
 
     def __init__(self, neutral: Sequence[float], count: int = DEFAULT_CHECKPOINTS):
         if count < 2:
-            raise OptionError(f"--checkpoints must be an integer >= 2 (both path ends count), got {count}")
+            raise OptionError(f"checkpoints must be an integer >= 2 (both path ends count), got {count}")
         super().__init__(neutral)
         self.count = count
 
@@ -161,12 +161,12 @@ def make_cost(name: str, robot: Robot, neutral: Sequence[float] | None = None,
         OptionError: unknown name, a neutral posture of the wrong length or not finite, or K < 2.
     """
     if name not in COSTS:
-        raise OptionError(f"unknown --cost '{name}'; choose one of {', '.join(COSTS)}")
+        raise OptionError(f"unknown cost '{name}'; choose one of {', '.join(COSTS)}")
     if neutral is None:
         neutral = robot.neutral_coordinates()
     neutral = np.asarray(neutral, dtype=float).ravel()
     if neutral.size != robot.nv or not np.all(np.isfinite(neutral)):
-        raise OptionError(f"--neutral takes {robot.nv} finite numbers, one per joint "
+        raise OptionError(f"neutral takes {robot.nv} finite numbers, one per joint "
                           f"({', '.join(robot.joint_names)}), got {neutral.size}: {neutral.tolist()}")
     if name == "start":
         return StartCost(neutral)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 
 class KinsmoothError(Exception):
     """Base class of every kinsmooth error."""
@@ -67,3 +69,22 @@ class OptionError(InputError):
 
 class MissingDependency(InputError):
     """An optional package a command needs is not installed; the message says how to install it."""
+
+
+class UnreachableStart(InputError):
+    """No configuration inside the joint limits puts the end-effector on the path's first point.
+
+    Attributes:
+        point: the first point of the path (task coordinates).
+        closest: the closest point the arm reached inside its limits.
+        distance: their distance [m].
+        reach: an upper bound of the distance from the base the end-effector frame can reach [m].
+    """
+
+    def __init__(self, message: str, point: np.ndarray, closest: np.ndarray, distance: float, reach: float):
+        self.point, self.closest, self.distance, self.reach = point, closest, distance, reach
+        super().__init__(message)
+
+
+class ReplayError(InputError):
+    """The run cannot be replayed (e.g. the robot has no URDF file to read its meshes from)."""

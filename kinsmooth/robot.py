@@ -276,8 +276,8 @@ def _default_frame(model: pin.Model) -> str:
         if f.parentJoint in leaves and f.type == pin.FrameType.BODY:
             tips[f.parentJoint] = f.name
     if len(leaves) > 1:
-        raise URDFError("the robot's kinematic tree has several branches; choose the end-effector with "
-                        f"--frame (tip frames: {', '.join(tips[j] for j in leaves if j in tips)})")
+        raise URDFError("the robot's kinematic tree has several branches; choose the end-effector "
+                        f"frame (tip frames: {', '.join(tips[j] for j in leaves if j in tips)})")
     return tips.get(leaves[0], model.frames[-1].name)
 
 

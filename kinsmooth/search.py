@@ -28,7 +28,7 @@ from scipy.optimize import minimize
 
 from .barrier_map import DEFAULT_EPS, Intersection, check_intersections
 from .costs import DEFAULT_COST, Cost, StartCost, make_cost
-from .errors import InputError, OptionError
+from .errors import OptionError, UnreachableStart
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
@@ -53,21 +53,6 @@ REFINE_SIMPLEX = 0.05
 
 Progress = Callable[[int, int, int], None]
 """Called as ``progress(done, total, reached)`` while trials run."""
-
-
-class UnreachableStart(InputError):
-    """No configuration inside the joint limits puts the end-effector on the path's first point.
-
-    Attributes:
-        point: the first point of the path (task coordinates).
-        closest: the closest point the arm reached inside its limits.
-        distance: their distance [m].
-        reach: an upper bound of the distance from the base the end-effector frame can reach [m].
-    """
-
-    def __init__(self, message: str, point: np.ndarray, closest: np.ndarray, distance: float, reach: float):
-        self.point, self.closest, self.distance, self.reach = point, closest, distance, reach
-        super().__init__(message)
 
 
 @dataclass
@@ -108,25 +93,7 @@ class Trial:
     @property
     def fraction(self) -> float:
         """Fraction of the path covered before the trial stopped (0 to 1)."""
-        run = self.run
-        return float((self.t_stop - run.t_start) / (run.t_end_path - run.t_start))
-
-    @property
-    def message(self) -> str:
-        """How the trial ended, in words."""
-        if self.interruption:
-            i = self.interruption
-            return (f"interrupted at t = {i['t']:.4f}: it arrives in the singular configuration of the "
-                    f"non-crossable barrier {i['barrier']} (paper Eq. 15, ||q_c - q_s||^2 = "
-                    f"{i['distance2']:.3g})")
-        return self.run.message
-
-    def to_dict(self) -> dict:
-        """The trial as written to ``report.json``."""
-        return {"q0": self.q0.tolist(), "status": self.status, "t_stop": self.t_stop,
-                "fraction": self.fraction, "cost": self.cost, "origin": self.origin,
-                "event": self.run.event.to_dict() if self.run.event else None, "message": self.message,
-                "interruption": self.interruption}
+        return self.run.fraction_at(self.t_stop)
 
 
 def interruption(robot: Robot, run: TrackResult, intersections: Sequence[Intersection],
@@ -193,18 +160,6 @@ class SearchResult:
     def furthest(self) -> Trial:
         """The trial that covered most of the path (the cheapest of those that tie)."""
         return max(self.trials, key=lambda tr: (round(tr.fraction, 12), -tr.cost))
-
-    def to_dict(self) -> dict:
-        """``trials``, ``chosen`` and the search settings, for ``report.json``."""
-        return {"trials": [tr.to_dict() for tr in self.trials],
-                "chosen": ({"q0": self.chosen.q0.tolist(), "cost": self.chosen.cost,
-                            "origin": self.chosen.origin} if self.chosen else None),
-                "best_sampled": ({"q0": self.best.q0.tolist(), "cost": self.best.cost}
-                                 if self.best else None),
-                "refinement": self.refinement.to_dict() if self.refinement else None,
-                "cost_function": self.cost.name, "cost_description": self.cost.describe(),
-                "neutral": getattr(self.cost, "neutral", np.array([])).tolist(),
-                "reached": len(self.feasible), "candidates": len(self.trials)}
 
 
 # -- inverse kinematics ------------------------------------------------------------------------------
@@ -276,7 +231,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
         UnreachableStart: no seed converged (the message names the point and the reach).
     """
     if count < 1:
-        raise OptionError(f"--candidates must be a positive integer, got {count}")
+        raise OptionError(f"candidates must be a positive integer, got {count}")
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     t0 = path.t_start
@@ -339,7 +294,7 @@ def _track_in_worker(start: np.ndarray) -> TrackResult:
 def check_jobs(jobs: int) -> None:
     """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
     if jobs < 1:
-        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
+        raise OptionError(f"jobs must be a positive integer (number of worker processes), got {jobs}")
 
 
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
@@ -478,7 +433,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         cost = make_cost(cost or DEFAULT_COST, robot)
     check_jobs(jobs)
     if refine_evaluations < 0:
-        raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
+        raise OptionError(f"refine_evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
     given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
     starts = sampled + given

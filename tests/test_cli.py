@@ -84,7 +84,7 @@ CASES = {
     "unknown task": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--task", "xyzw"], "unknown task"),
     "unknown option": (lambda d: BASE + ["--strat", "0,0,0"], "unrecognized arguments"),
     "singular tol": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--singular-tol", "0"],
-                     "--singular-tol must be a positive number"),
+                     "--singular-tol: must be a positive number"),
     "misspelt column": (lambda d: arm(d, "t,x,y,z,qx,qy,qz,wq\n0,1,2,3,0,0,0,1\n1,2,3,4,0,0,0,1\n"),
                         "unknown column wq"),
     "partial quaternion": (lambda d: arm(d, "t,x,y,z,qx,qy,qz\n0,1,2,3,0,0,0\n1,2,3,4,0,0,0\n"),

@@ -68,9 +68,9 @@ def test_costs_of_a_tracked_run(planar):
 
 
 @pytest.mark.parametrize("name, neutral, count, match", [
-    ("nope", None, 5, "unknown --cost 'nope'; choose one of start, checkpoints, path, margin"),
-    ("start", [0.0, 0.0], 5, "--neutral takes 3 finite numbers"),
-    ("checkpoints", None, 1, "--checkpoints must be an integer >= 2"),
+    ("nope", None, 5, "unknown cost 'nope'; choose one of start, checkpoints, path, margin"),
+    ("start", [0.0, 0.0], 5, "neutral takes 3 finite numbers"),
+    ("checkpoints", None, 1, "checkpoints must be an integer >= 2"),
 ])
 def test_make_cost_rejects_bad_options(planar, name, neutral, count, match):
     with pytest.raises(OptionError, match=match):

@@ -16,7 +16,9 @@ from kinsmooth import Path, Robot, TrackStatus, load_robot
 from kinsmooth.barrier_map import barrier_map, path_intersections
 from kinsmooth.cli import main
 from kinsmooth.costs import make_cost
-from kinsmooth.search import UnreachableStart, refine, run_trials, sample_starts, search
+from kinsmooth.errors import UnreachableStart
+from kinsmooth.search import refine, run_trials, sample_starts, search
+from kinsmooth.show.json_report import trial_summary
 from kinsmooth.show.search_report import ProgressBar
 from kinsmooth.tasks import make_task
 
@@ -273,10 +275,10 @@ def test_cli_says_when_nothing_is_smooth(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("extra, needle", [
-    (["--neutral", "0,0"], "--neutral takes 3 finite numbers"),
-    (["--cost", "comfort"], "unknown --cost 'comfort'"),
-    (["--jobs", "0"], "--jobs must be a positive integer"),
-    (["--candidates", "0"], "--candidates must be a positive integer"),
+    (["--neutral", "0,0"], "--neutral takes 3 numbers"),
+    (["--cost", "comfort"], "--cost: unknown cost 'comfort'"),
+    (["--jobs", "0"], "--jobs: must be a positive integer"),
+    (["--candidates", "0"], "--candidates: must be a positive integer"),
 ])
 def test_cli_rejects_bad_search_options(capsys, extra, needle):
     assert main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH)] + extra) == 2
@@ -305,7 +307,7 @@ def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar
     assert rejected.interruption["t"] == pytest.approx(3.1225, abs=1e-4)
     assert rejected.interruption["distance2"] < 1e-3
     assert accepted.interruption is None and accepted.status == "joint_limit"
-    assert rejected.to_dict()["interruption"]["interrupted"] is True
+    assert trial_summary(rejected, planar)["interruption"]["interrupted"] is True
 
 
 def test_cli_search_with_barrier_check_writes_the_html_replay(tmp_path, capsys):
