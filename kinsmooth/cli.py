@@ -11,30 +11,40 @@ output file written).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import sys
 import time
 from collections.abc import Callable, Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from . import __version__
 from .cli_args import int_at_least, one_of, port, positive_float
-from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
+from .defaults import (
+    COSTS,
+    DEFAULT_CANDIDATES,
+    DEFAULT_CHECKPOINTS,
+    DEFAULT_COST,
+    DEFAULT_LIMIT_TOL,
+    DEFAULT_REFINE_EVALUATIONS,
+    DEFAULT_SINGULAR_TOL,
+    DEFAULT_STEP,
+    TASK_KINDS,
+    TOOL_AXES,
+)
 from .errors import InputError, OptionError
-from .monitors import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
-from .path import Path
-from .registry import load_robot, registry
-from .robot import Robot
-from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
-from .show.json_report import barriers_report, run_report, search_report
-from .show.outputs import write_outputs
-from .show.report import barriers_csv, to_json, trace_table, trajectory_csv
-from .show.search_report import ProgressBar, comparison_table, trials_table
-from .show.text import describe, trial_message
-from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
-from .tracker import DEFAULT_STEP, TrackResult, track
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .path import Path
+    from .robot import Robot
+    from .tasks import Task
+    from .tracker import TrackResult
+
+# The numerics (NumPy, SciPy, Pinocchio) and the outputs are imported by the commands that use them, so
+# that --help and 'kinsmooth robots' start fast.
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
 
@@ -51,7 +61,7 @@ def _floats(text: str, option: str) -> list[float]:
         values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
     except ValueError:
         raise OptionError(f"{option} takes comma-separated numbers, got '{text}'") from None
-    if not values or not all(np.isfinite(values)):
+    if not values or not all(math.isfinite(v) for v in values):
         raise OptionError(f"{option} takes comma-separated finite numbers, got '{text}'")
     return values
 
@@ -119,6 +129,8 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
 
 def _rounded(values: np.ndarray, digits: int) -> list[float]:
     """Values rounded for printing, without negative zeros."""
+    import numpy as np
+
     return (np.round(values, digits) + 0.0).tolist()
 
 
@@ -129,6 +141,9 @@ def _tolerances(args: argparse.Namespace) -> dict:
 
 def _load_robot(args: argparse.Namespace) -> Robot:
     """The arm named by ``--urdf`` or ``--robot``, with ``--frame`` and ``--lock``."""
+    from .registry import load_robot
+    from .robot import Robot
+
     locked = _locks(args.lock) if args.lock else None
     if args.robot:
         return load_robot(args.robot, frame=args.frame, locked=locked)
@@ -201,9 +216,11 @@ def _robots(argv: Sequence[str]) -> int:
     """``kinsmooth robots``: the registry arms with their DOF and default frame."""
     if argv:
         raise OptionError(f"'kinsmooth robots' takes no arguments, got {' '.join(argv)}")
+    from .registry import registry
+
     print(f"{'name':<14} {'dof':>3}  {'frame':<24} description")
     for name, entry in registry().items():
-        print(f"{name:<14} {load_robot(name).nv:>3}  {entry.frame:<24} {entry.description}")
+        print(f"{name:<14} {entry.dof:>3}  {entry.frame:<24} {entry.description}")
     return EXIT_OK
 
 
@@ -228,6 +245,13 @@ def _check_destinations(folders: Sequence[tuple[str, str | None]] = (),
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .path import Path
+    from .show.json_report import run_report
+    from .show.report import trace_table
+    from .show.text import describe
+    from .tasks import make_task
+    from .tracker import track
+
     _check_destinations([("--out", args.out), ("--plots", args.plots)], [("--html", args.html)])
     if args.plots:
         from .show.plots import pyplot
@@ -264,6 +288,9 @@ def _settings(args: argparse.Namespace) -> dict:
 
 def _write_run(args: argparse.Namespace, run: TrackResult, report: dict) -> None:
     """Write ``trajectory.csv`` (the run) and ``report.json`` to ``--out``."""
+    from .show.outputs import write_outputs
+    from .show.report import to_json, trajectory_csv
+
     written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
@@ -271,6 +298,13 @@ def _write_run(args: argparse.Namespace, run: TrackResult, report: dict) -> None
 
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
     """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
+    from .costs import make_cost
+    from .search import search
+    from .show.json_report import search_report
+    from .show.report import trace_table
+    from .show.search_report import ProgressBar, comparison_table, trials_table
+    from .show.text import describe, trial_message
+
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
     if neutral is not None and len(neutral) != robot.nv:
         raise OptionError(f"--neutral takes {robot.nv} numbers, one per joint "
@@ -358,8 +392,15 @@ def build_barriers_parser() -> argparse.ArgumentParser:
 
 
 def _run_barriers(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .barrier_map import barrier_map, path_intersections, stationary_task
+    from .path import Path
     from .show.barrier_plot import render_barrier_map
+    from .show.json_report import barriers_report
+    from .show.outputs import write_outputs
+    from .show.report import barriers_csv, to_json
+    from .tasks import make_task
 
     _check_destinations([("--out", args.out)])
     robot = _load_robot(args)

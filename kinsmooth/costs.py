@@ -18,12 +18,11 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.integrate import trapezoid
 
+from .defaults import COSTS, DEFAULT_CHECKPOINTS
+from .defaults import DEFAULT_COST as DEFAULT_COST  # re-exported: the default of make_cost and search
 from .errors import OptionError
 from .robot import Robot
 from .tracker import TrackResult
-
-#: Default number of checkpoints of the ``checkpoints`` cost (both ends of the path included).
-DEFAULT_CHECKPOINTS = 5
 
 
 class Cost(ABC):
@@ -142,8 +141,6 @@ class MarginCost(Cost):
         return "minus the smallest distance to a joint limit along the run"
 
 
-COSTS = ("start", "checkpoints", "path", "margin")
-DEFAULT_COST = "checkpoints"
 
 
 def make_cost(name: str, robot: Robot, neutral: Sequence[float] | None = None,

@@ -17,14 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog, lsq_linear, minimize
 
+from .defaults import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .robot import Robot
 from .tasks import Task
 
-#: The tracker stops when the smallest singular value of the (reduced) task Jacobian drops below this
-#: [task units per rad or m].
-DEFAULT_SINGULAR_TOL = 1e-2
-#: A joint closer than this to a limit counts as held there [rad or m].
-DEFAULT_LIMIT_TOL = 1e-3
 #: Smallest margin of a strictly feasible first-order motion, relative to the path speed.
 STRICT_MARGIN = 1e-7
 

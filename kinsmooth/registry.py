@@ -11,11 +11,13 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
-from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path as FilePath
+from typing import TYPE_CHECKING
 
 from .errors import URDFError
-from .robot import Robot
+
+if TYPE_CHECKING:
+    from .robot import Robot
 
 #: The registry file shipped with kinsmooth.
 REGISTRY_FILE = FilePath(__file__).resolve().parent.parent / "robots" / "registry.json"
@@ -29,12 +31,14 @@ class RobotEntry:
         name: registry name (``ur5``, ``panda``, ...).
         urdf: URDF path relative to example-robot-data's ``robots`` folder.
         frame: default end-effector frame.
+        dof: joints moving that frame (the arm's ``nv``; listed without loading the model).
         description: one line for listings.
     """
 
     name: str
     urdf: str
     frame: str
+    dof: int
     description: str
 
 
@@ -42,7 +46,8 @@ class RobotEntry:
 def registry() -> dict[str, RobotEntry]:
     """The registry entries by name, in file order."""
     raw = json.loads(REGISTRY_FILE.read_text())
-    return {name: RobotEntry(name, e["urdf"], e["frame"], e["description"]) for name, e in raw.items()}
+    return {name: RobotEntry(name, e["urdf"], e["frame"], e["dof"], e["description"])
+            for name, e in raw.items()}
 
 
 def share_dir() -> FilePath:
@@ -51,6 +56,8 @@ def share_dir() -> FilePath:
     Raises:
         URDFError: the package is not installed.
     """
+    from importlib.metadata import PackageNotFoundError, distribution  # 0.1 s: only where needed
+
     try:
         dist = distribution("example-robot-data")
     except PackageNotFoundError:
@@ -80,6 +87,8 @@ def load_robot(name: str, frame: str | None = None, locked: Mapping[str, float] 
         URDFError: unknown name (the message lists the known ones), package missing.
         FrameNotFound: ``frame`` is not a frame of the arm.
     """
+    from .robot import Robot
+
     entry = _entry(name)
     robot = Robot.from_urdf(urdf_file(name), frame=frame or entry.frame, package_dirs=[str(share_dir())],
                             locked=locked)

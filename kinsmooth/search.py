@@ -27,15 +27,14 @@ from scipy.linalg import null_space
 from scipy.optimize import minimize
 
 from .barrier_map import DEFAULT_EPS, Intersection, check_intersections
-from .costs import DEFAULT_COST, Cost, StartCost, make_cost
+from .costs import Cost, StartCost, make_cost
+from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
 from .errors import OptionError, UnreachableStart
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, check_start, track
 
-#: Default number of candidate starts.
-DEFAULT_CANDIDATES = 64
 #: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
 SEEDS_PER_CANDIDATE = 4
 #: IK converged when the task residual norm is below this [task units: m, and rad for orientation].
@@ -46,8 +45,6 @@ IK_ACCEPT = 10 * IK_TOL
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
 DEDUP_TOL = 1e-4
-#: Default budget of tracked runs for the refinement.
-DEFAULT_REFINE_EVALUATIONS = 60
 #: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
 REFINE_SIMPLEX = 0.05
 

@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
+from .defaults import TASK_KINDS, TOOL_AXES
 from .errors import OptionError, PathFileError
 from .path import AXIS, EULER, QUATERNION, Path
 from .robot import Robot
@@ -246,13 +247,10 @@ class AxisTask(Task):
         return np.concatenate([placement.translation, placement.rotation[:, self._k]])
 
 
-TASK_KINDS = ("xy", "xyz", "pose", "axis")
 #: The axis task's basis needs a world axis that no desired tool axis comes closer to than acos(this).
 MAX_BASIS_ALIGNMENT = 0.99
 #: ``1 + a_d.a`` below this: the tool axis is reversed and the axis error is infinite.
 REVERSED_AXIS = 1e-12
-#: Axes of the end-effector frame that the ``axis`` task can hold.
-TOOL_AXES = ("x", "y", "z")
 
 
 def default_task_kind(path: Path) -> str:

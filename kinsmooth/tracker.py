@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus, locate
+from .defaults import DEFAULT_STEP
 from .errors import OptionError, StartConfigurationError
 from .monitors import (
     DEFAULT_LIMIT_TOL,
@@ -30,8 +31,6 @@ from .path import Path, covered_fraction
 from .robot import Robot
 from .tasks import Task, make_task
 
-#: Default step in path-parameter units (the paper's |h|).
-DEFAULT_STEP = 0.0005
 #: A start farther than this from the first path point (norm of the task residual [m, rad]) is rejected.
 START_TOLERANCE = 1e-2
 

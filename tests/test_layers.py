@@ -141,3 +141,11 @@ def test_library_errors_name_parameters_not_command_line_flags():
                          if isinstance(c, ast.Constant) and isinstance(c.value, str)]
                 found += [f"{f.relative_to(ROOT)}:{node.lineno}: {t}" for t in texts if flag.search(t)]
     assert not found, found
+
+
+def test_the_package_root_exports_every_public_name_it_lists():
+    import kinsmooth
+
+    assert kinsmooth._EXPORTS.keys() | {"__version__"} == set(kinsmooth.__all__)
+    for name in kinsmooth.__all__:
+        assert getattr(kinsmooth, name) is not None

@@ -31,6 +31,11 @@ def test_fk_matches_yourdfpy(name, robots):
         np.testing.assert_allclose(robot.placement(robot.to_q(x)).homogeneous, expected, atol=1e-9)
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_the_listed_dof_is_the_loaded_arms(name, robots):
+    assert registry()[name].dof == robots(name).nv
+
+
 def test_registry_covers_the_main_arms(robots):
     assert {"ur5", "ur10", "panda", "kinova"} <= set(NAMES)
     assert robots("panda").nv == 7  # fingers locked

@@ -1,0 +1,26 @@
+"""Default values and names of the planner's options, in one module that imports nothing.
+
+The modules that use them re-export them (``kinsmooth.tracker.DEFAULT_STEP``, ...); the command line reads
+them from here to build its parser and ``--help`` without loading the numerics.
+"""
+
+#: Default step in path-parameter units (the paper's |h|).
+DEFAULT_STEP = 0.0005
+#: The tracker stops when the smallest singular value of the (reduced) task Jacobian drops below this
+#: [task units per rad or m].
+DEFAULT_SINGULAR_TOL = 1e-2
+#: A joint closer than this to a limit counts as held there [rad or m].
+DEFAULT_LIMIT_TOL = 1e-3
+#: Task kinds: planar and spatial position, full pose, position plus one tool axis.
+TASK_KINDS = ("xy", "xyz", "pose", "axis")
+#: Axes of the end-effector frame that the ``axis`` task can hold.
+TOOL_AXES = ("x", "y", "z")
+#: Costs of a run the start search can minimise, and the default one.
+COSTS = ("start", "checkpoints", "path", "margin")
+DEFAULT_COST = "checkpoints"
+#: Default number of checkpoints of the ``checkpoints`` cost (both ends of the path included).
+DEFAULT_CHECKPOINTS = 5
+#: Default number of candidate starts.
+DEFAULT_CANDIDATES = 64
+#: Default budget of tracked runs for the refinement.
+DEFAULT_REFINE_EVALUATIONS = 60
