@@ -13,7 +13,7 @@ and applies Eq. 15 to tracked runs. The per-step measures live in :mod:`kinsmoot
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -171,9 +171,7 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
     lo, up = _free_box(robot, free)
     rng = np.random.default_rng(seed)
 
-    def G_free(u: np.ndarray) -> np.ndarray:
-        return task_jacobian(task, barrier.configuration(robot, u))[:, free]
-
+    G_free = _FreeJacobian(task, barrier)
     if len(free) < m:
         n = max(2, int(np.floor(min(budget, 400 ** len(free)) ** (1 / len(free)))))
         found = _candidates(lo, up, n ** len(free), rng)[0] if len(free) > 1 else np.linspace(lo, up, n)
@@ -186,13 +184,38 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
     return BarrierSample(barrier, joints, points, ordered=len(free) == 1)
 
 
-def _det_zeros(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: np.ndarray, budget: int,
+class _FreeJacobian:
+    """The task Jacobian's columns of a barrier set's free joints, at values ``u`` of those joints."""
+
+    def __init__(self, task: Task, barrier: BarrierSet):
+        self.task, self.barrier, self.free = task, barrier, list(barrier.free)
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """``G_F`` (m x k) at one point ``u``."""
+        return task_jacobian(self.task, self.barrier.configuration(self.task.robot, u))[:, self.free]
+
+    def batch(self, us: np.ndarray) -> np.ndarray:
+        """``G_F`` at every row of ``us`` (N x m x k), the grid's sampling in one pass: the configurations
+        are built as one array (an arm without continuous joints has q = x), only Pinocchio is called per
+        point, and a position task's rows (the first ``m`` of the frame Jacobian) are cut out at once."""
+        task, robot = self.task, self.task.robot
+        x = np.tile(self.barrier.configuration(robot, us[0]), (len(us), 1))
+        x[:, self.free] = us
+        qs = x if robot.nq == robot.nv else [robot.to_q(row) for row in x]
+        if task.kind in MAP_TASKS:
+            J = np.array([robot.placement_and_jacobian(q)[1] for q in qs])[:, :task.dim]
+        else:
+            J = np.array([task.evaluate(q, task.path.t_start)[1] for q in qs])
+        return J.reshape(len(us), task.dim, robot.nv)[:, :, self.free]
+
+
+def _det_zeros(G_free: _FreeJacobian, lo: np.ndarray, up: np.ndarray, budget: int,
                rng: np.random.Generator) -> np.ndarray:
     """Points where ``det G_F`` changes sign along the grid lines (square ``G_F``)."""
     grid, n = _candidates(lo, up, budget, rng)
     if n is None:
         return _rank_drops(G_free, lo, up, budget, rng)
-    det = np.array([np.linalg.det(G_free(u)) for u in grid]).reshape((n,) * len(lo))
+    det = np.linalg.det(G_free.batch(grid)).reshape((n,) * len(lo))
     grid = grid.reshape((n,) * len(lo) + (len(lo),))
     found = []
     for axis in range(len(lo)):
@@ -206,7 +229,7 @@ def _det_zeros(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: n
     return np.array(found).reshape(-1, len(lo))
 
 
-def _rank_drops(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: np.ndarray, budget: int,
+def _rank_drops(G_free: _FreeJacobian, lo: np.ndarray, up: np.ndarray, budget: int,
                 rng: np.random.Generator, keep: int = 80) -> np.ndarray:
     """Configurations where a wide ``G_F`` loses rank, refined from the most nearly singular candidates.
 
@@ -214,18 +237,14 @@ def _rank_drops(G_free: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, up: 
     vector of the smallest singular value (its norm is ``s_min / s_max``).
     """
     grid = _candidates(lo, up, budget, rng)[0]
-
-    def ratio(u: np.ndarray) -> float:
-        G = G_free(u)
-        ev = np.linalg.eigvalsh(G @ G.T)
-        return float(max(ev[0], 0.0) / max(ev[-1], 1e-300))
-
     def residual(u: np.ndarray) -> np.ndarray:
         G = G_free(u)
         W, s, _ = np.linalg.svd(G)
         return W[:, -1] @ G / max(s[0], 1e-300)
 
-    r = np.array([ratio(u) for u in grid])
+    G = G_free.batch(grid)
+    ev = np.linalg.eigvalsh(G @ np.swapaxes(G, 1, 2))
+    r = np.maximum(ev[:, 0], 0.0) / np.maximum(ev[:, -1], 1e-300)
     found = []
     for u0 in grid[np.argsort(r)[:keep]]:
         res = least_squares(residual, u0, bounds=(lo, up))
