@@ -256,15 +256,10 @@ def _rank_drops(G_free: _FreeJacobian, lo: np.ndarray, up: np.ndarray, budget: i
 def stationary_task(robot: Robot, kind: str | None = None) -> Task:
     """A task on a one-point path at the arm's neutral pose, for maps drawn without a path.
 
-    ``kind`` defaults to ``xy`` when the end-effector never leaves its plane (the z row of the position
-    Jacobian vanishes at random configurations) and to ``xyz`` otherwise.
+    ``kind`` defaults to ``xy`` for a planar arm (:meth:`Robot.is_planar`) and to ``xyz`` otherwise.
     """
-    rng = np.random.default_rng(0)
-    lo, up = _free_box(robot, range(robot.nv))
     if kind is None:
-        samples = lo + (up - lo) * rng.random((5, robot.nv))
-        planar = all(np.allclose(robot.placement_and_jacobian(robot.to_q(x))[1][2], 0.0) for x in samples)
-        kind = "xy" if planar else "xyz"
+        kind = "xy" if robot.is_planar() else "xyz"
     if kind not in MAP_TASKS:
         raise OptionError(f"barrier maps are drawn for position tasks ({', '.join(MAP_TASKS)}), not for "
                           f"task '{kind}'")

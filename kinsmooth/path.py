@@ -77,8 +77,7 @@ class Path:
         if self.has(*QUATERNION):
             cols = self.index(QUATERNION)
             quats = self._unit_rows(values[:, cols], QUATERNION)
-            flips = np.cumprod(np.r_[1.0, np.sign(np.sum(quats[1:] * quats[:-1], axis=1) + 1e-300)])
-            values[:, cols] = quats * flips[:, None]
+            values[:, cols] = continuous_quaternions(quats)
         if self.has(*AXIS):
             cols = self.index(AXIS)
             values[:, cols] = self._unit_rows(values[:, cols], AXIS)
@@ -215,6 +214,13 @@ class Path:
     def __repr__(self) -> str:
         return (f"Path({self.source!r}, t={self.t_start:g}..{self.t_end:g}, "
                 f"columns={','.join(self.columns)}, rows={len(self.t)})")
+
+
+def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
+    """Unit quaternions (rows) with signs flipped so that no two neighbours are more than 180 degrees
+    apart as 4-vectors (non-negative dot products); the first row keeps its sign."""
+    flips = np.cumprod(np.r_[1.0, np.where(np.sum(quats[1:] * quats[:-1], axis=1) < 0, -1.0, 1.0)])
+    return quats * flips[:, None]
 
 
 def covered_fraction(t: float | np.ndarray, t_start: float, t_end: float) -> float | np.ndarray:

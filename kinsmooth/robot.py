@@ -231,9 +231,17 @@ class Robot:
         J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, reference)
         return self.data.oMf[self.frame_id], J
 
-    def frames(self) -> list[str]:
-        """Names of the frames of the model."""
-        return [f.name for f in self.model.frames if f.name != "universe"]
+    def joint_origins(self, q: np.ndarray) -> np.ndarray:
+        """World positions [m] of the joint origins along the chain, then of the end-effector frame (rows)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        joints = [self.data.oMi[j].translation for j in range(1, self.model.njoints)]
+        return np.array([*joints, self.data.oMf[self.frame_id].translation])
+
+    def is_planar(self) -> bool:
+        """Whether every joint moves the arm in the world xy plane (revolute about z, prismatic in xy), so
+        the end-effector never leaves its plane."""
+        J = pin.computeJointJacobians(self.model, self.model.createData(), pin.neutral(self.model))
+        return bool(np.allclose(J[[2, 3, 4], :], 0.0, atol=1e-9))
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.nv}, frame={self.frame_name!r})"

@@ -256,11 +256,8 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
     point = task.target(t0)[0]
     achieved = task.achieved(robot.to_q(closest_x))
     axes = ["xyz".index(c) for c in task.components if c in "xyz"]
-    model, data = robot.model, robot.model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    origins = [data.oMi[j].translation for j in range(1, model.njoints)]
-    origins.append(data.oMf[robot.frame_id].translation)
-    reach = float(sum(np.linalg.norm(b - a) for a, b in zip(origins[:-1], origins[1:], strict=True)))
+    origins = robot.joint_origins(pin.neutral(robot.model))
+    reach = float(np.sum(np.linalg.norm(np.diff(origins, axis=0), axis=1)))
     base = origins[0][axes]
     fmt = ", ".join
     point, achieved = point[:len(axes)], achieved[:len(axes)]  # the position components come first

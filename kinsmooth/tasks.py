@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from .defaults import TASK_KINDS, TOOL_AXES
 from .errors import OptionError, PathFileError
-from .path import AXIS, EULER, QUATERNION, Path
+from .path import AXIS, EULER, QUATERNION, Path, continuous_quaternions
 from .robot import Robot
 
 POSITION = ("x", "y", "z")
@@ -149,8 +149,7 @@ class PoseTask(Task):
         rotations, omega = self.path.rotation(ts), self.path.angular_velocity(ts)
         quats = Rotation.from_matrix(rotations).as_quat()
         # continuous along ts (no sign flip between neighbours), on the side of the first orientation
-        flips = np.cumprod(np.where(np.sum(quats[1:] * quats[:-1], axis=1) < 0, -1.0, 1.0))
-        quats[1:] *= flips[:, None]
+        quats = continuous_quaternions(quats)
         quats *= 1.0 if quats[0] @ self._q_ref >= 0 else -1.0
         return (np.hstack([self.path.value(ts)[:, cols], quats]),
                 np.hstack([self.path.derivative(ts)[:, cols], omega]), rotations)

@@ -1,20 +1,13 @@
 """Cost plug-ins against closed forms."""
 
-from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
+from conftest import PAPER_PATH
 
-from kinsmooth import Path, Robot, track
+from kinsmooth import Path, track
 from kinsmooth.costs import CheckpointCost, MarginCost, PathCost, StartCost, make_cost
 from kinsmooth.errors import OptionError
-
-ROOT = FilePath(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def planar():
-    return Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
 
 
 def test_start_cost_is_eq16_at_the_first_row():
@@ -55,16 +48,16 @@ def test_margin_cost_is_minus_the_smallest_distance_to_a_limit():
     assert MarginCost([-np.inf], [np.inf]).evaluate(np.array([0.0]), np.zeros((1, 1)), 0.0, 1.0) == 0.0
 
 
-def test_costs_of_a_tracked_run(planar):
-    path = Path.from_csv(ROOT / "paths" / "paper_line.csv")
-    run = track(planar, path, [0.7615, 0.5989, 0.2234])
+def test_costs_of_a_tracked_run(planar3r):
+    path = Path.from_csv(PAPER_PATH)
+    run = track(planar3r, path, [0.7615, 0.5989, 0.2234])
     q0 = np.array([0.7615, 0.5989, 0.2234])
-    assert make_cost("start", planar, [0, 0, 0])(run) == pytest.approx(float(q0 @ q0), abs=1e-12)
+    assert make_cost("start", planar3r, [0, 0, 0])(run) == pytest.approx(float(q0 @ q0), abs=1e-12)
     # Mid-range of [-pi/3, pi/3] is 0: the default neutral is the paper's q_N = 0.
-    assert make_cost("checkpoints", planar)(run) == pytest.approx(
+    assert make_cost("checkpoints", planar3r)(run) == pytest.approx(
         np.mean([run.joints[k] @ run.joints[k] for k in (0, 200, 400, 600, 800)]), abs=1e-12)
     margin = np.min(np.pi / 3 - np.abs(run.joints))
-    assert make_cost("margin", planar)(run) == pytest.approx(-margin, abs=1e-12)
+    assert make_cost("margin", planar3r)(run) == pytest.approx(-margin, abs=1e-12)
 
 
 @pytest.mark.parametrize("name, neutral, count, match", [
@@ -72,6 +65,6 @@ def test_costs_of_a_tracked_run(planar):
     ("start", [0.0, 0.0], 5, "neutral takes 3 finite numbers"),
     ("checkpoints", None, 1, "checkpoints must be an integer >= 2"),
 ])
-def test_make_cost_rejects_bad_options(planar, name, neutral, count, match):
+def test_make_cost_rejects_bad_options(planar3r, name, neutral, count, match):
     with pytest.raises(OptionError, match=match):
-        make_cost(name, planar, neutral, count)
+        make_cost(name, planar3r, neutral, count)

@@ -5,12 +5,12 @@ roots of the interpolating cubic computed with numpy's polynomial root finder.
 """
 
 import csv
-import importlib.metadata
 import io
 from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
+from conftest import UR5
 
 from kinsmooth import Path, Robot, track
 from kinsmooth.show.report import trajectory_csv
@@ -108,9 +108,7 @@ def test_monitors_off_still_locate_joint_limits(table1):
 
 
 def ur5():
-    urdf = importlib.metadata.distribution("example-robot-data").locate_file(
-        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
-    return Robot.from_urdf(str(urdf), frame="tool0")
+    return Robot.from_urdf(UR5, frame="tool0")
 
 
 UR5_START = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])

@@ -149,3 +149,27 @@ def test_the_package_root_exports_every_public_name_it_lists():
     assert kinsmooth._EXPORTS.keys() | {"__version__"} == set(kinsmooth.__all__)
     for name in kinsmooth.__all__:
         assert getattr(kinsmooth, name) is not None
+
+
+def _readme_layout() -> list[str]:
+    """The top-level modules and subpackages in the order of the README's Layout listing."""
+    text = (ROOT / "README.md").read_text()
+    block = text[text.index("## Layout"):].split("```")[1]
+    return [m.group(1).removesuffix(".py").removesuffix("/")
+            for m in re.finditer(r"^  (\w+(?:\.py|/))", block, flags=re.M)]
+
+
+def test_the_readme_layout_lists_every_module_in_import_order():
+    order = _readme_layout()
+    on_disk = {f.stem for f in PACKAGE.glob("*.py") if f.stem != "__init__"}
+    on_disk |= {d.name for d in PACKAGE.iterdir() if (d / "__init__.py").exists()}
+    assert set(order) == on_disk
+    rank = {name: k for k, name in enumerate(order)}
+
+    def top(module: str) -> str | None:
+        parts = module.split(".")
+        return parts[1] if len(parts) > 1 else None
+
+    late = sorted(f"{m} -> {t}" for m, ts in import_graph().items() for t in ts
+                  if top(m) and top(t) and top(m) != top(t) and rank[top(t)] > rank[top(m)])
+    assert not late, "imports of modules listed later in the README: " + ", ".join(late)

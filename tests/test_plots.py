@@ -11,6 +11,8 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+from conftest import PAPER_PATH, PLANAR3R  # noqa: E402
+
 from kinsmooth.api import plan  # noqa: E402
 from kinsmooth.cli import main  # noqa: E402
 from kinsmooth.errors import MissingDependency
@@ -19,8 +21,7 @@ from kinsmooth.robot import Robot  # noqa: E402
 from kinsmooth.show import plots  # noqa: E402
 from kinsmooth.tracker import track  # noqa: E402
 
-ROOT = FilePath(__file__).resolve().parents[1]
-PLANAR, PAPER_PATH = ROOT / "robots" / "planar3r.urdf", ROOT / "paths" / "paper_line.csv"
+PLANAR = PLANAR3R
 CHOSEN, TABLE1 = [0.7615, 0.5989, 0.2234], [0.8030, 0.7816, -0.5946]
 LIMIT = np.pi / 3  # every joint of the paper's arm: [-pi/3, pi/3]
 A, B = 3.3, 2.9  # path parameter at the path's ends
@@ -112,8 +113,8 @@ def test_planar_arms_are_told_from_spatial_ones():
     share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
     share = FilePath(str(share))
     ur5 = Robot.from_urdf(share / "example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
-    assert not plots.is_planar(ur5)
-    assert plots.is_planar(Robot.from_urdf(PLANAR))
+    assert not ur5.is_planar()
+    assert Robot.from_urdf(PLANAR).is_planar()
 
 
 def test_cli_plots(tmp_path, capsys):

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 import yourdfpy
 import zmq
+from conftest import PAPER_PATH, PLANAR3R, ROOT
 
 from kinsmooth.cli import main
 from kinsmooth.path import Path
@@ -31,9 +32,7 @@ from kinsmooth.show.replay import replay, to_html
 from kinsmooth.show.text import describe
 from kinsmooth.tracker import track
 
-ROOT = FilePath(__file__).resolve().parents[1]
-PLANAR = ROOT / "robots" / "planar3r.urdf"
-PAPER_PATH = ROOT / "paths" / "paper_line.csv"
+PLANAR = PLANAR3R
 CHOSEN, TABLE1 = [0.7615, 0.5989, 0.2234], [0.8030, 0.7816, -0.5946]
 B = np.array([2.9, np.sqrt(3) * 2.9])  # the paper path's end point p(2.9)
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

@@ -5,11 +5,11 @@ import importlib.metadata
 import io
 import json
 import re
-from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
 import yourdfpy
+from conftest import PAPER_PATH, PLANAR3R, ROOT
 from scipy.optimize import minimize
 
 from kinsmooth import Path, Robot, TrackStatus, load_robot
@@ -22,9 +22,7 @@ from kinsmooth.show.json_report import trial_summary
 from kinsmooth.show.search_report import ProgressBar
 from kinsmooth.tasks import make_task
 
-ROOT = FilePath(__file__).resolve().parents[1]
-PLANAR = ROOT / "robots" / "planar3r.urdf"
-PAPER_PATH = ROOT / "paths" / "paper_line.csv"
+PLANAR = PLANAR3R
 UR5_PATH = ROOT / "paths" / "ur5_line.csv"
 UR5_URDF = importlib.metadata.distribution("example-robot-data").locate_file(
     "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
@@ -46,24 +44,14 @@ POINT_A = np.array([3.3, 3.3 * np.sqrt(3)])
 
 
 @pytest.fixture(scope="module")
-def planar():
-    return Robot.from_urdf(PLANAR)
-
-
-@pytest.fixture(scope="module")
-def paper_path():
-    return Path.from_csv(PAPER_PATH)
-
-
-@pytest.fixture(scope="module")
-def paper_search(planar, paper_path):
-    cost = make_cost("start", planar, [0.0, 0.0, 0.0])
-    return search(planar, paper_path, cost=cost, candidates=24, seed=1,
+def paper_search(planar3r, paper_path):
+    cost = make_cost("start", planar3r, [0.0, 0.0, 0.0])
+    return search(planar3r, paper_path, cost=cost, candidates=24, seed=1,
                   extra_starts=[TABLE1_START, TABLE4_START])
 
 
-def test_candidates_are_distinct_ik_solutions_inside_the_limits(planar, paper_path):
-    starts = sample_starts(planar, paper_path, count=24, seed=1)
+def test_candidates_are_distinct_ik_solutions_inside_the_limits(planar3r, paper_path):
+    starts = sample_starts(planar3r, paper_path, count=24, seed=1)
     assert len(starts) == 24
     for q in starts:
         assert np.linalg.norm(paper_fk(q) - POINT_A) < 1e-10
@@ -75,10 +63,10 @@ def test_candidates_are_distinct_ik_solutions_inside_the_limits(planar, paper_pa
     assert q3.max() - q3.min() > 1.5
 
 
-def test_candidates_are_reproducible_with_the_seed(planar, paper_path):
-    a = sample_starts(planar, paper_path, count=8, seed=3)
-    assert np.array_equal(np.array(a), np.array(sample_starts(planar, paper_path, count=8, seed=3)))
-    assert not np.array_equal(np.array(a), np.array(sample_starts(planar, paper_path, count=8, seed=4)))
+def test_candidates_are_reproducible_with_the_seed(planar3r, paper_path):
+    a = sample_starts(planar3r, paper_path, count=8, seed=3)
+    assert np.array_equal(np.array(a), np.array(sample_starts(planar3r, paper_path, count=8, seed=3)))
+    assert not np.array_equal(np.array(a), np.array(sample_starts(planar3r, paper_path, count=8, seed=4)))
 
 
 TWO_LINK = """<?xml version="1.0"?>
@@ -132,7 +120,7 @@ def test_paper_table4_start_fails_at_joint_3_after_c(paper_search):
     assert trial.t_stop < 3.1225   # it passes the paper's intersection point C, then fails before B
 
 
-def test_paper_search_beats_table6(paper_search, planar):
+def test_paper_search_beats_table6(paper_search, planar3r):
     result = paper_search
     assert result.feasible and result.best is not None
     chosen = result.chosen
@@ -141,7 +129,7 @@ def test_paper_search_beats_table6(paper_search, planar):
     assert chosen.cost == pytest.approx(float(chosen.q0 @ chosen.q0), abs=1e-12)
     assert chosen.cost <= result.best.cost
     assert np.linalg.norm(paper_fk(chosen.q0) - POINT_A) < 1e-10
-    assert all(planar.limit_violation(q) is None for q in chosen.run.q)
+    assert all(planar3r.limit_violation(q) is None for q in chosen.run.q)
     assert chosen.run.max_residual < 1e-9
     # An independent computation: the minimum-norm IK point at A (SLSQP on Eq. 12) is feasible, and the
     # search lands on it; it is close to the paper's optimised start [0.7614, 0.5982, 0.2245].
@@ -151,32 +139,32 @@ def test_paper_search_beats_table6(paper_search, planar):
     assert np.allclose(chosen.q0, [0.7614, 0.5982, 0.2245], atol=2e-3)
 
 
-def test_refinement_never_returns_a_worse_start(planar, paper_path):
-    cost = make_cost("checkpoints", planar)
-    result = search(planar, paper_path, cost=cost, candidates=6, seed=2, refine_evaluations=8)
+def test_refinement_never_returns_a_worse_start(planar3r, paper_path):
+    cost = make_cost("checkpoints", planar3r)
+    result = search(planar3r, paper_path, cost=cost, candidates=6, seed=2, refine_evaluations=8)
     assert result.best is not None
     assert result.chosen.cost <= result.best.cost
     # Refining from the refined start (a local minimum) cannot make it worse either.
-    again, summary = refine(planar, paper_path, make_task(planar, paper_path), cost, result.chosen,
+    again, summary = refine(planar3r, paper_path, make_task(planar3r, paper_path), cost, result.chosen,
                             evaluations=5)
     assert summary.cost <= result.chosen.cost
     assert again is None or again.cost < result.chosen.cost
 
 
-def test_parallel_trials_match_serial(planar, paper_path):
-    starts = sample_starts(planar, paper_path, count=4, seed=5)
-    serial = run_trials(planar, paper_path, starts, jobs=1)
-    parallel = run_trials(planar, paper_path, starts, jobs=2)
+def test_parallel_trials_match_serial(planar3r, paper_path):
+    starts = sample_starts(planar3r, paper_path, count=4, seed=5)
+    serial = run_trials(planar3r, paper_path, starts, jobs=1)
+    parallel = run_trials(planar3r, paper_path, starts, jobs=2)
     for a, b in zip(serial, parallel, strict=True):
         assert a.status is b.status and a.steps == b.steps
         assert np.array_equal(a.joints, b.joints)
 
 
-def test_unreachable_first_point_names_the_point_and_the_reach(planar, tmp_path):
+def test_unreachable_first_point_names_the_point_and_the_reach(planar3r, tmp_path):
     far = tmp_path / "far.csv"
     far.write_text("t,x,y\n0,8,0\n1,7.5,0\n")
     with pytest.raises(UnreachableStart, match=r"first point \(8, 0\) at t = 0 is out of reach") as info:
-        sample_starts(planar, Path.from_csv(far), count=4)
+        sample_starts(planar3r, Path.from_csv(far), count=4)
     assert info.value.reach == pytest.approx(7.0)       # links 4 + 2 + 1
     assert info.value.distance == pytest.approx(1.0, abs=1e-6)
 
@@ -294,12 +282,12 @@ def test_cli_rejects_an_unreachable_first_point(tmp_path, capsys):
     assert len(err) == 1 and "(8, 0)" in err[0] and "reaches at most about 7 m" in err[0]
 
 
-def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar, paper_path):
+def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar3r, paper_path):
     """A start tracked backwards from q_s at C (see tests/test_barriers.py) is rejected by Eq. 15."""
-    task = make_task(planar, paper_path)
+    task = make_task(planar3r, paper_path)
     intersections = path_intersections(task, barrier_map(task))
     arriving, table2 = [0.87731, 0.70618, -0.88921], [0.8516, 0.2157, 0.8078]
-    result = search(planar, paper_path, task=task, candidates=2, refine_evaluations=0,
+    result = search(planar3r, paper_path, task=task, candidates=2, refine_evaluations=0,
                     extra_starts=[arriving, table2], intersections=intersections)
     rejected, accepted = result.trials[-2], result.trials[-1]
     assert rejected.status == "interrupted" and not rejected.reached
@@ -307,7 +295,7 @@ def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar
     assert rejected.interruption["t"] == pytest.approx(3.1225, abs=1e-4)
     assert rejected.interruption["distance2"] < 1e-3
     assert accepted.interruption is None and accepted.status == "joint_limit"
-    assert trial_summary(rejected, planar)["interruption"]["interrupted"] is True
+    assert trial_summary(rejected, planar3r)["interruption"]["interrupted"] is True
 
 
 def test_cli_search_with_barrier_check_writes_the_html_replay(tmp_path, capsys):

@@ -21,11 +21,6 @@ class Tableau:
     b: np.ndarray
     c: np.ndarray
 
-    @property
-    def stages(self) -> int:
-        """Number of stages s."""
-        return len(self.b)
-
     def check(self) -> None:
         """Raise ValueError unless the tableau has the Lobatto IIIA structure the solver relies on."""
         if np.any(self.A[0]) or not np.allclose(self.A[-1], self.b) or self.c[0] != 0 or self.c[-1] != 1:

@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from pathlib import Path as FilePath
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import InputError, MissingDependency
 from ..path import Path
@@ -131,43 +130,29 @@ def monitors_figure(result: TrackResult, title: str = ""):
     return fig
 
 
-def is_planar(robot: Robot) -> bool:
-    """Whether every joint moves the arm in the world xy plane (revolute about z, prismatic in xy)."""
-    model, data = robot.model, robot.model.createData()
-    J = pin.computeJointJacobians(model, data, pin.neutral(model))
-    return bool(np.allclose(J[[2, 3, 4], :], 0.0, atol=1e-9))
-
-
 def arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """World positions [m] of the joint origins from the base to the end-effector frame (rows)."""
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    joints = [robot.data.oMi[j].translation for j in range(1, robot.model.njoints)]
-    return np.array([np.zeros(3), *joints, robot.data.oMf[robot.frame_id].translation])
+    """World positions [m] of the base, the joint origins and the end-effector frame (rows)."""
+    return np.vstack([np.zeros(3), robot.joint_origins(q)])
 
 
 def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (),
-                     path: Path | None = None, barriers: Sequence[np.ndarray] = (),
-                     snapshots: int = SNAPSHOTS, title: str = ""):
-    """A planar arm drawn at ``snapshots`` points of the run, over the path and the barrier curves.
+                     path: Path | None = None, snapshots: int = SNAPSHOTS, title: str = ""):
+    """A planar arm drawn at ``snapshots`` points of the run, over the path.
 
     Args:
-        robot: a planar arm (see :func:`is_planar`).
+        robot: a planar arm (see :meth:`Robot.is_planar`).
         result: the run; its stop event, if any, is drawn in red.
         trials: further runs whose end-effector traces are drawn in their own colours.
         path: the desired path, drawn whole from A to B; ``None`` draws the run's targets.
-        barriers: curves of the barrier map, each an array of (x, y) rows [m].
         snapshots: how many configurations to draw.
 
     Raises:
         InputError: the arm is not planar.
     """
-    if not is_planar(robot):
+    if not robot.is_planar():
         raise InputError(f"robot {robot.name!r} is not a planar arm; snapshots are drawn for planar arms")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 7.0))
-    for k, curve in enumerate(barriers):
-        curve = np.asarray(curve, dtype=float)
-        ax.plot(curve[:, 0], curve[:, 1], color="k", lw=1.2, label="barrier" if k == 0 else None)
     desired = path.value(np.linspace(path.t_start, path.t_end, 200)) if path is not None else result.target
     ax.plot(desired[:, 0], desired[:, 1], color="k", lw=1.3, ls=(0, (4, 2)), zorder=6, label="desired path")
     ax.plot(desired[[0, -1], 0], desired[[0, -1], 1], "ko", ms=4, zorder=6)
@@ -210,7 +195,7 @@ def save(fig, file: str | os.PathLike) -> FilePath:
 
 
 def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),
-         path: Path | None = None, barriers: Sequence[np.ndarray] = ()) -> list[FilePath]:
+         path: Path | None = None) -> list[FilePath]:
     """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms).
 
     Returns:
@@ -221,7 +206,7 @@ def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: S
     monitors = monitors_figure(result)
     if monitors is not None:
         written.append(save(monitors, folder / "monitors.png"))
-    if is_planar(robot):
-        snapshots = snapshots_figure(robot, result, trials, path, barriers)
+    if robot.is_planar():
+        snapshots = snapshots_figure(robot, result, trials, path)
         written.append(save(snapshots, folder / "snapshots.png"))
     return written

@@ -173,7 +173,7 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
             _sphere(vis[f"trials/{k}/event/{i}"], _event_point(robot, e), 1.5 * radius, color)
         _sphere(vis[f"trials/{k}/tip"], _positions(robot, trial.q[:1])[0], radius, color)
     _set_camera(vis, scene_points)
-    _animate(vis, robot, model, geom, result, trials)
+    _animate(vis, viz, robot, result, trials)
 
 
 def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
@@ -184,9 +184,11 @@ def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
     vis["/Cameras/default/rotated/<object>"].set_property("position", [eye[0], eye[2], -eye[1]])
 
 
-def _animate(vis: meshcat.Visualizer, robot: Robot, model: pin.Model, geom: pin.GeometryModel,
-             result: TrackResult, trials: Sequence[TrackResult]) -> None:
-    """The chosen run moves the meshes; each trial moves its tip sphere along its trace."""
+def _animate(vis: meshcat.Visualizer, viz: MeshcatVisualizer, robot: Robot, result: TrackResult,
+             trials: Sequence[TrackResult]) -> None:
+    """The chosen run moves the meshes (the viewer nodes ``viz`` loaded); each trial moves its tip sphere
+    along its trace."""
+    model, geom = viz.model, viz.visual_model
     last = max([r.fraction for r in (result, *trials)])
     fractions = np.linspace(0.0, last, min(MAX_FRAMES, len(result.t)))
     data, gdata = model.createData(), geom.createData()
@@ -199,7 +201,7 @@ def _animate(vis: meshcat.Visualizer, robot: Robot, model: pin.Model, geom: pin.
         pin.updateGeometryPlacements(model, data, geom, gdata)
         for obj, placement in zip(geom.geometryObjects, gdata.oMg, strict=True):
             T = applyScalingOnHomegeneousTransform(placement.homogeneous, obj.meshScale)
-            frame[f"{ROBOT_NODE}/visuals/{obj.name}"].set_transform(T)
+            frame[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)].set_transform(T)
         for k, trial in enumerate(trials):
             tip = _positions(robot, trial.q[trial_rows[k][f]:trial_rows[k][f] + 1])[0]
             frame[f"trials/{k}/tip"].set_transform(pin.SE3(np.eye(3), tip).homogeneous)
