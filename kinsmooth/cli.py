@@ -362,7 +362,8 @@ def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], l
     def compute() -> list:
         if mode == "off" or (mode == "auto" and task.kind != "xy"):
             return []
-        from .barrier_map import barrier_map, path_intersections
+        from .barrier_map import barrier_map
+        from .intersections import path_intersections
 
         if not quiet:
             print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
@@ -394,7 +395,8 @@ def build_barriers_parser() -> argparse.ArgumentParser:
 def _run_barriers(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .barrier_map import barrier_map, path_intersections, stationary_task
+    from .barrier_map import barrier_map, stationary_task
+    from .intersections import path_intersections
     from .path import Path
     from .show.barrier_plot import render_barrier_map
     from .show.json_report import barriers_report

@@ -26,10 +26,10 @@ import pinocchio as pin
 from scipy.linalg import null_space
 from scipy.optimize import minimize
 
-from .barrier_map import DEFAULT_EPS, Intersection, check_intersections
 from .costs import Cost, StartCost, make_cost
 from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
 from .errors import OptionError, UnreachableStart
+from .intersections import DEFAULT_EPS, Intersection, check_intersections
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task

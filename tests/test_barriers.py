@@ -11,14 +11,8 @@ import numpy as np
 import pytest
 
 from kinsmooth import Path, Robot, track
-from kinsmooth.barrier_map import (
-    arrives_in,
-    barrier_map,
-    barrier_sets,
-    check_intersections,
-    path_intersections,
-    sample_barrier,
-)
+from kinsmooth.barrier_map import barrier_map, barrier_sets, sample_barrier
+from kinsmooth.intersections import arrives_in, check_intersections, path_intersections
 from kinsmooth.monitors import LOWER, UPPER, coupled_sigma_min, crossability, sigma_min
 from kinsmooth.tasks import make_task
 

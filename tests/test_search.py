@@ -13,10 +13,11 @@ from conftest import PAPER_PATH, PLANAR3R, ROOT
 from scipy.optimize import minimize
 
 from kinsmooth import Path, Robot, TrackStatus, load_robot
-from kinsmooth.barrier_map import barrier_map, path_intersections
+from kinsmooth.barrier_map import barrier_map
 from kinsmooth.cli import main
 from kinsmooth.costs import make_cost
 from kinsmooth.errors import UnreachableStart
+from kinsmooth.intersections import path_intersections
 from kinsmooth.search import refine, run_trials, sample_starts, search
 from kinsmooth.show.json_report import trial_summary
 from kinsmooth.show.search_report import ProgressBar

@@ -11,7 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..barrier_map import BarrierSample, Intersection
+from ..barrier_map import BarrierSample
+from ..intersections import Intersection
 from ..robot import Robot
 from .plots import pyplot
 
@@ -46,24 +47,9 @@ def render_barrier_map(robot: Robot, title: str, components: Sequence[str], samp
         planes.append((0, 1))
     fig, axes = plt.subplots(1, len(planes), figsize=(7.5 * len(planes), 7), squeeze=False)
     for n, (ax, (i, j)) in enumerate(zip(axes[0], planes, strict=True)):
-        seen = set()
-        for s in samples:
-            if not len(s.points):
-                continue
-            kind = s.barrier.kind
-            label = None if kind in seen else LABELS[kind]
-            seen.add(kind)
-            if s.ordered and planar:
-                ax.plot(s.points[:, i], s.points[:, j], "-", color=COLOURS[kind], lw=1.2, label=label)
-            else:
-                ax.plot(s.points[:, i], s.points[:, j], ".", color=COLOURS[kind], ms=2, label=label)
+        _draw_samples(ax, samples, i, j, planar)
         if path_points is not None and len(path_points) > 1:
-            ax.plot(path_points[:, i], path_points[:, j], "k-", lw=2, label="path")
-            mid = len(path_points) // 2
-            ax.annotate("", xy=path_points[mid + 1, [i, j]], xytext=path_points[mid - 1, [i, j]],
-                        arrowprops={"arrowstyle": "->", "color": "k", "lw": 2})
-            ax.annotate("A", path_points[0, [i, j]], textcoords="offset points", xytext=(6, 6))
-            ax.annotate("B", path_points[-1, [i, j]], textcoords="offset points", xytext=(6, -12))
+            _draw_path(ax, path_points, i, j)
         for k, inter in enumerate(intersections):
             crossable = inter.crossability.crossable
             ax.plot(inter.point[i], inter.point[j], "o" if crossable else "X", ms=9,
@@ -86,3 +72,29 @@ def render_barrier_map(robot: Robot, title: str, components: Sequence[str], samp
     fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     return buffer.getvalue()
+
+
+def _draw_samples(ax, samples: Sequence[BarrierSample], i: int, j: int, planar: bool) -> None:
+    """The sampled barriers in the plane of task coordinates ``i, j``: lines where ordered along one free
+    joint (planar tasks), dots otherwise; one legend entry per kind."""
+    seen = set()
+    for s in samples:
+        if not len(s.points):
+            continue
+        kind = s.barrier.kind
+        label = None if kind in seen else LABELS[kind]
+        seen.add(kind)
+        if s.ordered and planar:
+            ax.plot(s.points[:, i], s.points[:, j], "-", color=COLOURS[kind], lw=1.2, label=label)
+        else:
+            ax.plot(s.points[:, i], s.points[:, j], ".", color=COLOURS[kind], ms=2, label=label)
+
+
+def _draw_path(ax, path_points: np.ndarray, i: int, j: int) -> None:
+    """The path from A to B with an arrow in its direction of travel."""
+    ax.plot(path_points[:, i], path_points[:, j], "k-", lw=2, label="path")
+    mid = len(path_points) // 2
+    ax.annotate("", xy=path_points[mid + 1, [i, j]], xytext=path_points[mid - 1, [i, j]],
+                arrowprops={"arrowstyle": "->", "color": "k", "lw": 2})
+    ax.annotate("A", path_points[0, [i, j]], textcoords="offset points", xytext=(6, 6))
+    ax.annotate("B", path_points[-1, [i, j]], textcoords="offset points", xytext=(6, -12))

@@ -11,7 +11,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..barrier_map import BarrierSample, Intersection
+from ..barrier_map import BarrierSample
+from ..intersections import Intersection
 from ..path import Path
 from ..robot import Robot
 from ..search import SearchResult, Trial
