@@ -23,7 +23,6 @@ from .errors import OptionError
 from .monitors import (
     LOWER,
     UPPER,
-    task_jacobian,
 )
 from .path import Path
 from .robot import Robot
@@ -180,7 +179,7 @@ class _FreeJacobian:
 
     def __call__(self, u: np.ndarray) -> np.ndarray:
         """``G_F`` (m x k) at one point ``u``."""
-        return task_jacobian(self.task, self.barrier.configuration(self.task.robot, u))[:, self.free]
+        return self.batch(np.asarray(u, dtype=float)[None])[0]
 
     def batch(self, us: np.ndarray) -> np.ndarray:
         """``G_F`` at every row of ``us`` (N x m x k), the grid's sampling in one pass: the configurations

@@ -106,9 +106,12 @@ def test_the_cycle_finder_finds_a_cycle():
     assert _cycle({"a": {"b"}, "b": set()}) is None
 
 
-def test_importing_the_cli_loads_no_plotting_replay_or_mesh_module():
+def test_importing_the_cli_loads_no_plotting_replay_mesh_or_numerics_module():
+    """``kinsmooth --help`` and ``kinsmooth robots`` start fast: the command line imports the numerics
+    (NumPy, SciPy, Pinocchio) and the outputs only in the commands that use them."""
     code = ("import sys, kinsmooth.cli; heavy = ('matplotlib', 'meshcat', 'yourdfpy', 'kinsmooth.show.plots',"
-            " 'kinsmooth.show.replay'); print(','.join(m for m in heavy if m in sys.modules))")
+            " 'kinsmooth.show.replay', 'scipy', 'pinocchio', 'numpy'); "
+            "print(','.join(m for m in heavy if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={"PYTHONPATH": str(ROOT), "PATH": ""})
     assert out.stdout.strip() == ""
