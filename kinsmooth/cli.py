@@ -11,27 +11,40 @@ output file written).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import sys
 import time
 from collections.abc import Callable, Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from . import __version__
-from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
-from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
+from .cli_args import int_at_least, one_of, port, positive_float
+from .defaults import (
+    COSTS,
+    DEFAULT_CANDIDATES,
+    DEFAULT_CHECKPOINTS,
+    DEFAULT_COST,
+    DEFAULT_LIMIT_TOL,
+    DEFAULT_REFINE_EVALUATIONS,
+    DEFAULT_SINGULAR_TOL,
+    DEFAULT_STEP,
+    TASK_KINDS,
+    TOOL_AXES,
+)
 from .errors import InputError, OptionError
-from .outputs import write_outputs
-from .path import Path
-from .registry import load_robot, registry
-from .report import barriers_csv, to_json, trace_table, trajectory_csv
-from .robot import Robot
-from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
-from .search_report import ProgressBar, comparison_table, trials_table
-from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
-from .tracker import DEFAULT_STEP, TrackResult, track
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .path import Path
+    from .robot import Robot
+    from .tasks import Task
+    from .tracker import TrackResult
+
+# The numerics (NumPy, SciPy, Pinocchio) and the outputs are imported by the commands that use them, so
+# that --help and 'kinsmooth robots' start fast.
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
 
@@ -40,7 +53,7 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line and raise :class:`OptionError`."""
 
     def error(self, message: str):
-        raise OptionError(message)
+        raise OptionError(re.sub(r"^argument ([^:]+): ", r"\1: ", message))
 
 
 def _floats(text: str, option: str) -> list[float]:
@@ -48,7 +61,7 @@ def _floats(text: str, option: str) -> list[float]:
         values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
     except ValueError:
         raise OptionError(f"{option} takes comma-separated numbers, got '{text}'") from None
-    if not values or not all(np.isfinite(values)):
+    if not values or not all(math.isfinite(v) for v in values):
         raise OptionError(f"{option} takes comma-separated finite numbers, got '{text}'")
     return values
 
@@ -80,17 +93,18 @@ def build_parser() -> argparse.ArgumentParser:
                    f"{', '.join(TOOL_AXES)} (default z)")
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
                    "search for the best start")
-    p.add_argument("--step", type=float, default=DEFAULT_STEP,
+    p.add_argument("--step", type=positive_float, default=DEFAULT_STEP,
                    help=f"step |h| in path-parameter units (default {DEFAULT_STEP})")
     p.add_argument("--no-z-correction", action="store_true",
                    help="keep z = Z2 after each step instead of re-solving it from Eq. 7")
-    p.add_argument("--singular-tol", type=float, default=DEFAULT_SINGULAR_TOL,
+    p.add_argument("--singular-tol", type=positive_float, default=DEFAULT_SINGULAR_TOL,
                    help="stop where the smallest singular value of the task Jacobian (or of the joints not "
                    f"held at a limit) drops below this (default {DEFAULT_SINGULAR_TOL:g})")
-    p.add_argument("--limit-tol", type=float, default=DEFAULT_LIMIT_TOL,
+    p.add_argument("--limit-tol", type=positive_float, default=DEFAULT_LIMIT_TOL,
                    help=f"joints this close to a limit count as held there [rad or m] (default "
                    f"{DEFAULT_LIMIT_TOL:g})")
-    p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
+    p.add_argument("--every", type=int_at_least(1), default=50,
+                   help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
@@ -100,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")
     p.add_argument("--replay-trials", action="store_true",
                    help="also show the failed trials of the start search in the replay and plots")
-    p.add_argument("--port", type=int, help="HTTP port of the live replay (default: first free from 7000)")
+    p.add_argument("--port", type=port, help="HTTP port of the live replay (default: first free from 7000)")
     return p
 
 
@@ -115,19 +129,21 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
 
 def _rounded(values: np.ndarray, digits: int) -> list[float]:
     """Values rounded for printing, without negative zeros."""
+    import numpy as np
+
     return (np.round(values, digits) + 0.0).tolist()
 
 
 def _tolerances(args: argparse.Namespace) -> dict:
     """The tracker's barrier tolerances from ``--singular-tol`` and ``--limit-tol``."""
-    for option, value in (("--singular-tol", args.singular_tol), ("--limit-tol", args.limit_tol)):
-        if not (np.isfinite(value) and value > 0):
-            raise OptionError(f"{option} must be a positive number, got {value:g}")
     return {"singular_tol": args.singular_tol, "limit_tol": args.limit_tol}
 
 
 def _load_robot(args: argparse.Namespace) -> Robot:
     """The arm named by ``--urdf`` or ``--robot``, with ``--frame`` and ``--lock``."""
+    from .registry import load_robot
+    from .robot import Robot
+
     locked = _locks(args.lock) if args.lock else None
     if args.robot:
         return load_robot(args.robot, frame=args.frame, locked=locked)
@@ -135,17 +151,19 @@ def _load_robot(args: argparse.Namespace) -> Robot:
 
 
 def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
-    g.add_argument("--candidates", type=int, default=DEFAULT_CANDIDATES,
+    g.add_argument("--candidates", type=int_at_least(1, "candidate starts"), default=DEFAULT_CANDIDATES,
                    help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
     g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
-    g.add_argument("--cost", default=DEFAULT_COST,
+    g.add_argument("--cost", type=one_of(COSTS, "cost"), default=DEFAULT_COST,
                    help=f"cost of a run: {', '.join(COSTS)} (default {DEFAULT_COST})")
-    g.add_argument("--checkpoints", type=int, default=DEFAULT_CHECKPOINTS,
+    g.add_argument("--checkpoints", type=int_at_least(2, "both path ends count"), default=DEFAULT_CHECKPOINTS,
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
                    "(default: mid-range of the joint limits)")
-    g.add_argument("--jobs", type=int, default=1, help="worker processes for the trials (default 1)")
-    g.add_argument("--refine-evaluations", type=int, default=DEFAULT_REFINE_EVALUATIONS,
+    g.add_argument("--jobs", type=int_at_least(1, "worker processes"), default=1,
+                   help="worker processes for the trials (default 1)")
+    g.add_argument("--refine-evaluations", type=int_at_least(0, "tracked runs"),
+                   default=DEFAULT_REFINE_EVALUATIONS,
                    help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
                    f"refine; default {DEFAULT_REFINE_EVALUATIONS})")
     g.add_argument("--also-try", action="append", default=[], metavar="Q",
@@ -198,9 +216,11 @@ def _robots(argv: Sequence[str]) -> int:
     """``kinsmooth robots``: the registry arms with their DOF and default frame."""
     if argv:
         raise OptionError(f"'kinsmooth robots' takes no arguments, got {' '.join(argv)}")
+    from .registry import registry
+
     print(f"{'name':<14} {'dof':>3}  {'frame':<24} description")
     for name, entry in registry().items():
-        print(f"{name:<14} {load_robot(name).nv:>3}  {entry.frame:<24} {entry.description}")
+        print(f"{name:<14} {entry.dof:>3}  {entry.frame:<24} {entry.description}")
     return EXIT_OK
 
 
@@ -225,13 +245,16 @@ def _check_destinations(folders: Sequence[tuple[str, str | None]] = (),
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .path import Path
+    from .show.json_report import run_report
+    from .show.report import trace_table
+    from .show.text import describe
+    from .tasks import make_task
+    from .tracker import track
+
     _check_destinations([("--out", args.out), ("--plots", args.plots)], [("--html", args.html)])
-    if args.every < 1:
-        raise OptionError(f"--every must be a positive integer, got {args.every}")
-    if args.port is not None and not 0 < args.port < 65536:
-        raise OptionError(f"--port must be a TCP port number (1-65535), got {args.port}")
     if args.plots:
-        from .plots import pyplot
+        from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
@@ -245,9 +268,9 @@ def _run(args: argparse.Namespace) -> int:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
-    print(("OK: " if result.reached else "NOT SMOOTH: ") + result.message)
+    print(("OK: " if result.reached else "NOT SMOOTH: ") + describe(result, robot))
     if args.out:
-        _write_run(args, robot, path, result, result.to_dict())
+        _write_run(args, result, run_report(robot, path, result, _settings(args)))
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
@@ -258,11 +281,16 @@ def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult
             f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, h = {args.step * path.direction:g}")
 
 
-def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict) -> None:
-    """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``."""
-    report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
-              "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
-              **summary}
+def _settings(args: argparse.Namespace) -> dict:
+    """The run settings ``report.json`` records."""
+    return {"step": args.step, "z_correction": not args.no_z_correction}
+
+
+def _write_run(args: argparse.Namespace, run: TrackResult, report: dict) -> None:
+    """Write ``trajectory.csv`` (the run) and ``report.json`` to ``--out``."""
+    from .show.outputs import write_outputs
+    from .show.report import to_json, trajectory_csv
+
     written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
@@ -270,7 +298,17 @@ def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackRes
 
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
     """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
+    from .costs import make_cost
+    from .search import search
+    from .show.json_report import search_report
+    from .show.report import trace_table
+    from .show.search_report import ProgressBar, comparison_table, trials_table
+    from .show.text import describe, trial_message
+
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
+    if neutral is not None and len(neutral) != robot.nv:
+        raise OptionError(f"--neutral takes {robot.nv} numbers, one per joint "
+                          f"({', '.join(robot.joint_names)}), got {len(neutral)}")
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
@@ -291,7 +329,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
             print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
             print(trace_table(run, every=args.every))
         print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}")
+              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {trial_message(chosen, robot)}")
     elif not args.quiet:
         ref = result.refinement
         if ref is not None and ref.dim == 0:
@@ -309,11 +347,10 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         print(comparison_table(result, getattr(cost, "neutral", robot.neutral_coordinates()),
                                at=args.compare_at))
     if result.chosen is not None:
-        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
+        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) "
+              f"{describe(run, robot)}")
     if args.out:
-        _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), "status": chosen.status,
-                                            "message": chosen.message, "t_end": chosen.t_stop,
-                                            "fraction": chosen.fraction, **result.to_dict()})
+        _write_run(args, run, search_report(robot, path, result, _settings(args), args.seed))
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
     _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
@@ -325,7 +362,8 @@ def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], l
     def compute() -> list:
         if mode == "off" or (mode == "auto" and task.kind != "xy"):
             return []
-        from .barriers import barrier_map, path_intersections
+        from .barrier_map import barrier_map
+        from .intersections import path_intersections
 
         if not quiet:
             print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
@@ -346,22 +384,27 @@ def build_barriers_parser() -> argparse.ArgumentParser:
     _add_robot_arguments(p)
     p.add_argument("--path", help="CSV path file to intersect with the barriers (optional)")
     p.add_argument("--task", help="task kind: xy or xyz (default: from the path, else xy for a planar arm)")
-    p.add_argument("--max-held", type=int, help="most joints held at limits at once (default: all for "
-                   "up to 3 joints, else 1)")
-    p.add_argument("--budget", type=int, default=20000, help="Jacobians evaluated per barrier set")
+    p.add_argument("--max-held", type=int_at_least(0), help="most joints held at limits at once (default: "
+                   "all for up to 3 joints, else 1)")
+    p.add_argument("--budget", type=int_at_least(100), default=20000,
+                   help="Jacobians evaluated per barrier set")
     p.add_argument("--out", required=True, help="folder for barriers.png, barriers.csv, barriers.json")
     return p
 
 
 def _run_barriers(args: argparse.Namespace) -> int:
-    from .barrier_plot import render_barrier_map
-    from .barriers import barrier_map, path_intersections, stationary_task
+    import numpy as np
+
+    from .barrier_map import barrier_map, stationary_task
+    from .intersections import path_intersections
+    from .path import Path
+    from .show.barrier_plot import render_barrier_map
+    from .show.json_report import barriers_report
+    from .show.outputs import write_outputs
+    from .show.report import barriers_csv, to_json
+    from .tasks import make_task
 
     _check_destinations([("--out", args.out)])
-    if args.budget < 100:
-        raise OptionError(f"--budget must be at least 100, got {args.budget}")
-    if args.max_held is not None and args.max_held < 0:
-        raise OptionError(f"--max-held must be >= 0, got {args.max_held}")
     robot = _load_robot(args)
     if args.path:
         path = Path.from_csv(args.path)
@@ -378,10 +421,7 @@ def _run_barriers(args: argparse.Namespace) -> int:
         print(f"{s.barrier.kind:12s} {s.barrier.label(robot):32s} {len(s.points):6d} points")
     for k, inter in enumerate(intersections, start=1):
         print(f"C{k}: {inter.describe(robot)}")
-    report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "task": task.kind,
-              "path": args.path, "barriers": [{**s.barrier.to_dict(robot), "points": len(s.points)}
-                                               for s in samples],
-              "intersections": [i.to_dict(robot) for i in intersections]}
+    report = barriers_report(robot, task, args.path, samples, intersections)
     png = render_barrier_map(robot, f"Barriers of {robot.name} ({task.kind} task)", task.components, samples,
                              path_points, intersections)
     written = write_outputs(args.out, {"barriers.png": png, "barriers.csv": barriers_csv(robot, samples),
@@ -394,17 +434,17 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
           trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = ()) -> None:
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
-        from .plots import plot
+        from .show.plots import plot
         written = plot(robot, result, args.plots, trials=trials, path=path)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:
-        from .replay import to_html
+        from .show.replay import to_html
         written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections)
         if not args.quiet:
             print(f"wrote {written}")
     if args.replay:
-        from .replay import replay
+        from .show.replay import replay
         live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:

@@ -1,7 +1,7 @@
 """Track a path with the minimum-norm joint motion ``q' = G(q)^T z``, ``0 = g(q, t)`` (paper Eqs. 6-7).
 
 :func:`track` builds the index-2 DAE from a robot, a task and a path, integrates it with the Lobatto IIIA
-solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.barriers` at every
+solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.monitors` at every
 step, stops at the first barrier met (a joint leaving its limits, the task Jacobian or the Jacobian of the
 joints not held at a limit becoming singular), locates where the barrier was crossed within that step, and
 returns a :class:`TrackResult` holding the whole trace.
@@ -15,20 +15,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import barriers
-from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
-from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
+from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus, locate
+from .defaults import DEFAULT_STEP
 from .errors import OptionError, StartConfigurationError
-from .path import Path
+from .monitors import (
+    DEFAULT_LIMIT_TOL,
+    DEFAULT_SINGULAR_TOL,
+    coupled_sigma_min,
+    crossability,
+    limit_distances,
+    path_motion,
+    sigma_min,
+)
+from .path import Path, covered_fraction
 from .robot import Robot
 from .tasks import Task, make_task
 
-#: Default step in path-parameter units (the paper's |h|).
-DEFAULT_STEP = 0.0005
 #: A start farther than this from the first path point (norm of the task residual [m, rad]) is rejected.
 START_TOLERANCE = 1e-2
-#: A Newton failure is reported as near a singularity when sigma_min fell below this fraction of its start.
-NEAR_SINGULAR = 0.2
 
 
 class TrackStatus(str, enum.Enum):
@@ -82,7 +86,8 @@ class TrackResult:
     """The trace of one tracked run, one row per accepted step (row 0 is the start).
 
     Attributes:
-        status: how the run ended; ``message`` says it in words.
+        status: how the run ended (:func:`kinsmooth.show.text.describe` says it in words).
+        solver_message: the solver's own account of a failed step (empty otherwise).
         task: the task kind (``xy``, ``xyz``, ...).
         joint_names: names of the joint coordinates; ``components``: names of the task coordinates.
         t: path parameter of each step.
@@ -104,7 +109,7 @@ class TrackResult:
     """
 
     status: TrackStatus
-    message: str
+    solver_message: str
     task: str
     joint_names: list[str]
     components: list[str]
@@ -151,46 +156,16 @@ class TrackResult:
     @property
     def fraction(self) -> float:
         """Fraction of the path parameter range covered (1.0 when the end was reached)."""
-        return float((self.t[-1] - self.t_start) / (self.t_end_path - self.t_start)) + 0.0  # no -0.0
+        return self.fraction_at(self.t[-1])
+
+    def fraction_at(self, t: float | np.ndarray) -> float | np.ndarray:
+        """Fraction of the path parameter range covered from the path's start to ``t`` (0 to 1)."""
+        return covered_fraction(t, self.t_start, self.t_end_path)
 
     @property
     def max_residual(self) -> float:
         """Largest constraint residual after an accepted step (0 if no step was taken)."""
         return float(np.max(self.residual[1:])) if self.steps else 0.0
-
-    # -- views: kinsmooth.replay and kinsmooth.plots, imported when used ------------------------------
-    def replay(self, **kw):
-        """Serve a live MeshCat replay of this run; see :func:`kinsmooth.replay.replay`."""
-        from .replay import replay
-        return replay(self.robot, self, **{"path": self.path, **kw})
-
-    def to_html(self, file, **kw):
-        """Write a self-contained HTML replay of this run; see :func:`kinsmooth.replay.to_html`."""
-        from .replay import to_html
-        return to_html(self.robot, self, file, **{"path": self.path, **kw})
-
-    def plot(self, folder, **kw):
-        """Write the PNG plots of this run into ``folder``; see :func:`kinsmooth.plots.plot`."""
-        from .plots import plot
-        return plot(self.robot, self, folder, **{"path": self.path, **kw})
-
-    def to_dict(self) -> dict:
-        """The run summary written to ``report.json``."""
-        return {"status": self.status.value, "message": self.message, "task": self.task, "steps": self.steps,
-                "t_start": self.t_start, "t_end": self.t_stop, "fraction": self.fraction,
-                "event": self.event.to_dict() if self.event else None,
-                "max_residual": self.max_residual, "start_residual": float(self.residual[0]),
-                "q_start": self.joints[0].tolist(), "q_end": self.joints[-1].tolist(),
-                "counters": dict(self.counters), "tolerances": dict(self.tolerances),
-                "monitors": self._monitor_summary()}
-
-    def _monitor_summary(self) -> dict | None:
-        """Smallest monitor values over the run and where they occurred (``None`` without monitors)."""
-        if self.sigma_min is None:
-            return None
-        k, j = int(np.argmin(self.sigma_min)), int(np.argmin(self.limit_margin))
-        return {"sigma_min": float(self.sigma_min[k]), "sigma_min_t": float(self.t[k]),
-                "limit_margin": float(self.limit_margin[j]), "limit_margin_t": float(self.t[j])}
 
 
 class TrackingDAE(IndexTwoDAE):
@@ -293,7 +268,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
                          newton_tol=newton_tol)
     watch = _Watch(robot, task, singular_tol, limit_tol) if monitors else None
     if watch:
-        watch.record(dae.jacobian(solver.t, solver.y), barriers.limit_distances(robot, robot.coordinates(q0)))
+        watch.record(dae.jacobian(solver.t, solver.y), limit_distances(robot, robot.coordinates(q0)))
     rows_q, rows_z, rows_Z = [solver.y], [solver.z], [np.full(task.dim, np.nan)]
     rows_t, rows_res, rows_it = [solver.t], [solver.residual], [0]
     status, event = TrackStatus.REACHED, None
@@ -311,7 +286,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         rows_t.append(solver.t)
         rows_res.append(solver.residual)
         rows_it.append(solver.newton_iterations)
-        distance = barriers.limit_distances(robot, robot.coordinates(solver.y))
+        distance = limit_distances(robot, robot.coordinates(solver.y))
         if watch:
             watch.record(dae.jacobian(solver.t, solver.y), distance)
         event = _crossing(robot, task, solver, watch, distance)
@@ -322,7 +297,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
             progress(path.fraction(solver.t))
     q = np.array(rows_q)
     result = TrackResult(
-        status=status, message="", task=task.kind, joint_names=list(robot.joint_names),
+        status=status, solver_message=solver.message, task=task.kind, joint_names=list(robot.joint_names),
         components=list(task.components),
         t=np.array(rows_t), q=q, joints=robot.coordinates_along(q), z=np.array(rows_z),
         stage_z=np.array(rows_Z),
@@ -334,7 +309,6 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
                     "singular_tol": singular_tol if monitors else None,
                     "limit_tol": limit_tol if monitors else None},
         robot=robot, path=path, **(watch.arrays() if watch else {}))
-    result.message = describe(result, robot, solver.message)
     return result
 
 
@@ -351,10 +325,10 @@ class _Watch:
     def record(self, G: np.ndarray, distance: np.ndarray) -> None:
         """Store the monitors of an accepted step from its Jacobian and joint-limit distances."""
         held = np.flatnonzero(distance <= self.limit_tol)
-        self.sigma.append(barriers.sigma_min(G))
+        self.sigma.append(sigma_min(G))
         self.distance.append(distance)
         self.held.append(held)
-        self.coupled.append(barriers.coupled_sigma_min(G, held))
+        self.coupled.append(coupled_sigma_min(G, held))
 
     def arrays(self) -> dict:
         return {"sigma_min": np.array(self.sigma), "limit_distance": np.array(self.distance),
@@ -372,13 +346,13 @@ class _Watch:
         return not (same and self.coupled[-2] < self.singular_tol)
 
     def sigma_gap(self, q: np.ndarray, t: float) -> float:
-        return barriers.sigma_min(self.task.evaluate(q, t)[1]) - self.singular_tol
+        return sigma_min(self.task.evaluate(q, t)[1]) - self.singular_tol
 
     def coupled_gap(self, q: np.ndarray, t: float) -> float:
         """<= 0 where every joint held now is within the tolerance and its complement is singular."""
         held = self.held[-1]
-        distance = barriers.limit_distances(self.robot, self.robot.coordinates(q))[held]
-        sigma = barriers.coupled_sigma_min(self.task.evaluate(q, t)[1], held)
+        distance = limit_distances(self.robot, self.robot.coordinates(q))[held]
+        sigma = coupled_sigma_min(self.task.evaluate(q, t)[1], held)
         return max(float(distance.max()) - self.limit_tol, sigma - self.singular_tol)
 
 
@@ -391,7 +365,7 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
     gaps: list[tuple[str, list[int], Callable[[np.ndarray, float], float]]] = []
     if distance.min() < 0:  # cheaper than flatnonzero on every step
         for i in np.flatnonzero(distance < 0):
-            gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
+            gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: limit_distances(
                 robot, robot.coordinates(q))[i]))
     if watch and watch.singular_entered():
         gaps.append(("singularity", [], watch.sigma_gap))
@@ -402,7 +376,7 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
     interp = solver.dense_output()
     located = []
     for kind, joints, gap in gaps:
-        t_star = barriers.locate(lambda t, gap=gap: gap(interp(t), t), interp.t_old, interp.t_new)
+        t_star = locate(lambda t, gap=gap: gap(interp(t), t), interp.t_old, interp.t_new)
         located.append((abs(t_star - interp.t_old), t_star, kind, joints))
     _, t_star, kind, joints = min(located)
     return _event(robot, task, solver, interp, kind, joints, t_star)
@@ -411,8 +385,8 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
 def _crossable_here(task: Task, solver: LobattoIIIA) -> bool:
     """Whether the arm, at the solver's point, can move on along the path (first/second-order test)."""
     x = task.robot.coordinates(solver.y)
-    velocity, acceleration = barriers.path_motion(task, solver.y, solver.t)
-    return barriers.crossability(task, x, velocity, acceleration, t=solver.t).crossable
+    velocity, acceleration = path_motion(task, solver.y, solver.t)
+    return crossability(task, x, velocity, acceleration, t=solver.t).crossable
 
 
 def _event(robot: Robot, task: Task, solver: LobattoIIIA, interp: StepInterpolant, kind: str,
@@ -423,37 +397,3 @@ def _event(robot: Robot, task: Task, solver: LobattoIIIA, interp: StepInterpolan
                  tuple(robot.coordinates(solver.y)), joints=tuple(robot.joint_names[i] for i in joints),
                  t_star=float(t_star), q_star=tuple(float(v) for v in robot.coordinates(q_star)),
                  point=tuple(float(v) for v in task.achieved(q_star)))
-
-
-def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str:
-    """One sentence saying how a run ended."""
-    e = result.event
-    if result.status is TrackStatus.REACHED:
-        return (f"reached the end of the path (t = {result.t_stop:.4f}) in {result.steps} steps, "
-                f"every joint inside its limits")
-    covered = f"{100 * result.fraction:.1f}% of the path"
-    if result.status is TrackStatus.JOINT_LIMIT:
-        j = robot.joints[e.joint_index]
-        value = e.q[e.joint_index]
-        side, bound = ("upper", j.upper) if value > j.upper else ("lower", j.lower)
-        return (f"stopped at step {e.step}, t = {e.t:.4f}: joint {e.joint_index + 1} ('{e.joint}') = "
-                f"{value:.4f} passed its {side} limit {bound:.4f} at t* = {e.t_star:.6f} after {covered}")
-    if result.status is TrackStatus.SINGULARITY:
-        return (f"stopped at step {e.step}: the task Jacobian became singular (smallest singular value "
-                f"below the tolerance) at t* = {e.t_star:.6f}, point {format_point(e.point, ', ')}, "
-                f"after {covered}")
-    if result.status is TrackStatus.COUPLED_SINGULARITY:
-        held = ", ".join(f"'{j}'" for j in e.joints)
-        return (f"stopped at step {e.step}: coupled singularity at t* = {e.t_star:.6f}, point "
-                f"{format_point(e.point, ', ')}: with {held} at a limit the other joints cannot follow the "
-                f"path, after {covered}")
-    near = ""
-    if result.sigma_min is not None and result.sigma_min[-1] < NEAR_SINGULAR * result.sigma_min[0]:
-        near = (f"; the task Jacobian's smallest singular value fell from {result.sigma_min[0]:.3g} to "
-                f"{result.sigma_min[-1]:.3g}: the arm is close to a singularity")
-    return f"stopped at step {e.step}, t = {e.t:.4f}: {solver_message} after {covered}{near}"
-
-
-def format_point(values: Sequence[float], sep: str = ",") -> str:
-    """``(x,y,...)`` with four decimals, as the paper prints points."""
-    return "(" + sep.join(f"{v:.4f}" for v in values) + ")"

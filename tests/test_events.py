@@ -5,15 +5,16 @@ roots of the interpolating cubic computed with numpy's polynomial root finder.
 """
 
 import csv
-import importlib.metadata
 import io
 from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
+from conftest import UR5
 
 from kinsmooth import Path, Robot, track
-from kinsmooth.report import trajectory_csv
+from kinsmooth.show.report import trajectory_csv
+from kinsmooth.show.text import describe
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -73,7 +74,7 @@ def test_joint_limit_crossing_located_at_the_root_of_the_interpolated_motion(tab
     assert e.point == pytest.approx([e.t_star, np.sqrt(3) * e.t_star], abs=1e-7)
     d = e.to_dict()
     assert {"kind", "joint", "step", "t", "q", "t_star", "point"} <= set(d)
-    assert "t* = 3.1434" in result.message
+    assert "t* = 3.1434" in describe(result, robot)
 
 
 def planar2r():
@@ -94,7 +95,7 @@ def test_2r_stops_at_a_located_jacobian_singularity_and_not_on_a_path_avoiding_i
     assert np.linalg.svd(J, compute_uv=False)[-1] == pytest.approx(0.05, abs=1e-6)
     assert np.linalg.norm(e.point) < 2.0
     assert result.t[-2] <= e.t_star <= result.t[-1]
-    assert "singular" in result.message
+    assert "singular" in describe(result, robot)
     short = Path(ts, p0 + np.outer(0.3 * ts, direction), ("x", "y"))
     assert track(robot, short, start, step=0.001, singular_tol=0.05).reached
 
@@ -107,9 +108,7 @@ def test_monitors_off_still_locate_joint_limits(table1):
 
 
 def ur5():
-    urdf = importlib.metadata.distribution("example-robot-data").locate_file(
-        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
-    return Robot.from_urdf(str(urdf), frame="tool0")
+    return Robot.from_urdf(UR5, frame="tool0")
 
 
 UR5_START = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
