@@ -30,19 +30,28 @@ class RobotEntry:
         urdf: URDF path relative to example-robot-data's ``robots`` folder.
         frame: default end-effector frame.
         description: one line for listings.
+        max_joint_acc: default joint acceleration limits of the time law [rad/s^2] (one value for every
+            joint or one per joint), or ``None``.
     """
 
     name: str
     urdf: str
     frame: str
     description: str
+    max_joint_acc: float | tuple[float, ...] | None = None
 
 
 @cache
 def registry() -> dict[str, RobotEntry]:
     """The registry entries by name, in file order."""
     raw = json.loads(REGISTRY_FILE.read_text())
-    return {name: RobotEntry(name, e["urdf"], e["frame"], e["description"]) for name, e in raw.items()}
+    return {name: RobotEntry(name, e["urdf"], e["frame"], e["description"], _accelerations(e))
+            for name, e in raw.items()}
+
+
+def _accelerations(entry: dict) -> float | tuple[float, ...] | None:
+    value = entry.get("max_joint_acc")
+    return tuple(value) if isinstance(value, list) else value
 
 
 def share_dir() -> FilePath:
