@@ -58,6 +58,15 @@ class PlanResult:
         """Why each trial that stopped early stopped."""
         return [trial.event for trial in self.trials if trial.event is not None]
 
+    def timed(self, rate: float = 250.0, tool_speed: float | None = None,
+              max_joint_acc: float | Sequence[float] | None = None):
+        """The chosen run's time law, sampled at ``rate`` [Hz]: time-optimal within the joint velocity
+        (URDF) and acceleration limits [rad/s^2 or m/s^2; one value, one per joint, or ``None`` for the
+        registry's default], the tool at ``tool_speed`` [m/s] where they allow it; see
+        :func:`kinsmooth.timing.time_law` (a :class:`kinsmooth.timing.TimedTrajectory`)."""
+        from .timing import time_law
+        return time_law(self.trajectory, rate=rate, tool_speed=tool_speed, max_joint_acc=max_joint_acc)
+
 
 def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) -> Robot:
     """A :class:`Robot` from itself, a registry name (``"ur5"``) or a URDF file."""

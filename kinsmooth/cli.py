@@ -31,6 +31,7 @@ from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
 from .search_report import ProgressBar, comparison_table, trials_table
 from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
+from .timing import DEFAULT_RATE, TimedTrajectory
 from .tracker import DEFAULT_STEP, TrackResult, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
@@ -94,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
+    _add_timing_arguments(p.add_argument_group("time law (timed.csv; any of these flags asks for it)"))
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
     p.add_argument("--replay", action="store_true",
@@ -180,7 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 #: Options whose value is a list of numbers that may start with a minus sign.
-_NUMBER_LIST_OPTIONS = ("--start", "--neutral", "--also-try")
+_NUMBER_LIST_OPTIONS = ("--start", "--neutral", "--also-try", "--max-joint-acc")
 
 
 def _attach_negative_values(argv: list[str]) -> list[str]:
@@ -236,6 +238,7 @@ def _run(args: argparse.Namespace) -> int:
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
+    _check_timing(args, robot)
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
@@ -246,8 +249,10 @@ def _run(args: argparse.Namespace) -> int:
         print(trace_table(result, every=args.every))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
     print(("OK: " if result.reached else "NOT SMOOTH: ") + result.message)
+    timed = _time_run(args, result)
     if args.out:
-        _write_run(args, robot, path, result, result.to_dict())
+        _write_run(args, robot, path, result, result.to_dict(), timed)
+    _show_timing(args, timed)
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
@@ -258,12 +263,19 @@ def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult
             f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, h = {args.step * path.direction:g}")
 
 
-def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict) -> None:
-    """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``."""
+def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict,
+               timed: TimedTrajectory | None = None) -> None:
+    """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``,
+    and with a time law ``timed.csv`` (and the report's ``timing`` block)."""
     report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
               "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
               **summary}
-    written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
+    files = {"trajectory.csv": trajectory_csv(run)}
+    if _timing_asked(args):
+        report["timing"] = timed.to_dict() if timed is not None else None
+    if timed is not None:
+        files["timed.csv"] = timed.csv()
+    written = write_outputs(args.out, {**files, "report.json": to_json(report)})
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
 
@@ -310,13 +322,68 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
                                at=args.compare_at))
     if result.chosen is not None:
         print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
+    timed = _time_run(args, run if result.chosen is not None else None)
     if args.out:
         _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), "status": chosen.status,
                                             "message": chosen.message, "t_end": chosen.t_stop,
-                                            "fraction": chosen.fraction, **result.to_dict()})
+                                            "fraction": chosen.fraction, **result.to_dict()}, timed)
+    _show_timing(args, timed)
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
     _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
+
+
+def _add_timing_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--rate", type=float, metavar="HZ",
+                   help=f"time the planned run from rest to rest and write timed.csv sampled at HZ (default "
+                   f"{DEFAULT_RATE:g} with --tool-speed or --max-joint-acc)")
+    g.add_argument("--tool-speed", type=float, metavar="V", help="speed of the tool (frame origin) along the "
+                   "path [m/s], held where the joint limits allow it (default: time-optimal)")
+    g.add_argument("--max-joint-acc", metavar="A", help="joint acceleration limits, one value or one per "
+                   "joint, comma-separated [rad/s^2 or m/s^2] (default: the registry's, see README)")
+
+
+def _timing_asked(args: argparse.Namespace) -> bool:
+    return args.rate is not None or args.tool_speed is not None or args.max_joint_acc is not None
+
+
+def _check_timing(args: argparse.Namespace, robot: Robot) -> None:
+    """Refuse bad time-law options before any work: rate, speed, the limits of the arm."""
+    if not _timing_asked(args):
+        return
+    from .timing import acceleration_limits, check_rate, check_tool_speed, velocity_limits
+
+    check_rate(DEFAULT_RATE if args.rate is None else args.rate)
+    check_tool_speed(args.tool_speed)
+    velocity_limits(robot)
+    acceleration_limits(robot, None if args.max_joint_acc is None
+                        else _floats(args.max_joint_acc, "--max-joint-acc"))
+
+
+def _time_run(args: argparse.Namespace, run: TrackResult | None) -> TimedTrajectory | None:
+    """The time law of a run that reached the end, when asked for (printed unless ``--quiet``)."""
+    if not _timing_asked(args):
+        return None
+    if run is None or not run.reached:
+        print("no time law: the planned run does not reach the end of the path")
+        return None
+    from .timing import time_law
+
+    timed = time_law(run, rate=DEFAULT_RATE if args.rate is None else args.rate, tool_speed=args.tool_speed,
+                     max_joint_acc=None if args.max_joint_acc is None
+                     else _floats(args.max_joint_acc, "--max-joint-acc"))
+    if not args.quiet:
+        print(timed.describe())
+    return timed
+
+
+def _show_timing(args: argparse.Namespace, timed: TimedTrajectory | None) -> None:
+    """``timing.png`` (joint velocities and accelerations against time, with the limits) into ``--plots``."""
+    if args.plots and timed is not None:
+        from .plots import save, timing_figure
+        written = save(timing_figure(timed), os.path.join(args.plots, "timing.png"))
+        if not args.quiet:
+            print(f"wrote {written}")
 
 
 def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:

@@ -4,7 +4,8 @@
 - :func:`monitors_figure`: the barrier monitors (``sigma_min``, limit margin) against the path parameter,
   when the run carries them;
 - :func:`snapshots_figure`: for a planar arm, the arm drawn at several points of the path over the
-  workspace (path, barrier curves, events), in the manner of the paper's Figs. 4, 5 and 7.
+  workspace (path, barrier curves, events), in the manner of the paper's Figs. 4, 5 and 7;
+- :func:`timing_figure`: a time law's joint velocities and accelerations against time, with the limits.
 
 :func:`plot` writes them all into a folder. The x axis runs along the path from A to B, whichever way the
 path parameter goes.
@@ -25,6 +26,7 @@ from .errors import InputError, MissingDependency
 from .outputs import write_file
 from .path import Path
 from .robot import Robot
+from .timing import TimedTrajectory
 from .tracker import TrackResult
 
 #: Monitor arrays a run may carry (one value per row), with their axis labels.
@@ -194,6 +196,31 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 90), fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def timing_figure(timed: TimedTrajectory, title: str = ""):
+    """Joint velocities (top) and accelerations (bottom) of a time law against time, each joint's limits
+    as dashed lines of its colour, the intervals where the tool was slowed down shaded."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    rows = ((timed.qd, timed.velocity_limit, "joint velocity [rad/s or m/s]"),
+            (timed.qdd, timed.acceleration_limit, "joint acceleration [rad/s² or m/s²]"))
+    for ax, (values, limits, label) in zip(axes, rows, strict=True):
+        for j, name in enumerate(timed.joint_names):
+            color = plt.cm.tab10(j % 10)
+            ax.plot(timed.time, values[:, j], color=color, lw=1.2, label=name)
+            for sign in (-1, 1):
+                ax.axhline(sign * limits[j], color=color, lw=0.8, ls="--")
+        for r in timed.reductions:
+            ax.axvspan(*r.time, color="#999999", alpha=0.15, lw=0)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=4, loc="upper right")
+    axes[1].set_xlabel("time [s]")
+    law = f"tool at {timed.tool_speed:g} m/s (shaded: slower)" if timed.tool_speed else "time-optimal"
+    axes[0].set_title(title or f"time law, {law}: {timed.duration:.4g} s", fontsize=9)
     fig.tight_layout()
     return fig
 

@@ -121,7 +121,7 @@ class TimedTrajectory:
                   + [f"{n}_acc" for n in self.joint_names])
         out = io.StringIO()
         out.write(",".join(header) + "\n")
-        for row in np.column_stack([self.time, self.q, self.qd, self.qdd]):
+        for row in np.column_stack([self.time, self.q, self.qd, self.qdd]) + 0.0:  # no "-0"
             out.write(",".join(f"{v:.12g}" for v in row) + "\n")
         return out.getvalue()
 
@@ -268,8 +268,9 @@ def _path_velocity(spline, s: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
     import toppra.algorithm
     import toppra.constraint as tc
 
+    interpolation = tc.DiscretizationType.Interpolation  # the limits hold at both ends of each interval
     constraints = [tc.JointVelocityConstraint(vmax),
-                   tc.JointAccelerationConstraint(amax, discretization_scheme=tc.DiscretizationType.Interpolation)]
+                   tc.JointAccelerationConstraint(amax, discretization_scheme=interpolation)]
     if xmax is not None:
         constraints.append(_square_velocity_bound(tc.LinearConstraint, len(vmax), xmax))
     algorithm = toppra.algorithm.TOPPRA(constraints, spline, gridpoints=s, solver_wrapper="seidel")
