@@ -244,11 +244,12 @@ def time_law(run: TrackResult, rate: float = DEFAULT_RATE, tool_speed: float | N
     sd = _path_velocity(spline, s, vmax, amax, xmax)
     time, pos, q, qd, qdd, duration = _sample(spline, s, sd, rate)
     t = run.t[0] + np.sign(run.t[-1] - run.t[0]) * pos
-    configs = [robot.to_q(x) for x in q]
-    speed = np.array([np.linalg.norm(robot.placement_and_jacobian(c)[1][:3] @ v)
-                      for c, v in zip(configs, qd, strict=True)])
+    tips, speed = np.empty((len(q), 3)), np.empty(len(q))
+    for k, (x, v) in enumerate(zip(q, qd, strict=True)):
+        placement, J = robot.placement_and_jacobian(robot.to_q(x))  # views of the robot's data: copy
+        tips[k], speed[k] = placement.translation, np.linalg.norm(J[:3] @ v)
     timed = TimedTrajectory(list(robot.joint_names), rate, duration, time, t, q, qd, qdd, vmax, amax,
-                            tool_speed, speed, _position_residual(run, configs, t))
+                            tool_speed, speed, _position_residual(run, tips, t))
     if tool_speed is not None:
         timed.reductions = _reductions(timed, np.interp(pos, s, arc))
     return timed
@@ -321,12 +322,11 @@ def _sample(spline, s: np.ndarray, sd: np.ndarray, rate: float):
             duration)
 
 
-def _position_residual(run: TrackResult, configs: Sequence[np.ndarray], t: np.ndarray) -> np.ndarray:
-    """|frame origin - the path's position at t| [m] at each sample (the path's x, y, z columns)."""
+def _position_residual(run: TrackResult, tips: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """|frame origin ``tips`` - the path's position at ``t``| [m] per sample (the path's x, y, z columns)."""
     axes = [k for k, c in enumerate("xyz") if run.path.has(c)]
     wanted = run.path.value(t)[:, run.path.index(["xyz"[k] for k in axes])]
-    tips = np.array([run.robot.placement(c).translation[axes] for c in configs])
-    return np.linalg.norm(tips - wanted, axis=1)
+    return np.linalg.norm(tips[:, axes] - wanted, axis=1)
 
 
 def _reductions(timed: TimedTrajectory, arc: np.ndarray) -> list[SpeedReduction]:
