@@ -365,7 +365,8 @@ def _time_run(args: argparse.Namespace, run: TrackResult | None) -> TimedTraject
     if not _timing_asked(args):
         return None
     if run is None or not run.reached:
-        print("no time law: the planned run does not reach the end of the path")
+        if not args.quiet:
+            print("no time law: the planned run does not reach the end of the path")
         return None
     from .timing import time_law
 
