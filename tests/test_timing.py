@@ -235,3 +235,18 @@ def test_toppra_is_imported_only_for_a_time_law():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                             cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": ""})
     assert result.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("name", ["panda", "baxter_left"])
+def test_velocity_limits_survive_the_reduced_model(name):
+    """Arms with joints locked off the chain (fingers; the other arm and head): the limits of the chain's
+    joints equal the URDF's <limit velocity>, read from the XML."""
+    from xml.etree import ElementTree
+
+    from kinsmooth.registry import urdf_file
+    from kinsmooth.timing import velocity_limits
+
+    robot = load_robot(name)
+    xml = {j.get("name"): float(j.find("limit").get("velocity"))
+           for j in ElementTree.parse(urdf_file(name)).getroot().iter("joint") if j.find("limit") is not None}
+    np.testing.assert_array_equal(velocity_limits(robot), [xml[n] for n in robot.joint_names])
