@@ -92,11 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"joints this close to a limit count as held there [rad or m] (default "
                    f"{DEFAULT_LIMIT_TOL:g})")
     p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
-    p.add_argument("--out", help="folder for trajectory.csv and report.json")
+    p.add_argument("--out", help="folder for trajectory.csv and report.json (and timed.csv with a time law)")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
     _add_timing_arguments(p.add_argument_group("time law (timed.csv; any of these flags asks for it)"))
-    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
+    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png (and "
+                   "timing.png with a time law) into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
     p.add_argument("--replay", action="store_true",
                    help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")

@@ -234,8 +234,8 @@ def time_law(run: TrackResult, rate: float = DEFAULT_RATE, tool_speed: float | N
         raise OptionError("a time law needs a tracked run of at least one step")
     s = np.abs(run.t - run.t[0])
     spline = _spline(s, run.joints)
-    tips = np.array([robot.placement(q).translation for q in run.q])
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tips, axis=0), axis=1))])
+    row_tips = np.array([robot.placement(q).translation for q in run.q])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(row_tips, axis=0), axis=1))])
     xmax = None
     if tool_speed is not None:
         per_s = np.array([np.linalg.norm(robot.placement_and_jacobian(q)[1][:3] @ d)
