@@ -250,3 +250,21 @@ def test_velocity_limits_survive_the_reduced_model(name):
     xml = {j.get("name"): float(j.find("limit").get("velocity"))
            for j in ElementTree.parse(urdf_file(name)).getroot().iter("joint") if j.find("limit") is not None}
     np.testing.assert_array_equal(velocity_limits(robot), [xml[n] for n in robot.joint_names])
+
+
+def test_timing_figure_draws_the_limits(welding):
+    pytest.importorskip("matplotlib")
+    from kinsmooth.plots import pyplot, timing_figure
+
+    fig = timing_figure(welding)
+    try:
+        for ax, values, limits in ((fig.axes[0], welding.qd, welding.velocity_limit),
+                                   (fig.axes[1], welding.qdd, welding.acceleration_limit)):
+            dashed = sorted({float(line.get_ydata()[0]) for line in ax.lines if line.get_linestyle() == "--"})
+            assert dashed == sorted({*(-limits).tolist(), *limits.tolist()})
+            curves = [line for line in ax.lines if line.get_linestyle() == "-"]
+            assert len(curves) == len(welding.joint_names)
+            np.testing.assert_array_equal(curves[0].get_xdata(), welding.time)
+            np.testing.assert_array_equal(curves[0].get_ydata(), values[:, 0])
+    finally:
+        pyplot().close(fig)
