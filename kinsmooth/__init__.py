@@ -22,13 +22,13 @@ _EXPORTS = {
     **{name: "errors" for name in (
         "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
         "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-        "UnreachableStart", "ReplayError")},
+        "UnreachableStart", "ReplayError", "TimingError")},
 }
 
 __all__ = ["Robot", "Path", "track", "TrackResult", "TrackStatus", "plan", "PlanResult", "load_robot",
            "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
            "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-           "UnreachableStart", "ReplayError", "__version__"]
+           "UnreachableStart", "ReplayError", "TimingError", "__version__"]
 
 
 def __getattr__(name: str):
@@ -55,6 +55,7 @@ if TYPE_CHECKING:
         PathFileError,
         ReplayError,
         StartConfigurationError,
+        TimingError,
         UnreachableStart,
         URDFError,
     )

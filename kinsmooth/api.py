@@ -82,6 +82,14 @@ class PlanResult:
         """Serve a live MeshCat replay of the chosen run; see :func:`kinsmooth.show.replay.replay`."""
         from .show.replay import replay
         return replay(self.robot, self.trajectory, **{"path": self.path, **kw})
+    def timed(self, rate: float = 250.0, tool_speed: float | None = None,
+              max_joint_acc: float | Sequence[float] | None = None):
+        """The chosen run's time law, sampled at ``rate`` [Hz]: time-optimal within the joint velocity
+        (URDF) and acceleration limits [rad/s^2 or m/s^2; one value, one per joint, or ``None`` for the
+        registry's default], the tool at ``tool_speed`` [m/s] where they allow it; see
+        :func:`kinsmooth.timing.time_law` (a :class:`kinsmooth.timing.TimedTrajectory`)."""
+        from .timing import time_law
+        return time_law(self.trajectory, rate=rate, tool_speed=tool_speed, max_joint_acc=max_joint_acc)
 
 
 def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) -> Robot:

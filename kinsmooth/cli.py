@@ -27,6 +27,7 @@ from .defaults import (
     DEFAULT_CHECKPOINTS,
     DEFAULT_COST,
     DEFAULT_LIMIT_TOL,
+    DEFAULT_RATE,
     DEFAULT_REFINE_EVALUATIONS,
     DEFAULT_SINGULAR_TOL,
     DEFAULT_STEP,
@@ -41,6 +42,7 @@ if TYPE_CHECKING:
     from .path import Path
     from .robot import Robot
     from .tasks import Task
+    from .timing import TimedTrajectory
     from .tracker import TrackResult
 
 # The numerics (NumPy, SciPy, Pinocchio) and the outputs are imported by the commands that use them, so
@@ -105,10 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
                    f"{DEFAULT_LIMIT_TOL:g})")
     p.add_argument("--every", type=int_at_least(1), default=50,
                    help="show every N-th step in the trace table")
-    p.add_argument("--out", help="folder for trajectory.csv and report.json")
+    p.add_argument("--out", help="folder for trajectory.csv and report.json (and timed.csv with a time law)")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
-    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
+    _add_timing_arguments(p.add_argument_group("time law (timed.csv; any of these flags asks for it)"))
+    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png (and "
+                   "timing.png with a time law) into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
     p.add_argument("--replay", action="store_true",
                    help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")
@@ -198,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 #: Options whose value is a list of numbers that may start with a minus sign.
-_NUMBER_LIST_OPTIONS = ("--start", "--neutral", "--also-try")
+_NUMBER_LIST_OPTIONS = ("--start", "--neutral", "--also-try", "--max-joint-acc")
 
 
 def _attach_negative_values(argv: list[str]) -> list[str]:
@@ -259,6 +263,7 @@ def _run(args: argparse.Namespace) -> int:
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
+    _check_timing(args, robot)
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
@@ -269,8 +274,10 @@ def _run(args: argparse.Namespace) -> int:
         print(trace_table(result, every=args.every))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
     print(("OK: " if result.reached else "NOT SMOOTH: ") + describe(result, robot))
+    timed = _time_run(args, result)
     if args.out:
-        _write_run(args, result, run_report(robot, path, result, _settings(args)))
+        _write_run(args, result, run_report(robot, path, result, _settings(args)), timed)
+    _show_timing(args, timed)
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
@@ -286,12 +293,19 @@ def _settings(args: argparse.Namespace) -> dict:
     return {"step": args.step, "z_correction": not args.no_z_correction}
 
 
-def _write_run(args: argparse.Namespace, run: TrackResult, report: dict) -> None:
-    """Write ``trajectory.csv`` (the run) and ``report.json`` to ``--out``."""
+def _write_run(args: argparse.Namespace, run: TrackResult, report: dict,
+               timed: TimedTrajectory | None = None) -> None:
+    """Write ``trajectory.csv`` (the run) and ``report.json`` to ``--out``, and with a time law
+    ``timed.csv`` (and the report's ``timing`` block)."""
     from .show.outputs import write_outputs
     from .show.report import to_json, trajectory_csv
 
-    written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
+    files = {"trajectory.csv": trajectory_csv(run)}
+    if _timing_asked(args):
+        report["timing"] = timed.to_dict() if timed is not None else None
+    if timed is not None:
+        files["timed.csv"] = timed.csv()
+    written = write_outputs(args.out, {**files, "report.json": to_json(report)})
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
 
@@ -349,11 +363,68 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     if result.chosen is not None:
         print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) "
               f"{describe(run, robot)}")
+    timed = _time_run(args, run if result.chosen is not None else None)
     if args.out:
-        _write_run(args, run, search_report(robot, path, result, _settings(args), args.seed))
+        _write_run(args, run, search_report(robot, path, result, _settings(args), args.seed), timed)
+    _show_timing(args, timed)
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
     _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
+
+
+def _add_timing_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--rate", type=positive_float, metavar="HZ",
+                   help=f"time the planned run from rest to rest and write timed.csv sampled at HZ (default "
+                   f"{DEFAULT_RATE:g} with --tool-speed or --max-joint-acc)")
+    g.add_argument("--tool-speed", type=positive_float, metavar="V",
+                   help="speed of the tool (frame origin) along the path [m/s], held where the joint limits "
+                   "allow it (default: time-optimal)")
+    g.add_argument("--max-joint-acc", metavar="A", help="joint acceleration limits, one value or one per "
+                   "joint, comma-separated [rad/s^2 or m/s^2] (default: the registry's, see README)")
+
+
+def _timing_asked(args: argparse.Namespace) -> bool:
+    return args.rate is not None or args.tool_speed is not None or args.max_joint_acc is not None
+
+
+def _check_timing(args: argparse.Namespace, robot: Robot) -> None:
+    """Refuse bad time-law options before any work: rate, speed, the limits of the arm."""
+    if not _timing_asked(args):
+        return
+    from .timing import acceleration_limits, check_rate, check_tool_speed, velocity_limits
+
+    check_rate(DEFAULT_RATE if args.rate is None else args.rate)
+    check_tool_speed(args.tool_speed)
+    velocity_limits(robot)
+    acceleration_limits(robot, None if args.max_joint_acc is None
+                        else _floats(args.max_joint_acc, "--max-joint-acc"))
+
+
+def _time_run(args: argparse.Namespace, run: TrackResult | None) -> TimedTrajectory | None:
+    """The time law of a run that reached the end, when asked for (printed unless ``--quiet``)."""
+    if not _timing_asked(args):
+        return None
+    if run is None or not run.reached:
+        if not args.quiet:
+            print("no time law: the planned run does not reach the end of the path")
+        return None
+    from .timing import time_law
+
+    timed = time_law(run, rate=DEFAULT_RATE if args.rate is None else args.rate, tool_speed=args.tool_speed,
+                     max_joint_acc=None if args.max_joint_acc is None
+                     else _floats(args.max_joint_acc, "--max-joint-acc"))
+    if not args.quiet:
+        print(timed.describe())
+    return timed
+
+
+def _show_timing(args: argparse.Namespace, timed: TimedTrajectory | None) -> None:
+    """``timing.png`` (joint velocities and accelerations against time, with the limits) into ``--plots``."""
+    if args.plots and timed is not None:
+        from .show.plots import save, timing_figure
+        written = save(timing_figure(timed), os.path.join(args.plots, "timing.png"))
+        if not args.quiet:
+            print(f"wrote {written}")
 
 
 def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:

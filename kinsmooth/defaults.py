@@ -24,3 +24,6 @@ DEFAULT_CHECKPOINTS = 5
 DEFAULT_CANDIDATES = 64
 #: Default budget of tracked runs for the refinement.
 DEFAULT_REFINE_EVALUATIONS = 60
+
+#: Default sampling rate of a time law [Hz].
+DEFAULT_RATE = 250.0

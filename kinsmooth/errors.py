@@ -90,3 +90,7 @@ class UnreachableStart(InputError):
 
 class ReplayError(InputError):
     """The run cannot be replayed (e.g. the robot has no URDF file to read its meshes from)."""
+
+
+class TimingError(KinsmoothError):
+    """toppra found no time law for a planned run (an internal failure, not bad input)."""

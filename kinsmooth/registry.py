@@ -33,6 +33,8 @@ class RobotEntry:
         frame: default end-effector frame.
         dof: joints moving that frame (the arm's ``nv``; listed without loading the model).
         description: one line for listings.
+        max_joint_acc: default joint acceleration limits of the time law [rad/s^2] (one value for every
+            joint or one per joint), or ``None``.
     """
 
     name: str
@@ -40,14 +42,20 @@ class RobotEntry:
     frame: str
     dof: int
     description: str
+    max_joint_acc: float | tuple[float, ...] | None = None
 
 
 @cache
 def registry() -> dict[str, RobotEntry]:
     """The registry entries by name, in file order."""
     raw = json.loads(REGISTRY_FILE.read_text())
-    return {name: RobotEntry(name, e["urdf"], e["frame"], e["dof"], e["description"])
+    return {name: RobotEntry(name, e["urdf"], e["frame"], e["dof"], e["description"], _accelerations(e))
             for name, e in raw.items()}
+
+
+def _accelerations(entry: dict) -> float | tuple[float, ...] | None:
+    value = entry.get("max_joint_acc")
+    return tuple(value) if isinstance(value, list) else value
 
 
 def share_dir() -> FilePath:
