@@ -14,11 +14,12 @@ import numpy as np
 
 from .errors import OptionError
 from .path import Path
+from .reachability import require_reachable
 from .registry import load_robot
 from .robot import Robot
 from .search import SearchResult, search
 from .tasks import Task, make_task
-from .tracker import DEFAULT_STEP, Event, TrackResult, track
+from .tracker import Event, TrackResult, track
 
 
 @dataclass
@@ -71,7 +72,8 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
-         step: float = DEFAULT_STEP, z_correction: bool = True, **search_options) -> PlanResult:
+         step: float | None = None, z_correction: bool = True, interp: str = "spline",
+         **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -82,16 +84,21 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         start: joint coordinates at the first path point [rad or m]; ``None`` to search for one.
         frame: end-effector frame (default: the registry's or the chain's tip).
         tool_axis: end-effector axis held by the ``axis`` task.
-        step: |h| in path-parameter units.
+        step: |h| in path-parameter units; ``None``: :meth:`Path.default_step` (0.5 mm and 0.2 degrees of
+            end-effector motion per step; the paper's tables use 0.0005).
         z_correction: re-solve ``z`` from paper Eq. 7 after each step.
+        interp: interpolation of the waypoints, ``spline`` or ``linear`` (:meth:`Path.with_interpolation`).
         **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
             with a ``start``.
 
     Raises:
         InputError: bad robot, path, task, start or search option.
+        UnreachableWaypoint: (a search only) a waypoint has no IK solution inside the joint limits.
     """
     robot = resolve_robot(robot, frame)
     path = path if isinstance(path, Path) else Path.from_csv(path)
+    if interp != "spline":
+        path = path.with_interpolation(interp)
     if not isinstance(task, Task):
         task = make_task(robot, path, task, tool_axis=tool_axis)
     if start is not None:
@@ -99,6 +106,7 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
             raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
         run = track(robot, path, start, task=task, step=step, z_correction=z_correction)
         return PlanResult(run.joints[0], run, [run])
+    require_reachable(robot, path, task, seed=search_options.get("seed", 0))
     found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
     pick = found.chosen or found.furthest
     return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)

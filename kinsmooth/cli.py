@@ -15,6 +15,7 @@ import os
 import re
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -24,14 +25,16 @@ from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
 from .outputs import write_outputs
-from .path import Path
+from .path import DEFAULT_MAX_DISPLACEMENT, DEFAULT_MAX_ROTATION, INTERPOLATIONS, Path
+from .polyline import DEFAULT_BLEND
+from .reachability import check_reachability
 from .registry import load_robot, registry
-from .report import barriers_csv, to_json, trace_table, trajectory_csv
+from .report import barriers_csv, run_summary, to_json, trace_table, trajectory_csv
 from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
 from .search_report import ProgressBar, comparison_table, trials_table
 from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
-from .tracker import DEFAULT_STEP, TrackResult, track
+from .tracker import TrackResult, track
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
 
@@ -75,13 +78,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
                    "roll,pitch,yaw | ax,ay,az]; t strictly monotonic")
-    p.add_argument("--task", help=f"task kind: {', '.join(TASK_KINDS)} (default: from the path's columns)")
+    p.add_argument("--task", choices=TASK_KINDS, help="task kind (default: from the path's columns)")
     p.add_argument("--tool-axis", default="z", help=f"axis of the end-effector frame held by the axis task: "
                    f"{', '.join(TOOL_AXES)} (default z)")
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
                    "search for the best start")
-    p.add_argument("--step", type=float, default=DEFAULT_STEP,
-                   help=f"step |h| in path-parameter units (default {DEFAULT_STEP})")
+    p.add_argument("--step", type=float, help="step |h| in path-parameter units (default: from the path's "
+                   f"speed, at most {DEFAULT_MAX_DISPLACEMENT * 1e3:g} mm and "
+                   f"{np.degrees(DEFAULT_MAX_ROTATION):g} deg of end-effector motion per step; the paper's "
+                   "tables use --step 0.0005)")
+    p.add_argument("--interp", choices=INTERPOLATIONS, default="spline",
+                   help="interpolation of the waypoints: spline (C2 cubic) or linear (straight segments with "
+                   f"parabolic C1 corner blends over {DEFAULT_BLEND:g} of the shorter segment each side; the "
+                   "orientation keeps its rotation spline) (default spline)")
     p.add_argument("--no-z-correction", action="store_true",
                    help="keep z = Z2 after each step instead of re-solving it from Eq. 7")
     p.add_argument("--singular-tol", type=float, default=DEFAULT_SINGULAR_TOL,
@@ -93,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
+    p.add_argument("--trace", action="store_true", help="also print the full trace table of the run (the "
+                   "paper's Tables 1-2) and, in a search, the trials and the Table-6 comparison")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
@@ -109,8 +120,8 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
     arm.add_argument("--urdf", help="URDF file of the arm")
     arm.add_argument("--robot", help="an example-robot-data arm by name (list them: kinsmooth robots)")
     p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
-    p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
-                   "(default: neutral)")
+    p.add_argument("--lock", help="fix joints at values, e.g. right_s0=0.5,head_pan=0 [rad or m]: joints off "
+                   "the chain (default: neutral), or on it (then fixed, like a URDF edit)")
 
 
 def _rounded(values: np.ndarray, digits: int) -> list[float]:
@@ -138,8 +149,8 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--candidates", type=int, default=DEFAULT_CANDIDATES,
                    help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
     g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
-    g.add_argument("--cost", default=DEFAULT_COST,
-                   help=f"cost of a run: {', '.join(COSTS)} (default {DEFAULT_COST})")
+    g.add_argument("--cost", default=DEFAULT_COST, choices=COSTS,
+                   help=f"cost of a run (default {DEFAULT_COST})")
     g.add_argument("--checkpoints", type=int, default=DEFAULT_CHECKPOINTS,
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
@@ -235,7 +246,11 @@ def _run(args: argparse.Namespace) -> int:
         pyplot()  # a missing matplotlib is reported before the run, not after
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
+    if args.interp != "spline":
+        path = path.with_interpolation(args.interp)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
+    args.step_given = args.step is not None
+    args.step = args.step if args.step_given else path.default_step()
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
@@ -243,7 +258,7 @@ def _run(args: argparse.Namespace) -> int:
                    **_tolerances(args))
     if not args.quiet:
         print(_header(args, robot, path, result))
-        print(trace_table(result, every=args.every))
+        print(trace_table(result, every=args.every) if args.trace else run_summary(result))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
     print(("OK: " if result.reached else "NOT SMOOTH: ") + result.message)
     if args.out:
@@ -253,9 +268,19 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult) -> str:
-    """The first line of a run's printout: arm, path, task and step."""
+    """The first lines of a run's printout: arm, path, task, step (and how it was chosen), interpolation."""
+    steps = int(np.ceil(abs(path.t_end - path.t_start) / args.step - 1e-9))
+    how = "--step"
+    if not args.step_given:
+        linear, angular = path.speeds()
+        how = (f"default: at most {DEFAULT_MAX_DISPLACEMENT * 1e3:g} mm and "
+               f"{np.degrees(DEFAULT_MAX_ROTATION):g} deg per step at the path's top speeds {linear:.4g} m "
+               f"and {angular:.4g} rad per unit of t")
     return (f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
-            f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, h = {args.step * path.direction:g}")
+            f"(t = {path.t_start:g} to {path.t_end:g}, {len(path.t)} waypoints), task {run.task}\n"
+            f"step h = {args.step * path.direction:.6g} ({how}), {steps} steps per run\n"
+            f"interpolation {path.interp}: largest deviation from the waypoint polyline "
+            f"{path.polyline_deviation() * 1e3:.3f} mm")
 
 
 def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict) -> None:
@@ -269,10 +294,14 @@ def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackRes
 
 
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
-    """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
+    """Search for the start (no ``--start``): reachability, trials, chosen run (and with ``--trace`` the
+    trials table, the trace and the Table-6 comparison)."""
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]
+    waypoint = check_reachability(robot, path, task, seed=args.seed)
+    if waypoint is not None:
+        return _unreachable(args, robot, path, waypoint)
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
@@ -281,18 +310,52 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
-        print(_header(args, robot, path, run))
-        print(f"search: {len(result.trials)} candidate starts at the first point "
-              f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}")
-        print(trials_table(result))
-        print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path")
+        _print_search(args, robot, path, result)
     if result.chosen is None:
-        if not args.quiet:
-            print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
-            print(trace_table(run, every=args.every))
         print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
               f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}")
-    elif not args.quiet:
+    else:
+        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
+    if args.out:
+        _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), "status": chosen.status,
+                                            "message": chosen.message, "t_end": chosen.t_stop,
+                                            "fraction": chosen.fraction, **result.to_dict()})
+    failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
+    _show(args, robot, path, run, failed, [i.point for i in result.intersections])
+    return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
+
+
+def _unreachable(args: argparse.Namespace, robot: Robot, path: Path, waypoint) -> int:
+    """The verdict for a path with a waypoint out of reach (exit 1), and ``report.json`` with ``--out``."""
+    print(f"NOT SMOOTH: {waypoint.message}; closest configuration {_rounded(waypoint.closest, 4)}")
+    if args.out:
+        report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
+                  "step": args.step, "joint_names": robot.joint_names, "status": "unreachable",
+                  "message": waypoint.message, "waypoint": waypoint.to_dict()}
+        written = write_outputs(args.out, {"report.json": to_json(report)})
+        if not args.quiet:
+            print("wrote " + ", ".join(str(w) for w in written))
+    return EXIT_NOT_SMOOTH
+
+
+def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) -> None:
+    """The search's printout before its verdict: compact, or with ``--trace`` every table."""
+    chosen = result.chosen or result.furthest
+    run = chosen.run
+    print(_header(args, robot, path, run))
+    print(f"search: {len(result.trials)} candidate starts at the first point "
+          f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {result.cost.describe()}")
+    if result.sampling is not None:
+        print(result.sampling.describe())
+    if args.trace:
+        print(trials_table(result))
+    outcomes = Counter(tr.status for tr in result.trials if not tr.reached)
+    others = ", ".join(f"{n} {k}" for k, n in outcomes.most_common())
+    print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path"
+          + (f" (others: {others})" if others else ""))
+    if result.chosen is None:
+        print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
+    else:
         ref = result.refinement
         if ref is not None and ref.dim == 0:
             print("no refinement: the task is not redundant, so the IK branches are isolated points and the "
@@ -303,20 +366,12 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
         print(f"chosen start: {_rounded(result.chosen.q0, 6)} ({result.chosen.origin}), "
               f"cost {result.chosen.cost:.6f}")
-        print(trace_table(run, every=args.every))
-        print(f"max constraint residual after a step: {run.max_residual:.3g}")
+    print(trace_table(run, every=args.every) if args.trace else run_summary(run))
+    print(f"max constraint residual after a step: {run.max_residual:.3g}")
+    if args.trace and result.chosen is not None:
         print("comparison (paper Table 6):")
-        print(comparison_table(result, getattr(cost, "neutral", robot.neutral_coordinates()),
+        print(comparison_table(result, getattr(result.cost, "neutral", robot.neutral_coordinates()),
                                at=args.compare_at))
-    if result.chosen is not None:
-        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
-    if args.out:
-        _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), "status": chosen.status,
-                                            "message": chosen.message, "t_end": chosen.t_stop,
-                                            "fraction": chosen.fraction, **result.to_dict()})
-    failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
-    _show(args, robot, path, run, failed, [i.point for i in result.intersections])
-    return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
 
 
 def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:

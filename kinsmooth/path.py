@@ -18,6 +18,7 @@ the axis by a cubic spline of the unit vectors, renormalised.
 
 from __future__ import annotations
 
+import copy
 import csv
 from collections.abc import Sequence
 from pathlib import Path as FilePath
@@ -26,13 +27,23 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from .errors import PathFileError
+from .errors import OptionError, PathFileError
+from .polyline import DEFAULT_BLEND, BlendedPolyline, polyline_deviation
 
 QUATERNION = ("qx", "qy", "qz", "qw")
 EULER = ("roll", "pitch", "yaw")
 AXIS = ("ax", "ay", "az")
 #: The column groups a path file may have (besides t); a group is given whole or not at all.
 COLUMN_GROUPS = (("x", "y"), ("z",), QUATERNION, EULER, AXIS)
+POSITION = ("x", "y", "z")
+#: Interpolations of the positions (:meth:`Path.with_interpolation`).
+INTERPOLATIONS = ("spline", "linear")
+#: Default bound of the end-effector displacement per tracker step [m] (:meth:`Path.default_step`).
+DEFAULT_MAX_DISPLACEMENT = 5e-4
+#: Default bound of the end-effector rotation per tracker step [rad] (0.2 degrees).
+DEFAULT_MAX_ROTATION = float(np.radians(0.2))
+#: Samples per segment for the path's largest speeds.
+SPEED_SAMPLES = 16
 #: Rows whose orientation columns have a smaller norm than this are rejected.
 MIN_NORM = 1e-9
 
@@ -211,6 +222,67 @@ class Path:
     def fraction(self, t: float) -> float:
         """Fraction of the path parameter range covered from the start to ``t`` (0 to 1)."""
         return float((t - self.t_start) / (self.t_end - self.t_start))
+
+    # -- interpolation and step size -------------------------------------------------------------
+    #: ``spline`` (C2 not-a-knot cubic, the default) or ``linear`` (see :meth:`with_interpolation`).
+    interp = "spline"
+
+    def with_interpolation(self, interp: str, blend: float = DEFAULT_BLEND) -> Path:
+        """This path with the positions (and tool axis) interpolated by ``interp``.
+
+        ``spline``: the C2 not-a-knot cubic spline through the waypoints. ``linear``: straight segments
+        with parabolic C1 corner blends over ``blend`` of the shorter adjacent segment on each side of a
+        waypoint (:class:`kinsmooth.polyline.BlendedPolyline`). The orientation keeps its C2 rotation
+        spline in both cases.
+
+        Raises:
+            OptionError: an unknown ``interp`` or a ``blend`` outside (0, 0.5].
+        """
+        if interp not in INTERPOLATIONS:
+            raise OptionError(f"--interp must be one of {', '.join(INTERPOLATIONS)}, got '{interp}'")
+        if not 0 < blend <= 0.5:
+            raise OptionError(f"blend must be in (0, 0.5] (fraction of the shorter segment), got {blend:g}")
+        path = copy.copy(self)
+        path.interp = interp
+        order = np.argsort(self.t)
+        if interp == "linear":
+            path._spline = BlendedPolyline(self.t[order], self.values[order], blend)
+        else:
+            path._spline = CubicSpline(self.t[order], self.values[order], axis=0)
+        path._dspline = path._spline.derivative()
+        return path
+
+    def polyline_deviation(self) -> float:
+        """Largest distance of the interpolated position from the waypoint polyline [m] (0 for ``t,x``)."""
+        cols = self.index([c for c in POSITION if c in self.columns])
+        return polyline_deviation(self.t, self.values[:, cols], lambda t: self.value(t)[..., cols])
+
+    def speeds(self, samples: int = SPEED_SAMPLES) -> tuple[float, float]:
+        """Largest end-effector speed ``|p'(t)|`` [m per unit of t] and angular speed (of the rotation or
+        the tool axis) [rad per unit of t] over the path, sampled ``samples`` times per segment."""
+        u = np.linspace(0.0, 1.0, samples + 1)
+        ts = (self.t[:-1, None] + u * np.diff(self.t)[:, None]).ravel()
+        cols = self.index([c for c in POSITION if c in self.columns])
+        linear = float(np.linalg.norm(self.derivative(ts)[:, cols], axis=1).max()) if cols else 0.0
+        if self.has_rotation:
+            angular = float(np.linalg.norm(self.angular_velocity(ts), axis=1).max())
+        elif self.has(*AXIS):
+            angular = float(np.linalg.norm(self.axis(ts)[1], axis=1).max())
+        else:
+            angular = 0.0
+        return linear, angular
+
+    def default_step(self, max_displacement: float = DEFAULT_MAX_DISPLACEMENT,
+                     max_rotation: float = DEFAULT_MAX_ROTATION) -> float:
+        """The step |h| in t that moves the end-effector at most ``max_displacement`` [m] and turns it
+        at most ``max_rotation`` [rad] per step, from the path's largest speeds (:meth:`speeds`); the
+        whole range of t for a path that does not move; shortened to divide the range into equal steps."""
+        linear, angular = self.speeds()
+        rates = [r for r in (linear / max_displacement, angular / max_rotation) if r > 0]
+        span = abs(self.t_end - self.t_start)
+        if not rates:
+            return span
+        return span / np.ceil(span * max(rates) * (1 - 1e-6))
 
     def __repr__(self) -> str:
         return (f"Path({self.source!r}, t={self.t_start:g}..{self.t_end:g}, "

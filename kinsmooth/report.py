@@ -40,6 +40,24 @@ def trace_table(result: TrackResult, every: int = 50) -> str:
     return "\n".join(lines)
 
 
+def run_summary(result: TrackResult) -> str:
+    """A few lines on a run (the default printout; :func:`trace_table` is the full one): start and end
+    configurations as ``trajectory.csv`` holds them, how far it got, and its smallest margins."""
+    def joints(q) -> str:
+        return "[" + ", ".join(f"{v:.4f}" for v in q) + "]"
+
+    lines = [f"start q = {joints(result.joints[0])}",
+             f"end   q = {joints(result.joints[-1])} at t = {result.t_stop:.4f} ({result.steps} steps, "
+             f"{100 * result.fraction:.1f} % of the path)"]
+    if result.limit_distance is not None and result.steps:
+        k, j = np.unravel_index(int(np.argmin(result.limit_distance)), result.limit_distance.shape)
+        s = int(np.argmin(result.sigma_min))
+        lines.append(f"margins: closest to a joint limit {result.limit_distance[k, j]:.4g} "
+                     f"({result.joint_names[j]}, t = {result.t[k]:.4f}); smallest singular value of the task "
+                     f"Jacobian {result.sigma_min[s]:.4g} (t = {result.t[s]:.4f})")
+    return "\n".join(lines)
+
+
 def trajectory_csv(result: TrackResult) -> str:
     """``trajectory.csv``: step, t, one column per joint, z1..zm, the achieved task coordinates, residual,
     and with monitors the barrier monitors ``sigma_min``, ``limit_margin`` [rad or m] and

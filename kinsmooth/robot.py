@@ -64,8 +64,8 @@ class Robot:
         name: a label for reports.
         source: the file the model came from, if any.
         package_dirs: folders where ``package://`` mesh paths resolve (used for visual geometry).
-        locked: values [rad or m] of joints off the chain to the frame (they are locked; the others at
-            their neutral value).
+        locked: values [rad or m] of joints to fix: off the chain to the frame (the others off the chain
+            at their neutral value), or on it (fixed there, like a URDF edit).
 
     Raises:
         URDFError: the model has a joint type kinsmooth cannot track.
@@ -282,31 +282,37 @@ def _default_frame(model: pin.Model) -> str:
 
 
 def chain_lock(model: pin.Model, frame_id: int, values: Mapping[str, float]) -> tuple[list[int], np.ndarray]:
-    """The joints that do not move ``frame_id``, and the configuration locking them at
-    ``values[name]`` [rad or m] (neutral for the others).
+    """The joints to lock: those that do not move ``frame_id`` and those named in ``values``, and the
+    configuration locking them at ``values[name]`` [rad or m] (neutral for the others).
+
+    A joint of the chain named in ``values`` is fixed at that value, as if the URDF made it a fixed joint.
 
     Raises:
-        OptionError: a name in ``values`` is not a joint, or is a joint of the chain.
+        OptionError: a name in ``values`` is not a joint, or its value is outside the joint's limits.
     """
     support = set(model.supports[model.frames[frame_id].parentJoint])
-    locked = [j for j in range(1, model.njoints) if j not in support]
-    chain = [model.names[j] for j in support if j > 0]
+    locked = [j for j in range(1, model.njoints) if j not in support or model.names[j] in values]
     reference = pin.neutral(model)
     for name, value in values.items():
         if not model.existJointName(name):
             raise OptionError(f"cannot lock joint '{name}': no such joint; the model has "
                               f"{', '.join(model.names[1:])}")
-        if name in chain:
-            raise OptionError(f"cannot lock joint '{name}': it moves frame '{model.frames[frame_id].name}' "
-                              f"(chain: {', '.join(chain)})")
         joint = model.joints[model.getJointId(name)]
-        coords = [np.cos(value), np.sin(value)] if joint.nq == 2 else [value]
+        if joint.nq == 2:
+            coords = [np.cos(value), np.sin(value)]
+        else:
+            lo, up = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if not lo <= value <= up:
+                raise OptionError(f"cannot lock joint '{name}' at {value:g}: outside its limits "
+                                  f"[{lo:g}, {up:g}]")
+            coords = [value]
         reference[joint.idx_q:joint.idx_q + joint.nq] = coords
     return locked, reference
 
 
 def _reduce_to_chain(model: pin.Model, frame_id: int, values: Mapping[str, float]) -> pin.Model:
-    """The model with every joint that does not move ``frame_id`` locked (see :func:`chain_lock`)."""
+    """The model with every joint that does not move ``frame_id``, and every joint in ``values``, locked
+    (see :func:`chain_lock`)."""
     locked, reference = chain_lock(model, frame_id, values)
     if not locked:
         return model

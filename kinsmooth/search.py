@@ -173,6 +173,7 @@ class SearchResult:
         refinement: what the refinement did (``None`` if it did not run).
         t0: path parameter of the first point; ``point``: the first point (task coordinates).
         intersections: the path-barrier intersections Eq. 15 was applied at.
+        sampling: the sampled starts, with how many were asked and found (:class:`SampledStarts`).
     """
 
     trials: list[Trial]
@@ -183,6 +184,7 @@ class SearchResult:
     t0: float
     point: np.ndarray
     intersections: Sequence[Intersection] = ()
+    sampling: SampledStarts | None = None
 
     @property
     def feasible(self) -> list[Trial]:
@@ -204,7 +206,10 @@ class SearchResult:
                 "refinement": self.refinement.to_dict() if self.refinement else None,
                 "cost_function": self.cost.name, "cost_description": self.cost.describe(),
                 "neutral": getattr(self.cost, "neutral", np.array([])).tolist(),
-                "reached": len(self.feasible), "candidates": len(self.trials)}
+                "reached": len(self.feasible), "candidates": len(self.trials),
+                "sampling": ({"asked": self.sampling.asked, "found": len(self.sampling),
+                              "seeds": self.sampling.seeds, "converged": self.sampling.converged,
+                              "message": self.sampling.describe()} if self.sampling is not None else None)}
 
 
 # -- inverse kinematics ------------------------------------------------------------------------------
@@ -261,15 +266,39 @@ def _farthest_points(points: np.ndarray, chosen: list[int], count: int, wrapped:
     return chosen
 
 
+class SampledStarts(list):
+    """The starts :func:`sample_starts` found (a list of joint coordinates), and how many it could find.
+
+    Attributes:
+        asked: the number of starts asked for.
+        seeds: IK seeds tried; ``converged``: how many converged to a solution inside the limits.
+    """
+
+    def __init__(self, starts: Sequence[np.ndarray], asked: int, seeds: int, converged: int):
+        super().__init__(starts)
+        self.asked, self.seeds, self.converged = asked, seeds, converged
+
+    def describe(self) -> str:
+        """How many distinct starts were found, and why fewer than asked, in words."""
+        found = f"found {len(self)} distinct IK solution{'s' if len(self) != 1 else ''} of {self.asked} asked"
+        if len(self) >= self.asked:
+            return found
+        return (f"{found}: {self.converged} of {self.seeds} IK seeds converged inside the joint limits and "
+                f"the others converged to the same postures (joint distance <= {DEDUP_TOL:g}, continuous "
+                "joints modulo 2 pi)")
+
+
 def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
-                  count: int = DEFAULT_CANDIDATES, seed: int = 0) -> list[np.ndarray]:
+                  count: int = DEFAULT_CANDIDATES, seed: int = 0) -> SampledStarts:
     """Distinct IK solutions inside the joint limits at the path's first point, spread out.
 
     ``SEEDS_PER_CANDIDATE * count`` seeds drawn uniformly inside the limits (continuous joints in
-    [-pi, pi]) are solved with :func:`inverse_kinematics`; converged solutions are deduplicated and
-    thinned to ``count`` by farthest-point selection, starting from the solution nearest the mid-range:
-    first over postures (angles modulo 2 pi, so each IK branch is represented once), then over the joint
-    values themselves (a 2 pi-shifted copy of a posture reaches other joint limits).
+    [-pi, pi]) are solved with :func:`inverse_kinematics`; converged solutions have their continuous
+    joints wrapped to (-pi, pi] (as the output files hold them; a 2 pi copy of a continuous joint is the
+    same configuration, never a new start), are deduplicated and thinned to ``count`` by farthest-point
+    selection, starting from the solution nearest the mid-range: first over postures (angles modulo
+    2 pi, so each IK branch is represented once), then over the joint values themselves (a 2 pi-shifted
+    copy of a bounded joint reaches other joint limits).
 
     Raises:
         OptionError: ``count`` < 1.
@@ -284,10 +313,11 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     continuous = np.array([j.continuous for j in robot.joints])
     lo, hi = robot.sampling_box()
     solutions, closest = [], (np.inf, None)
-    for s in rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv)):
+    seeds = rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv))
+    for s in seeds:
         x, residual = inverse_kinematics(robot, task, t0, s)
         if residual <= IK_ACCEPT:
-            solutions.append(x)
+            solutions.append(robot.coordinates(robot.to_q(x)))
         elif residual < closest[0]:
             closest = (residual, x)
     if not solutions:
@@ -297,7 +327,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     chosen = [int(np.argmin(_distances(points, robot.neutral_coordinates(), continuous)))]
     chosen = _farthest_points(points, chosen, count, angular)
     chosen = _farthest_points(points, chosen, count, continuous)
-    return [points[k] for k in chosen]
+    return SampledStarts([points[k] for k in chosen], count, len(seeds), len(solutions))
 
 
 def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> UnreachableStart:
@@ -500,4 +530,4 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
             refined.index = len(trials)
             chosen = refined
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
-                        intersections)
+                        intersections, sampled)

@@ -250,7 +250,7 @@ def check_start(robot: Robot, task: Task, t0: float, start: Sequence[float],
 
 
 def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | None = None,
-          step: float = DEFAULT_STEP, z_correction: bool = True, newton_tol: float = NEWTON_TOL,
+          step: float | None = None, z_correction: bool = True, newton_tol: float = NEWTON_TOL,
           start_tolerance: float = START_TOLERANCE,
           progress: Callable[[float], None] | None = None, monitors: bool = True,
           singular_tol: float = DEFAULT_SINGULAR_TOL, limit_tol: float = DEFAULT_LIMIT_TOL) -> TrackResult:
@@ -262,7 +262,8 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         start: joint coordinates at the first path point [rad or m].
         task: a :class:`Task`, a task kind (``xy``, ``xyz``, ``pose``, ``axis``), or ``None`` for the
             path's default.
-        step: |h| in path-parameter units; the sign follows the path direction.
+        step: |h| in path-parameter units; the sign follows the path direction (``None``:
+            :meth:`Path.default_step`, 0.5 mm and 0.2 degrees per step).
         z_correction: re-solve ``z`` from paper Eq. 7 after each step.
         newton_tol: Newton tolerance of the DAE solver.
         start_tolerance: largest accepted ``||g(q0, t0)||`` of the start.
@@ -278,6 +279,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         StartConfigurationError: wrong length, not finite, outside the limits, or not on the path.
         OptionError: a step that is not a positive number.
     """
+    step = path.default_step() if step is None else step
     if not (np.isfinite(step) and step > 0):
         raise OptionError(f"step must be a positive number, got {step}")
     if not isinstance(task, Task):

@@ -67,8 +67,8 @@ def bad(tmp_path, text):
      "task 'pose' needs path columns"),
     (lambda p: ["--robot", "ur5", "--urdf", "x.urdf", "--path", SEAM], "not allowed with argument"),
     (lambda p: ["--path", SEAM], "one of the arguments --urdf --robot is required"),
-    (lambda p: ["--robot", "baxter_left", "--lock", "left_s0=0.2", "--path", SEAM],
-     "cannot lock joint 'left_s0': it moves frame 'left_gripper'"),
+    (lambda p: ["--robot", "baxter_left", "--lock", "left_s0=9", "--path", SEAM],
+     "cannot lock joint 'left_s0' at 9: outside its limits"),
     (lambda p: ["--robot", "baxter_left", "--lock", "head_pan", "--path", SEAM],
      "--lock takes NAME=VALUE pairs separated by commas, got 'head_pan'"),
     (lambda p: ["--robot", "ur5", "--task", "spin", "--path", SEAM], "unknown task 'spin'; choose one of xy, "

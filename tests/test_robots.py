@@ -103,8 +103,8 @@ def test_locked_joints_take_the_given_values(robots):
         expected = urdf.get_transform(frame_to=frame, frame_from=urdf.base_link)
         placement = robot.data.oMf[robot.model.getFrameId(frame, pin.FrameType.BODY)]
         np.testing.assert_allclose(placement.homogeneous, expected, atol=1e-9)
-    with pytest.raises(OptionError, match="cannot lock joint 'left_s0': it moves frame 'left_gripper'"):
-        load_robot("baxter_left", locked={"left_s0": 0.0})
+    with pytest.raises(OptionError, match=r"cannot lock joint 'left_s0' at 9: outside its limits"):
+        load_robot("baxter_left", locked={"left_s0": 9.0})
     with pytest.raises(OptionError, match="cannot lock joint 'knee': no such joint"):
         load_robot("baxter_left", locked={"knee": 0.0})
 
