@@ -28,7 +28,7 @@ from .outputs import write_outputs
 from .path import DEFAULT_MAX_DISPLACEMENT, DEFAULT_MAX_ROTATION, INTERPOLATIONS, Path
 from .polyline import DEFAULT_BLEND
 from .reachability import check_reachability
-from .registry import load_robot, registry
+from .registry import load_robot, registry, resolve_example
 from .report import barriers_csv, run_summary, to_json, trace_table, trajectory_csv
 from .robot import Robot
 from .search import DEFAULT_CANDIDATES, DEFAULT_REFINE_EVALUATIONS, search
@@ -78,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
                    "roll,pitch,yaw | ax,ay,az]; t strictly monotonic")
-    p.add_argument("--task", choices=TASK_KINDS, help="task kind (default: from the path's columns)")
+    p.add_argument("--task", metavar="{" + ",".join(TASK_KINDS) + "}",
+                   help="task kind (default: from the path's columns)")
     p.add_argument("--tool-axis", default="z", help=f"axis of the end-effector frame held by the axis task: "
                    f"{', '.join(TOOL_AXES)} (default z)")
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
@@ -142,14 +143,14 @@ def _load_robot(args: argparse.Namespace) -> Robot:
     locked = _locks(args.lock) if args.lock else None
     if args.robot:
         return load_robot(args.robot, frame=args.frame, locked=locked)
-    return Robot.from_urdf(args.urdf, frame=args.frame, locked=locked)
+    return Robot.from_urdf(resolve_example(args.urdf), frame=args.frame, locked=locked)
 
 
 def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--candidates", type=int, default=DEFAULT_CANDIDATES,
                    help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
     g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
-    g.add_argument("--cost", default=DEFAULT_COST, choices=COSTS,
+    g.add_argument("--cost", default=DEFAULT_COST, metavar="{" + ",".join(COSTS) + "}",
                    help=f"cost of a run (default {DEFAULT_COST})")
     g.add_argument("--checkpoints", type=int, default=DEFAULT_CHECKPOINTS,
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
@@ -244,6 +245,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.plots:
         from .plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
+    args.path = resolve_example(args.path)
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
     if args.interp != "spline":
@@ -300,7 +302,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]
     waypoint = check_reachability(robot, path, task, seed=args.seed)
-    if waypoint is not None:
+    if waypoint is not None and waypoint.index > 0:  # the first point: the search's UnreachableStart
         return _unreachable(args, robot, path, waypoint)
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,

@@ -102,7 +102,9 @@ def _unreachable(robot: Robot, path: Path, task: Task, k: int, t: float, x: np.n
 
 
 def require_reachable(robot: Robot, path: Path, task: Task, seed: int = 0) -> None:
-    """Raise :class:`UnreachableWaypoint` if a waypoint has no IK solution inside the limits."""
+    """Raise :class:`UnreachableWaypoint` if a waypoint after the first has no IK solution inside the
+    limits (the first point is the start search's: its ``UnreachableStart`` is bad input and names the
+    arm's reach)."""
     waypoint = check_reachability(robot, path, task, seed)
-    if waypoint is not None:
+    if waypoint is not None and waypoint.index > 0:
         raise UnreachableWaypoint(waypoint)

@@ -1,4 +1,8 @@
-"""Arms shipped by the ``example-robot-data`` package, by name, from ``robots/registry.json``.
+"""Arms shipped by the ``example-robot-data`` package, by name, from ``robots/registry.json``; the example
+robots and paths shipped with kinsmooth.
+
+``robots/`` and ``paths/`` are installed as package data (``kinsmooth/robots``, ``kinsmooth/paths``; see
+``setup.py``), so a non-editable install keeps them; in a source checkout they are read in place.
 
 Each registry entry gives the URDF (relative to the package's ``robots`` folder), the default
 end-effector frame and a one-line description. ``package://example-robot-data/...`` mesh paths resolve
@@ -11,14 +15,31 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
+from importlib import resources
 from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path as FilePath
 
 from .errors import URDFError
 from .robot import Robot
 
-#: The registry file shipped with kinsmooth.
-REGISTRY_FILE = FilePath(__file__).resolve().parent.parent / "robots" / "registry.json"
+#: The folders of example files shipped with kinsmooth.
+EXAMPLE_FOLDERS = ("robots", "paths")
+
+
+def example_file(relative: str) -> FilePath:
+    """A file shipped with kinsmooth, e.g. ``paths/ur5_line.csv``: from the installed package, else from
+    the source checkout (which holds ``robots/`` and ``paths/`` next to ``kinsmooth/``)."""
+    installed = FilePath(str(resources.files("kinsmooth"))) / relative
+    return installed if installed.exists() else FilePath(__file__).resolve().parent.parent / relative
+
+
+def resolve_example(file: str) -> str:
+    """``file`` itself if it exists; else, for ``robots/...`` or ``paths/...``, the shipped example of that
+    name if there is one (so the README's commands work from any folder after ``pip install``)."""
+    if FilePath(file).exists() or FilePath(file).parts[:1] not in [(f,) for f in EXAMPLE_FOLDERS]:
+        return file
+    shipped = example_file(FilePath(file).as_posix())
+    return str(shipped) if shipped.is_file() else file
 
 
 @dataclass(frozen=True)
@@ -41,7 +62,12 @@ class RobotEntry:
 @cache
 def registry() -> dict[str, RobotEntry]:
     """The registry entries by name, in file order."""
-    raw = json.loads(REGISTRY_FILE.read_text())
+    file = example_file("robots/registry.json")
+    try:
+        raw = json.loads(file.read_text())
+    except OSError as exc:
+        raise URDFError(f"cannot read kinsmooth's robot registry {file}: {exc.strerror or exc}; the "
+                        "installation is incomplete (reinstall kinsmooth)") from None
     return {name: RobotEntry(name, e["urdf"], e["frame"], e["description"]) for name, e in raw.items()}
 
 

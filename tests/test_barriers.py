@@ -111,14 +111,14 @@ def test_eq15_accepts_the_table2_start_and_rejects_one_arriving_in_q_s(paper_map
     robot, path, _ = planar3r
     _, intersections = paper_map
     c = [i for i in intersections if i.barrier.label(robot) == "q2 = pi/3, q3 = -pi/3"]
-    accepted = check_intersections(track(robot, path, TABLE2_START), c)
+    accepted = check_intersections(track(robot, path, TABLE2_START, step=0.0005), c)
     assert accepted[0].reached and not accepted[0].interrupted
     assert accepted[0].q_c == pytest.approx([0.7556, 0.4152, 1.0037], abs=1e-4)
     # A start that arrives at C in q_s: integrate backwards from q_s at C to A on the reversed path.
     ts = np.linspace(c[0].t, path.t_start, 50)
-    back = track(robot, Path(ts, np.c_[ts, np.sqrt(3) * ts], ("x", "y")), c[0].q_s)
+    back = track(robot, Path(ts, np.c_[ts, np.sqrt(3) * ts], ("x", "y")), c[0].q_s, step=0.0005)
     assert back.reached
-    trial = track(robot, path, back.joints[-1])
+    trial = track(robot, path, back.joints[-1], step=0.0005)
     rejected = check_intersections(trial, c)
     assert rejected[0].reached and rejected[0].interrupted and rejected[0].distance2 < 1e-6
     # The tracker itself stops there, on the coupled singularity of joints 2 and 3.

@@ -61,8 +61,8 @@ def test_bad_budget_is_an_input_error(tmp_path, capsys):
 
 def test_track_report_has_the_located_event(tmp_path):
     out = tmp_path / "run"
-    assert main(["--urdf", URDF, "--path", PATH, "--start", "0.8030,0.7816,-0.5946", "--quiet",
-                 "--out", str(out)]) == 1
+    assert main(["--urdf", URDF, "--path", PATH, "--start", "0.8030,0.7816,-0.5946", "--step", "0.0005",
+                 "--quiet", "--out", str(out)]) == 1
     report = json.loads((out / "report.json").read_text())
     assert report["monitors"]["limit_margin"] < 0 < report["monitors"]["sigma_min"]
     event = report["event"]

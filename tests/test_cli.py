@@ -13,7 +13,7 @@ BASE = ["--urdf", str(PLANAR3R), "--path", str(PAPER_PATH), "--step", "0.0005"]
 
 def test_paper_run_writes_trajectory_and_report(tmp_path, capsys):
     out = tmp_path / "out"
-    status = main(BASE + ["--start", "0.8030,0.7816,-0.5946", "--out", str(out)])
+    status = main(BASE + ["--start", "0.8030,0.7816,-0.5946", "--trace", "--out", str(out)])
     text = capsys.readouterr().out
     assert status == 1
     assert "stopped at step 314, t = 3.1430: joint 2 ('joint2')" in text

@@ -57,7 +57,7 @@ def test_margin_cost_is_minus_the_smallest_distance_to_a_limit():
 
 def test_costs_of_a_tracked_run(planar):
     path = Path.from_csv(ROOT / "paths" / "paper_line.csv")
-    run = track(planar, path, [0.7615, 0.5989, 0.2234])
+    run = track(planar, path, [0.7615, 0.5989, 0.2234], step=0.0005)
     q0 = np.array([0.7615, 0.5989, 0.2234])
     assert make_cost("start", planar, [0, 0, 0])(run) == pytest.approx(float(q0 @ q0), abs=1e-12)
     # Mid-range of [-pi/3, pi/3] is 0: the default neutral is the paper's q_N = 0.

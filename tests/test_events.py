@@ -34,7 +34,7 @@ def jacobian_eq13(x):
 def table1():
     robot = Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
     path = Path.from_csv(ROOT / "paths" / "paper_line.csv")
-    return robot, track(robot, path, TABLE1_START)
+    return robot, track(robot, path, TABLE1_START, step=0.0005)
 
 
 def test_monitors_match_the_closed_form_jacobian(table1):
@@ -101,7 +101,8 @@ def test_2r_stops_at_a_located_jacobian_singularity_and_not_on_a_path_avoiding_i
 
 def test_monitors_off_still_locate_joint_limits(table1):
     robot, result = table1
-    off = track(robot, Path.from_csv(ROOT / "paths" / "paper_line.csv"), TABLE1_START, monitors=False)
+    off = track(robot, Path.from_csv(ROOT / "paths" / "paper_line.csv"), TABLE1_START, step=0.0005,
+                monitors=False)
     assert off.sigma_min is None and "sigma_min" not in trajectory_csv(off).splitlines()[0]
     assert off.event.t_star == pytest.approx(result.event.t_star, abs=1e-14)
 

@@ -28,7 +28,7 @@ A, B = 3.3, 2.9  # path parameter at the path's ends
 @pytest.fixture(scope="module")
 def paper():
     robot, path = Robot.from_urdf(PLANAR), Path.from_csv(PAPER_PATH)
-    return robot, path, track(robot, path, CHOSEN), track(robot, path, TABLE1)
+    return robot, path, track(robot, path, CHOSEN, step=0.0005), track(robot, path, TABLE1, step=0.0005)
 
 
 def _joint_curve(fig, i: int) -> tuple[np.ndarray, np.ndarray]:

@@ -201,3 +201,33 @@ def test_compact_output_by_default_full_trace_with_trace(tmp_path, capsys):
     main(args + ["--trace"])
     full = capsys.readouterr().out
     assert "Step" in full and "outcome" in full and "comparison (paper Table 6)" in full
+
+
+# -- 7: the install ----------------------------------------------------------------------------------
+def test_shipped_examples_resolve_from_any_folder(tmp_path, monkeypatch):
+    from kinsmooth.registry import example_file, resolve_example
+
+    assert example_file("robots/registry.json").is_file() and example_file("paths/ur5_line.csv").is_file()
+    monkeypatch.chdir(tmp_path)
+    shipped = resolve_example("paths/ur5_line.csv")
+    assert shipped != "paths/ur5_line.csv" and Path.from_csv(shipped).t_end == pytest.approx(0.4)
+    (tmp_path / "paths").mkdir()
+    (tmp_path / "paths" / "ur5_line.csv").write_text("t,x,y\n0,0,0\n1,1,1\n")
+    assert resolve_example("paths/ur5_line.csv") == "paths/ur5_line.csv"  # the user's own file wins
+    assert resolve_example("elsewhere/x.csv") == "elsewhere/x.csv"
+
+
+def test_a_missing_registry_is_a_clear_error_not_a_write_error(tmp_path, monkeypatch, capsys):
+    from kinsmooth import registry as reg
+    from kinsmooth.errors import URDFError
+
+    monkeypatch.setattr(reg, "example_file", lambda relative: tmp_path / relative)
+    reg.registry.cache_clear()
+    try:
+        with pytest.raises(URDFError, match="cannot read kinsmooth's robot registry .*registry.json"):
+            plan("ur5", SEAM)
+        assert main(["robots"]) == 2
+        err = capsys.readouterr().err
+        assert "cannot read" in err and "cannot write" not in err and len(err.strip().splitlines()) == 1
+    finally:
+        reg.registry.cache_clear()

@@ -220,7 +220,8 @@ def test_ur5_chosen_run_stays_on_the_path_inside_the_limits(ur5_search):
 def test_cli_search_on_the_paper_example(tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--cost", "start", "--neutral", "0,0,0",
-                 "--candidates", "12", "--compare-at", "3.1225", "--out", str(out)])
+                 "--candidates", "12", "--compare-at", "3.1225", "--step", "0.0005", "--trace",
+                 "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 0
     assert "comparison (paper Table 6)" in text and "At t = 3.1225 (with optimisation)" in text
@@ -235,7 +236,8 @@ def test_cli_search_on_the_paper_example(tmp_path, capsys):
 
 def test_cli_classifies_an_extra_start(capsys):
     code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--candidates", "2", "--barrier-check",
-                 "off", "--refine-evaluations", "0", "--also-try", ",".join(map(str, TABLE1_START))])
+                 "off", "--refine-evaluations", "0", "--also-try", ",".join(map(str, TABLE1_START)),
+                 "--step", "0.0005", "--trace"])
     row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  2 given")]
     assert code in (0, 1) and len(row) == 1
     assert "joint_limit" in row[0] and "t = 3.1430, joint2" in row[0]
@@ -257,12 +259,13 @@ def test_progress_bar_draws_on_a_terminal_only():
 
 
 def test_cli_says_when_nothing_is_smooth(tmp_path, capsys):
-    # From A towards the base: below about 5.2 from the base the limits cannot bend the arm enough.
-    short = tmp_path / "inward.csv"
-    short.write_text("t,x,y\n3.3,3.3,5.71576766497729\n2.0,2.0,3.46410161513775\n")
+    # Both waypoints are reachable, but the chord between them passes within 4.6 of the base, where the
+    # limits cannot bend the arm enough (below about 5.2).
+    chord = tmp_path / "chord.csv"
+    chord.write_text("t,x,y\n3.3,3.3,5.71576766497729\n2.0,5.168,-1.881\n")
     out = tmp_path / "out"
-    code = main(["--urdf", str(PLANAR), "--path", str(short), "--candidates", "6", "--quiet",
-                 "--out", str(out)])
+    code = main(["--urdf", str(PLANAR), "--path", str(chord), "--candidates", "6", "--quiet",
+                 "--step", "0.001", "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 1
     assert "NOT SMOOTH: none of the 6 candidate starts tracks the whole path; the furthest" in text
@@ -270,6 +273,17 @@ def test_cli_says_when_nothing_is_smooth(tmp_path, capsys):
     assert report["chosen"] is None and report["reached"] == 0
     furthest = max(report["trials"], key=lambda tr: tr["fraction"])
     assert report["fraction"] == furthest["fraction"] < 1.0     # trajectory.csv holds the furthest run
+
+
+def test_cli_reports_an_unreachable_waypoint_before_the_search(tmp_path, capsys):
+    # From A towards the base: below about 5.2 from the base the limits cannot bend the arm enough.
+    short = tmp_path / "inward.csv"
+    short.write_text("t,x,y\n3.3,3.3,5.71576766497729\n2.0,2.0,3.46410161513775\n")
+    out = tmp_path / "out"
+    assert main(["--urdf", str(PLANAR), "--path", str(short), "--quiet", "--out", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "NOT SMOOTH: waypoint 1 (line 3, t = 2) has no inverse kinematics solution" in text
+    assert json.loads((out / "report.json").read_text())["status"] == "unreachable"
 
 
 @pytest.mark.parametrize("extra, needle", [

@@ -12,13 +12,14 @@ from kinsmooth.cli import main
 from kinsmooth.path import Path
 from kinsmooth.search import inverse_kinematics, sample_starts, search
 from kinsmooth.tasks import make_task
-from kinsmooth.tracker import DEFAULT_STEP, track
+from kinsmooth.tracker import track
 
 PATHS = FilePath(__file__).resolve().parent.parent / "paths"
 
 
-def largest_jump_and_bound(result, task, step=DEFAULT_STEP):
+def largest_jump_and_bound(result, task):
     """Largest per-step joint change [rad], and h times the largest joint rate q' = G^T z of its step."""
+    step = abs(result.t[1] - result.t[0])
     rates = np.array([np.abs(task.evaluate(q, t)[1].T @ z).max()
                       for q, t, z in zip(result.q, result.t, result.z, strict=True)])
     jumps = np.abs(np.diff(result.joints, axis=0)).max(axis=1)
@@ -64,7 +65,7 @@ def test_ur5_pose_search_on_the_weld_seam(robots):
     assert all(tr.run.max_residual < 1e-8 for tr in result.trials)
     run = result.chosen.run
     assert run.reached and all(robot.limit_violation(q) is None for q in run.q)
-    jump, bound = largest_jump_and_bound(run, make_task(robot, path, "pose"), step=0.002)
+    jump, bound = largest_jump_and_bound(run, make_task(robot, path, "pose"))
     assert jump <= 1.01 * bound, (jump, bound)
 
 
