@@ -41,7 +41,7 @@ def main() -> None:
     robot = Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
     path = Path.from_csv(ROOT / "paths" / "paper_line.csv")
     cost = make_cost("start", robot, [0.0, 0.0, 0.0])
-    one = best_of(args.repeat, lambda: track(robot, path, [0.7615, 0.5989, 0.2234]))
+    one = best_of(args.repeat, lambda: track(robot, path, [0.7615, 0.5989, 0.2234], step=0.0005))
     sampling = best_of(args.repeat, lambda: sample_starts(robot, path, count=args.candidates))
     starts = sample_starts(robot, path, count=args.candidates)
     steps = sum(run.steps for run in run_trials(robot, path, starts))

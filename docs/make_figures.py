@@ -26,7 +26,7 @@ TITLES = {"table1": "Table 1 trial (paper Fig. 4)", "table2": "Table 2 trial (pa
 def main() -> None:
     robot = Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
     path = Path.from_csv(ROOT / "paths" / "paper_line.csv")
-    runs = {name: track(robot, path, start) for name, start in STARTS.items()}
+    runs = {name: track(robot, path, start, step=0.0005) for name, start in STARTS.items()}
     for name in ("table1", "chosen"):
         title = f"{TITLES[name]}: {runs[name].message}"
         plots.save(plots.joints_figure(robot, runs[name], title=title), ROOT / "docs" / f"joints_{name}.png")
