@@ -90,8 +90,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "tables use --step 0.0005)")
     p.add_argument("--interp", choices=INTERPOLATIONS, default="spline",
                    help="interpolation of the waypoints: spline (C2 cubic) or linear (straight segments with "
-                   f"parabolic C1 corner blends over {DEFAULT_BLEND:g} of the shorter segment each side; the "
-                   "orientation keeps its rotation spline) (default spline)")
+                   "parabolic C1 corner blends, see --blend; the orientation keeps its rotation spline) "
+                   "(default spline)")
+    p.add_argument("--blend", type=float, default=DEFAULT_BLEND,
+                   help="with --interp linear: each corner blend starts this far from the waypoint along "
+                   "either segment (at most half way) [m]; a 90-degree corner passes blend/4 from the "
+                   f"waypoint polyline (default {DEFAULT_BLEND:g})")
     p.add_argument("--no-z-correction", action="store_true",
                    help="keep z = Z2 after each step instead of re-solving it from Eq. 7")
     p.add_argument("--singular-tol", type=float, default=DEFAULT_SINGULAR_TOL,
@@ -249,7 +253,7 @@ def _run(args: argparse.Namespace) -> int:
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
     if args.interp != "spline":
-        path = path.with_interpolation(args.interp)
+        path = path.with_interpolation(args.interp, args.blend)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     args.step_given = args.step is not None
     args.step = args.step if args.step_given else path.default_step()

@@ -231,22 +231,23 @@ class Path:
         """This path with the positions (and tool axis) interpolated by ``interp``.
 
         ``spline``: the C2 not-a-knot cubic spline through the waypoints. ``linear``: straight segments
-        with parabolic C1 corner blends over ``blend`` of the shorter adjacent segment on each side of a
-        waypoint (:class:`kinsmooth.polyline.BlendedPolyline`). The orientation keeps its C2 rotation
-        spline in both cases.
+        with parabolic C1 corner blends starting ``blend`` [m] before and ending ``blend`` after each
+        waypoint (at most half way along the shorter segment; :class:`kinsmooth.polyline.BlendedPolyline`).
+        The orientation keeps its C2 rotation spline in both cases.
 
         Raises:
-            OptionError: an unknown ``interp`` or a ``blend`` outside (0, 0.5].
+            OptionError: an unknown ``interp`` or a ``blend`` that is not positive.
         """
         if interp not in INTERPOLATIONS:
             raise OptionError(f"--interp must be one of {', '.join(INTERPOLATIONS)}, got '{interp}'")
-        if not 0 < blend <= 0.5:
-            raise OptionError(f"blend must be in (0, 0.5] (fraction of the shorter segment), got {blend:g}")
+        if not (np.isfinite(blend) and blend > 0):
+            raise OptionError(f"--blend must be a positive distance [m], got {blend:g}")
         path = copy.copy(self)
         path.interp = interp
         order = np.argsort(self.t)
         if interp == "linear":
-            path._spline = BlendedPolyline(self.t[order], self.values[order], blend)
+            position = self.index([c for c in POSITION if c in self.columns])
+            path._spline = BlendedPolyline(self.t[order], self.values[order], blend, position)
         else:
             path._spline = CubicSpline(self.t[order], self.values[order], axis=0)
         path._dspline = path._spline.derivative()

@@ -4,17 +4,20 @@
 moves at constant velocity ``v_i = (P_{i+1} - P_i) / (t_{i+1} - t_i)`` along segment ``i``; around each
 inner waypoint ``t_i`` the velocity changes linearly from ``v_{i-1}`` to ``v_i`` over the window
 ``[t_i - tau_i, t_i + tau_i]`` (constant acceleration, a parabola: C1, the "linear segments with
-parabolic blends" of industrial controllers), with ``tau_i = blend * min(dt_{i-1}, dt_i)``. The corner is
-cut by ``|v_i - v_{i-1}| tau_i / 4`` at ``t_i`` (in component units), outside the window the path is on
-the straight segment exactly.
+parabolic blends" of industrial controllers). ``tau_i`` makes the blend start at most ``blend`` [m] from
+the waypoint along either segment, and at most half way along the shorter one:
+``tau_i = min(blend / max(|v_{i-1}|, |v_i|), min(dt_{i-1}, dt_i) / 2)`` (speeds of the position
+components). The corner point moves by ``|v_i - v_{i-1}| tau_i / 4`` at ``t_i``; for two segments of
+equal speed at an angle ``theta`` (90 degrees: a right-angle corner) the path passes ``blend sin(theta) / 4``
+from the polyline. Outside the windows the path is on the straight segments exactly.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-#: Default half-width of a corner blend, as a fraction of the shorter adjacent segment (in t).
-DEFAULT_BLEND = 0.2
+#: Default distance from a waypoint along each segment where its corner blend starts [m].
+DEFAULT_BLEND = 0.002
 #: Samples per segment for measuring the deviation from the polyline.
 DEVIATION_SAMPLES = 32
 
@@ -25,16 +28,23 @@ class BlendedPolyline:
     Args:
         t: strictly increasing knots.
         values: one row per knot, one column per component.
-        blend: half-width of each corner blend as a fraction of the shorter adjacent segment, in (0, 0.5].
+        blend: distance from a waypoint along each segment where its corner blend starts [m], > 0.
+        position: indices of the position columns (their speed converts ``blend`` to ``t``).
     """
 
-    def __init__(self, t: np.ndarray, values: np.ndarray, blend: float = DEFAULT_BLEND):
-        if not 0 < blend <= 0.5:
-            raise ValueError(f"blend must be in (0, 0.5], got {blend}")
+    def __init__(self, t: np.ndarray, values: np.ndarray, blend: float = DEFAULT_BLEND,
+                 position: list[int] | None = None):
+        if not blend > 0:
+            raise ValueError(f"blend must be positive, got {blend}")
         self.t, self.values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
         dt = np.diff(self.t)
         self.velocity = np.diff(self.values, axis=0) / dt[:, None]  # per segment
-        self.tau = blend * np.minimum(dt[:-1], dt[1:])  # per inner knot
+        cols = list(range(self.values.shape[1])) if position is None else position
+        speed = np.linalg.norm(self.velocity[:, cols], axis=1)
+        fastest = np.maximum(speed[:-1], speed[1:])
+        half = 0.5 * np.minimum(dt[:-1], dt[1:])
+        with np.errstate(divide="ignore"):
+            self.tau = np.minimum(np.where(fastest > 0, blend / fastest, np.inf), half)  # per inner knot
         self.dv = self.velocity[1:] - self.velocity[:-1]
 
     def _parts(self, t: np.ndarray):

@@ -104,21 +104,27 @@ CORNER = "t,x,y\n0,0,0\n1,0.1,0\n2,0.2,0\n3,0.2,0.1\n4,0.2,0.2\n"
 
 
 def test_linear_interpolation_has_straight_segments_and_c1_corner_blends(tmp_path):
-    path = Path.from_csv(write(tmp_path, "corner.csv", CORNER)).with_interpolation("linear", blend=0.2)
-    # outside the blend windows (|t - t_i| >= 0.2) the path is on the segment exactly
+    # 0.1 m per unit of t: a blend starting 0.02 m before the waypoint spans |t - t_i| < 0.2
+    path = Path.from_csv(write(tmp_path, "corner.csv", CORNER)).with_interpolation("linear", blend=0.02)
+    # outside the blend windows the path is on the segment exactly
     for t, p in ((0.5, (0.05, 0)), (1.5, (0.15, 0)), (2.9, (0.2, 0.09)), (3.5, (0.2, 0.15))):
         np.testing.assert_allclose(path.value(t), p, atol=1e-15)
     # at the 90 degree corner the parabola cuts |v_i - v_(i-1)| tau / 4 off the corner point
     dv, tau = np.array([-0.1, 0.1]), 0.2
     np.testing.assert_allclose(path.value(2.0), np.array([0.2, 0.0]) + dv * tau / 4, atol=1e-15)
     assert path.polyline_deviation() == pytest.approx(0.1 * tau / 4, rel=1e-9)  # distance to either segment
+    assert path.polyline_deviation() == pytest.approx(0.02 * np.sin(np.pi / 2) / 4, rel=1e-9)  # blend/4
     # C1: the derivative is continuous across the window edges, and matches finite differences
     for t in (1.8, 2.2, 2.0, 1.93):
         np.testing.assert_allclose(path.derivative(t - 1e-9), path.derivative(t + 1e-9), atol=1e-7)
         np.testing.assert_allclose((path.value(t + 1e-6) - path.value(t - 1e-6)) / 2e-6, path.derivative(t),
                                    atol=1e-6)  # C1: the acceleration jumps at the edges
     spline = Path.from_csv(write(tmp_path, "corner2.csv", CORNER))
-    assert spline.polyline_deviation() > 1e-3  # the C2 spline swings off the straight segments
+    assert spline.polyline_deviation() > 9e-3  # the C2 spline swings off the straight segments
+    # a long blend is capped at half the shorter segment: the windows touch but do not overlap
+    half = Path.from_csv(write(tmp_path, "corner3.csv", CORNER)).with_interpolation("linear", blend=1.0)
+    np.testing.assert_allclose(half.value([1.5, 2.0]), [[0.15, 0.0], [0.2 - 0.1 * 0.5 / 4, 0.1 * 0.5 / 4]],
+                               atol=1e-15)
 
 
 def test_cli_interp_prints_the_deviation(tmp_path, capsys):
@@ -127,8 +133,8 @@ def test_cli_interp_prints_the_deviation(tmp_path, capsys):
     path = Path.from_csv(file)
     start, _ = inverse_kinematics(robot, make_task(robot, path, None), 0.0, np.array([0.0, 1.0]))
     for interp in ("spline", "linear"):
-        main(["--urdf", str(ROOT / "robots" / "planar2r.urdf"), "--path", str(file), "--interp", interp,
-              "--start", ",".join(map(repr, start.tolist()))])
+        assert main(["--urdf", str(ROOT / "robots" / "planar2r.urdf"), "--path", str(file),
+                     "--interp", interp, "--start", ",".join(map(repr, start.tolist()))]) == 0
         expected = path.with_interpolation(interp).polyline_deviation() * 1e3
         assert (f"interpolation {interp}: largest deviation from the waypoint polyline {expected:.3f} mm"
                 in capsys.readouterr().out)
