@@ -256,6 +256,8 @@ def _run(args: argparse.Namespace) -> int:
         path = path.with_interpolation(args.interp, args.blend)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     args.step_given = args.step is not None
+    if args.step_given and not (np.isfinite(args.step) and args.step > 0):
+        raise OptionError(f"--step must be a positive number, got {args.step:g}")
     args.step = args.step if args.step_given else path.default_step()
     if args.start is None:
         return _run_search(args, robot, path, task)
@@ -292,7 +294,8 @@ def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult
 def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict) -> None:
     """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``."""
     report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
-              "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
+              "step": args.step, "interp": path.interp, "z_correction": not args.no_z_correction,
+              "joint_names": robot.joint_names,
               **summary}
     written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
     if not args.quiet:
