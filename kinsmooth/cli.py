@@ -322,9 +322,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         _print_search(args, robot, path, result)
     if result.chosen is None:
         print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}")
+              f"furthest, #{chosen.index} from {_rounded(run.joints[0], 4)}, {chosen.message}")
     else:
-        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) {run.message}")
+        print(f"OK: start {_rounded(run.joints[0], 6)} (cost {result.chosen.cost:.6g}) {run.message}")
     if args.out:
         _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), "status": chosen.status,
                                             "message": chosen.message, "t_end": chosen.t_stop,
@@ -363,7 +363,7 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
     print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path"
           + (f" (others: {others})" if others else ""))
     if result.chosen is None:
-        print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
+        print(f"furthest trial #{chosen.index}, start {_rounded(run.joints[0], 4)}:")
     else:
         ref = result.refinement
         if ref is not None and ref.dim == 0:
@@ -373,7 +373,7 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
             print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
-        print(f"chosen start: {_rounded(result.chosen.q0, 6)} ({result.chosen.origin}), "
+        print(f"chosen start: {_rounded(run.joints[0], 6)} ({result.chosen.origin}), "
               f"cost {result.chosen.cost:.6f}")
     print(trace_table(run, every=args.every) if args.trace else run_summary(run))
     print(f"max constraint residual after a step: {run.max_residual:.3g}")
