@@ -283,9 +283,14 @@ class SampledStarts(list):
         found = f"found {len(self)} distinct IK solution{'s' if len(self) != 1 else ''} of {self.asked} asked"
         if len(self) >= self.asked:
             return found
-        return (f"{found}: {self.converged} of {self.seeds} IK seeds converged inside the joint limits and "
-                f"the others converged to the same postures (joint distance <= {DEDUP_TOL:g}, continuous "
-                "joints modulo 2 pi)")
+        why = []
+        repeated, failed = self.converged - len(self), self.seeds - self.converged
+        if repeated > 0:
+            why.append(f"{repeated} of the {self.converged} IK solutions found repeated a posture already "
+                       f"found (joint distance <= {DEDUP_TOL:g}, continuous joints modulo 2 pi)")
+        if failed > 0:
+            why.append(f"{failed} of the {self.seeds} IK seeds did not converge inside the joint limits")
+        return f"{found}: " + "; ".join(why)
 
 
 def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,

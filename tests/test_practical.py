@@ -172,7 +172,8 @@ def test_the_search_says_why_it_found_fewer_starts(tmp_path, capsys):
     assert len(starts) == 2 and starts.asked == 8 and starts.converged > 2
     main(["--urdf", urdf, "--path", str(file), "--candidates", "8"])
     assert ("found 2 distinct IK solutions of 8 asked: " in capsys.readouterr().out)
-    assert "the others converged to the same postures" in starts.describe()
+    assert (f"{starts.converged - 2} of the {starts.converged} IK solutions found repeated a posture already "
+            "found") in starts.describe()
 
 
 # -- 8: --lock on the chain, --help, compact output --------------------------------------------------
