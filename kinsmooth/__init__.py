@@ -22,13 +22,13 @@ _EXPORTS = {
     **{name: "errors" for name in (
         "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
         "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-        "UnreachableStart", "ReplayError", "TimingError")},
+        "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint")},
 }
 
 __all__ = ["Robot", "Path", "track", "TrackResult", "TrackStatus", "plan", "PlanResult", "load_robot",
            "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
            "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-           "UnreachableStart", "ReplayError", "TimingError", "__version__"]
+           "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "__version__"]
 
 
 def __getattr__(name: str):
@@ -57,6 +57,7 @@ if TYPE_CHECKING:
         StartConfigurationError,
         TimingError,
         UnreachableStart,
+        UnreachableWaypoint,
         URDFError,
     )
     from .path import Path

@@ -27,13 +27,13 @@ from scipy.linalg import null_space
 from scipy.optimize import minimize
 
 from .costs import Cost, StartCost, make_cost
-from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
+from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS, DEFAULT_STEP
 from .errors import OptionError, UnreachableStart
 from .intersections import DEFAULT_EPS, Intersection, check_intersections
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
-from .tracker import DEFAULT_STEP, TrackResult, check_start, track
+from .tracker import TrackResult, check_start, track
 
 #: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
 SEEDS_PER_CANDIDATE = 4
@@ -137,6 +137,7 @@ class SearchResult:
         refinement: what the refinement did (``None`` if it did not run).
         t0: path parameter of the first point; ``point``: the first point (task coordinates).
         intersections: the path-barrier intersections Eq. 15 was applied at.
+        sampling: the sampled starts, with how many were asked and found (:class:`SampledStarts`).
     """
 
     trials: list[Trial]
@@ -147,6 +148,7 @@ class SearchResult:
     t0: float
     point: np.ndarray
     intersections: Sequence[Intersection] = ()
+    sampling: SampledStarts | None = None
 
     @property
     def feasible(self) -> list[Trial]:
@@ -213,15 +215,44 @@ def _farthest_points(points: np.ndarray, chosen: list[int], count: int, wrapped:
     return chosen
 
 
+class SampledStarts(list):
+    """The starts :func:`sample_starts` found (a list of joint coordinates), and how many it could find.
+
+    Attributes:
+        asked: the number of starts asked for.
+        seeds: IK seeds tried; ``converged``: how many converged to a solution inside the limits.
+    """
+
+    def __init__(self, starts: Sequence[np.ndarray], asked: int, seeds: int, converged: int):
+        super().__init__(starts)
+        self.asked, self.seeds, self.converged = asked, seeds, converged
+
+    def describe(self) -> str:
+        """How many distinct starts were found, and why fewer than asked, in words."""
+        found = f"found {len(self)} distinct IK solution{'s' if len(self) != 1 else ''} of {self.asked} asked"
+        if len(self) >= self.asked:
+            return found
+        why = []
+        repeated, failed = self.converged - len(self), self.seeds - self.converged
+        if repeated > 0:
+            why.append(f"{repeated} of the {self.converged} IK solutions found repeated a posture already "
+                       f"found (joint distance <= {DEDUP_TOL:g}, continuous joints modulo 2 pi)")
+        if failed > 0:
+            why.append(f"{failed} of the {self.seeds} IK seeds did not converge inside the joint limits")
+        return f"{found}: " + "; ".join(why)
+
+
 def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
-                  count: int = DEFAULT_CANDIDATES, seed: int = 0) -> list[np.ndarray]:
+                  count: int = DEFAULT_CANDIDATES, seed: int = 0) -> SampledStarts:
     """Distinct IK solutions inside the joint limits at the path's first point, spread out.
 
     ``SEEDS_PER_CANDIDATE * count`` seeds drawn uniformly inside the limits (continuous joints in
-    [-pi, pi]) are solved with :func:`inverse_kinematics`; converged solutions are deduplicated and
-    thinned to ``count`` by farthest-point selection, starting from the solution nearest the mid-range:
-    first over postures (angles modulo 2 pi, so each IK branch is represented once), then over the joint
-    values themselves (a 2 pi-shifted copy of a posture reaches other joint limits).
+    [-pi, pi]) are solved with :func:`inverse_kinematics`; converged solutions have their continuous
+    joints wrapped to (-pi, pi] (as the output files hold them; a 2 pi copy of a continuous joint is the
+    same configuration, never a new start), are deduplicated and thinned to ``count`` by farthest-point
+    selection, starting from the solution nearest the mid-range: first over postures (angles modulo
+    2 pi, so each IK branch is represented once), then over the joint values themselves (a 2 pi-shifted
+    copy of a bounded joint reaches other joint limits).
 
     Raises:
         OptionError: ``count`` < 1.
@@ -236,10 +267,11 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     continuous = np.array([j.continuous for j in robot.joints])
     lo, hi = robot.sampling_box()
     solutions, closest = [], (np.inf, None)
-    for s in rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv)):
+    seeds = rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv))
+    for s in seeds:
         x, residual = inverse_kinematics(robot, task, t0, s)
         if residual <= IK_ACCEPT:
-            solutions.append(x)
+            solutions.append(robot.coordinates(robot.to_q(x)))
         elif residual < closest[0]:
             closest = (residual, x)
     if not solutions:
@@ -249,7 +281,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     chosen = [int(np.argmin(_distances(points, robot.neutral_coordinates(), continuous)))]
     chosen = _farthest_points(points, chosen, count, angular)
     chosen = _farthest_points(points, chosen, count, continuous)
-    return [points[k] for k in chosen]
+    return SampledStarts([points[k] for k in chosen], count, len(seeds), len(solutions))
 
 
 def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> UnreachableStart:
@@ -449,4 +481,4 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
             refined.index = len(trials)
             chosen = refined
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
-                        intersections)
+                        intersections, sampled)

@@ -50,7 +50,7 @@ def test_margin_cost_is_minus_the_smallest_distance_to_a_limit():
 
 def test_costs_of_a_tracked_run(planar3r):
     path = Path.from_csv(PAPER_PATH)
-    run = track(planar3r, path, [0.7615, 0.5989, 0.2234])
+    run = track(planar3r, path, [0.7615, 0.5989, 0.2234], step=0.0005)
     q0 = np.array([0.7615, 0.5989, 0.2234])
     assert make_cost("start", planar3r, [0, 0, 0])(run) == pytest.approx(float(q0 @ q0), abs=1e-12)
     # Mid-range of [-pi/3, pi/3] is 0: the default neutral is the paper's q_N = 0.

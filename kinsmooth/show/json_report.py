@@ -68,7 +68,16 @@ def search_summary(found: SearchResult, robot: Robot) -> dict:
             "refinement": found.refinement.to_dict() if found.refinement else None,
             "cost_function": found.cost.name, "cost_description": found.cost.describe(),
             "neutral": getattr(found.cost, "neutral", np.array([])).tolist(),
-            "reached": len(found.feasible), "candidates": len(found.trials)}
+            "reached": len(found.feasible), "candidates": len(found.trials),
+            "sampling": sampling_summary(found.sampling)}
+
+
+def sampling_summary(sampling) -> dict | None:
+    """How many starts the search asked for and found, and why fewer (``None`` if not recorded)."""
+    if sampling is None:
+        return None
+    return {"asked": sampling.asked, "found": len(sampling), "seeds": sampling.seeds,
+            "converged": sampling.converged, "message": sampling.describe()}
 
 
 def run_report(robot: Robot, path: Path, run: TrackResult, settings: Mapping) -> dict:
