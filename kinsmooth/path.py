@@ -18,6 +18,7 @@ the axis by a cubic spline of the unit vectors, renormalised.
 
 from __future__ import annotations
 
+import copy
 import csv
 from collections.abc import Sequence
 from pathlib import Path as FilePath
@@ -207,6 +208,28 @@ class Path:
             raise PathFileError(f"{self.source}: the path has no orientation columns; expected "
                                 f"{','.join(QUATERNION)} or {','.join(EULER)}")
         return self._rotations
+
+    def between(self, t_from: float, t_to: float) -> Path:
+        """The same path restricted to ``[t_from, t_to]`` and traversed from ``t_from`` to ``t_to``
+        (reversed when that runs against this path's order).
+
+        The interpolants are shared, not re-fitted, so the sub-path is exactly this path on that range;
+        its waypoints are the bounds and this path's waypoints strictly between them.
+
+        Raises:
+            PathFileError: ``t_from == t_to`` or a bound outside this path's parameter range.
+        """
+        lo, hi = sorted((float(self.t[0]), float(self.t[-1])))
+        if not (lo <= t_from <= hi and lo <= t_to <= hi) or t_from == t_to:
+            raise PathFileError(f"{self.source}: a sub-path needs two distinct bounds within t = {lo:g} to "
+                                f"{hi:g}, got {t_from:g} to {t_to:g}")
+        inside = (self.t - t_from) * (self.t - t_to) < 0
+        order = np.argsort(self.t[inside] * np.sign(t_to - t_from))
+        t = np.r_[t_from, self.t[inside][order], t_to]
+        sub = copy.copy(self)
+        sub.t = t
+        sub.values = np.vstack([self.value(t_from), self.values[inside][order], self.value(t_to)])
+        return sub
 
     def fraction(self, t: float) -> float:
         """Fraction of the path parameter range covered from the start to ``t`` (0 to 1)."""
