@@ -31,12 +31,15 @@ class PlanResult:
         trajectory: the tracked run from that start.
         trials: every run tried.
         search: the start search's own result (:class:`kinsmooth.search.SearchResult`), when a search ran.
+        reconfiguration: the reconfiguration plan (:class:`kinsmooth.reconfigure.ReconfigurationPlan`),
+            when one was built; ``trajectory`` is then its segments' steps.
     """
 
     start: np.ndarray
     trajectory: TrackResult
     trials: list[TrackResult] = field(default_factory=list)
     search: SearchResult | None = None
+    reconfiguration: object | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -71,7 +74,8 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
-         step: float = DEFAULT_STEP, z_correction: bool = True, **search_options) -> PlanResult:
+         step: float = DEFAULT_STEP, z_correction: bool = True, reconfigure: bool | str = False,
+         **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -84,6 +88,9 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         tool_axis: end-effector axis held by the ``axis`` task.
         step: |h| in path-parameter units.
         z_correction: re-solve ``z`` from paper Eq. 7 after each step.
+        reconfigure: ``True`` (or ``"auto"``): when no start is smooth, plan the fewest reconfigurations
+            covering the path (:func:`kinsmooth.reconfigure.plan_reconfigurations`); ``"always"``: plan
+            them even when a start is smooth (0 reconfigurations, the search's run).
         **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
             with a ``start``.
 
@@ -94,6 +101,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     path = path if isinstance(path, Path) else Path.from_csv(path)
     if not isinstance(task, Task):
         task = make_task(robot, path, task, tool_axis=tool_axis)
+    if reconfigure not in (False, True, "auto", "always"):
+        raise OptionError(f"reconfigure must be True, False, 'auto' or 'always', got {reconfigure!r}")
+    if start is not None and reconfigure:
+        raise OptionError("reconfigure plans from the start search; it does not apply with a start")
     if start is not None:
         if search_options:
             raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
@@ -101,4 +112,13 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         return PlanResult(run.joints[0], run, [run])
     found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
     pick = found.chosen or found.furthest
-    return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)
+    result = PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)
+    if reconfigure and (found.chosen is None or reconfigure == "always"):
+        from .reconfigure import plan_reconfigurations
+
+        result.reconfiguration = plan_reconfigurations(robot, path, task, found.cost, found,
+                                                       seed=search_options.get("seed", 0), step=step,
+                                                       z_correction=z_correction,
+                                                       intersections=found.intersections)
+        result.trajectory = result.reconfiguration.trajectory or result.trajectory
+    return result

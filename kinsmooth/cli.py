@@ -152,6 +152,11 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help="also track this start, comma-separated joint coordinates (repeatable)")
     g.add_argument("--compare-at", type=float, action="append", default=[], metavar="T",
                    help="also compare the configurations at path parameter T (repeatable)")
+    g.add_argument("--reconfigure", nargs="?", const="auto", choices=("auto", "always"),
+                   help="when no start is smooth (auto, the default of the flag) or always: plan the fewest "
+                   "reconfigurations (stops to change posture) whose smooth segments cover the path")
+    g.add_argument("--reconfigure-samples", type=int, default=8, metavar="N",
+                   help="IK samples per sample point of --reconfigure (default 8)")
     g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
                    "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks, "
@@ -230,6 +235,8 @@ def _run(args: argparse.Namespace) -> int:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
     if args.port is not None and not 0 < args.port < 65536:
         raise OptionError(f"--port must be a TCP port number (1-65535), got {args.port}")
+    if args.reconfigure and args.start is not None:
+        raise OptionError("--reconfigure plans from the start search; it does not apply with --start")
     if args.plots:
         from .plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
@@ -258,12 +265,14 @@ def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult
             f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, h = {args.step * path.direction:g}")
 
 
-def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict) -> None:
+def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult, summary: dict,
+               segment: np.ndarray | None = None) -> None:
     """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``."""
     report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
               "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
               **summary}
-    written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
+    written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run, segment),
+                                       "report.json": to_json(report)})
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
 
@@ -278,6 +287,8 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
                     progress=ProgressBar(), **_tolerances(args))
+    if args.reconfigure and (result.chosen is None or args.reconfigure == "always"):
+        return _run_reconfigure(args, robot, path, task, cost, result)
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
@@ -317,6 +328,35 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
     _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
+
+
+def _run_reconfigure(args: argparse.Namespace, robot: Robot, path: Path, task: Task, cost, found) -> int:
+    """``--reconfigure``: the fewest reconfigurations covering the path, after the start search."""
+    from .reconfigure import plan_reconfigurations
+
+    if args.reconfigure_samples < 1:
+        raise OptionError(f"--reconfigure-samples must be a positive integer, got {args.reconfigure_samples}")
+    plan = plan_reconfigurations(
+        robot, path, task, cost, found, samples=args.reconfigure_samples, seed=args.seed,
+        intersections=found.intersections, progress=None if args.quiet else _stderr, step=args.step,
+        z_correction=not args.no_z_correction, **_tolerances(args))
+    run = plan.trajectory or found.furthest.run
+    if not args.quiet:
+        print(_header(args, robot, path, run))
+        print(f"{len(found.feasible)} of {len(found.trials)} candidate starts reached the end of the path; "
+              f"reconfigure: {len(plan.intervals)} intervals from {len(plan.points)} sample points "
+              f"({plan.tracked_runs} tracked runs)")
+        print(plan.table())
+    print(("OK: " if plan.covered else "NOT SMOOTH: ") + plan.verdict)
+    if args.out:
+        _write_run(args, robot, path, run, {"seed": args.seed, **run.to_dict(), **found.to_dict(),
+                                            **plan.to_dict()}, plan.segment_of_row if plan.segments else None)
+    _show(args, robot, path, run, segments=plan.segment_of_row if plan.segments else None)
+    return EXIT_OK if plan.covered else EXIT_NOT_SMOOTH
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
 def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:
@@ -391,7 +431,8 @@ def _run_barriers(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResult,
-          trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = ()) -> None:
+          trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = (),
+          segments: np.ndarray | None = None) -> None:
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
         from .plots import plot

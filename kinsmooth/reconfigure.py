@@ -158,13 +158,28 @@ class ReconfigurationPlan:
         return (f"the {len(self.intervals)} sampled intervals cover the path only up to t = "
                 f"{self.t_covered:.4f}; no sampled configuration tracks on from there")
 
+    def table(self) -> str:
+        """The segments and the reconfigurations between them, one line each."""
+        lines = []
+        for i, seg in enumerate(self.segments):
+            t, x = seg.column("t"), seg.column("joints")
+            end = seg.interval.end_kind(1) if i == len(self.segments) - 1 else "reconfiguration"
+            lines.append(f"segment {i}: t = {t[0]:.4f} to {t[-1]:.4f} ({len(t) - 1} steps), q "
+                         f"{np.round(x[0], 4).tolist()} -> {np.round(x[-1], 4).tolist()}, ends at {end} "
+                         f"(its interval: {seg.interval.end_kind(1)})")
+            if i < len(self.reconfigurations):
+                r = self.reconfigurations[i]
+                lines.append(f"  reconfiguration at t = {r.t:.4f}: joint-space move of "
+                             f"{r.joint_distance:.4f} rad to {np.round(r.q_to, 4).tolist()}")
+        return "\n".join(lines)
+
     def to_dict(self) -> dict:
         last = len(self.segments) - 1
         return {"segments": [s.to_dict(i == 0, i == last) for i, s in enumerate(self.segments)],
                 "reconfigurations": [r.to_dict() for r in self.reconfigurations],
                 "reconfigure": {"covered": self.covered, "t_covered": self.t_covered, "cost": self.cost,
-                                "intervals": len(self.intervals), "tracked_runs": self.tracked_runs,
-                                "sample_points": self.points}}
+                                "intervals": [iv.to_dict() for iv in self.intervals],
+                                "tracked_runs": self.tracked_runs, "sample_points": self.points}}
 
 
 class _Grid:

@@ -40,13 +40,17 @@ def trace_table(result: TrackResult, every: int = 50) -> str:
     return "\n".join(lines)
 
 
-def trajectory_csv(result: TrackResult) -> str:
+def trajectory_csv(result: TrackResult, segment: np.ndarray | None = None) -> str:
     """``trajectory.csv``: step, t, one column per joint, z1..zm, the achieved task coordinates, residual,
     and with monitors the barrier monitors ``sigma_min``, ``limit_margin`` [rad or m] and
-    ``coupled_sigma_min`` (``nan`` where no joint is held at a limit)."""
+    ``coupled_sigma_min`` (``nan`` where no joint is held at a limit); with ``segment`` (the segment
+    number of each row of a reconfiguration plan) a ``segment`` column after ``step``."""
     header = (["step", "t"] + result.joint_names + [f"z{i + 1}" for i in range(result.z.shape[1])]
               + result.components + ["residual"])
     columns = [np.arange(len(result.t)), result.t, result.joints, result.z, result.achieved, result.residual]
+    if segment is not None:
+        header.insert(1, "segment")
+        columns.insert(1, segment)
     if result.sigma_min is not None:
         header += ["sigma_min", "limit_margin", "coupled_sigma_min"]
         columns += [result.sigma_min, result.limit_margin, result.coupled_sigma_min]
@@ -54,7 +58,9 @@ def trajectory_csv(result: TrackResult) -> str:
     out = io.StringIO()
     out.write(",".join(header) + "\n")
     for row in table:
-        out.write(f"{int(row[0])}," + ",".join(f"{v:.12g}" for v in row[1:]) + "\n")
+        lead = 2 if segment is not None else 1
+        out.write(",".join(str(int(v)) for v in row[:lead]) + "," + ",".join(f"{v:.12g}" for v in row[lead:])
+                  + "\n")
     return out.getvalue()
 
 

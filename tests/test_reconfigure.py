@@ -1,0 +1,129 @@
+"""Reconfiguration plans (--reconfigure): intervals from the DAE, the fewest covering segments, transitions.
+
+The shipped UR5 seam spins the tool 900 deg about its axis; wrist 3 turns at most 720 deg (its limits are
+[-2 pi, 2 pi]), so no start is smooth and at least one reconfiguration is needed. The plan's count is
+checked against an exhaustive minimum cover of the same sampled intervals.
+"""
+
+import csv
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from kinsmooth.cli import main
+from kinsmooth.errors import OptionError, PathFileError
+from kinsmooth.path import Path
+from kinsmooth.registry import load_robot
+
+SPIN = "paths/ur5_seam_spin.csv"
+FAST = ["--candidates", "2", "--reconfigure-samples", "2", "--step", "0.005", "--refine-evaluations", "0"]
+
+
+def test_between_is_the_same_interpolant_on_the_sub_range_and_reverses():
+    path = Path.from_csv(SPIN)
+    sub = path.between(0.72, 0.31)
+    assert (sub.t_start, sub.t_end, sub.direction) == (0.72, 0.31, -1)
+    assert np.array_equal(sub.t[1:-1], path.t[(path.t > 0.31) & (path.t < 0.72)][::-1])
+    ts = np.linspace(0.31, 0.72, 17)
+    assert np.array_equal(sub.value(ts), path.value(ts))
+    assert np.array_equal(sub.rotation(ts), path.rotation(ts))
+    assert np.array_equal(path.between(0.2, 0.9).derivative(ts), path.derivative(ts))
+    for bad in ((0.5, 0.5), (-0.1, 0.5), (0.5, 1.2)):
+        with pytest.raises(PathFileError, match="sub-path"):
+            path.between(*bad)
+
+
+def _rows(folder):
+    with open(folder / "trajectory.csv") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _minimum_cover(intervals, t0, t1, h):
+    """Fewest intervals (t_a, t_b), in path order, whose chain covers [t0, t1] with each overlapping the
+    next at a point: exhaustive over subsets (independent of the planner's greedy and programme)."""
+    sign = np.sign(t1 - t0)
+    spans = [tuple(sorted(((a - t0) * sign, (b - t0) * sign))) for a, b in intervals]
+    end = (t1 - t0) * sign
+    for k in range(1, len(spans) + 1):
+        for subset in itertools.combinations(sorted(spans), k):
+            reach = 0.0
+            ok = subset[0][0] <= h / 2
+            for a, b in subset:
+                ok = ok and a <= reach + h / 2
+                reach = max(reach, b)
+            if ok and reach >= end - h / 2:
+                return k
+    return None
+
+
+@pytest.fixture(scope="module")
+def spin_plan(tmp_path_factory):
+    out = tmp_path_factory.mktemp("spin")
+    status = main(["--robot", "ur5", "--path", SPIN, *FAST, "--reconfigure", "--out", str(out), "--quiet"])
+    return status, json.loads((out / "report.json").read_text()), _rows(out)
+
+
+def test_spin_has_no_smooth_start_and_is_covered_with_the_fewest_reconfigurations(spin_plan, capsys):
+    status, report, _ = spin_plan
+    assert status == 0
+    assert report["reached"] == 0 and all(tr["status"] != "reached" for tr in report["trials"])
+    intervals = [(iv["t_start"], iv["t_end"]) for iv in report["reconfigure"]["intervals"]]
+    assert not any(abs(a - 0) < 1e-12 and abs(b - 1) < 1e-12 for a, b in intervals)  # none covers alone
+    fewest = _minimum_cover(intervals, 0.0, 1.0, 0.005)
+    assert len(report["segments"]) == fewest
+    assert len(report["reconfigurations"]) == fewest - 1 >= 1
+
+
+def test_spin_segments_are_smooth_inside_the_limits_and_join_at_their_transitions(spin_plan):
+    _, report, rows = spin_plan
+    robot = load_robot("ur5")
+    segments, moves = report["segments"], report["reconfigurations"]
+    joints = np.array([[float(r[name]) for name in robot.joint_names] for r in rows])
+    assert np.all(joints >= robot.lower) and np.all(joints <= robot.upper)
+    assert max(float(r["residual"]) for r in rows) <= 1e-9
+    assert all(s["max_residual"] <= 1e-9 for s in segments)
+    label = np.array([int(r["segment"]) for r in rows])
+    assert np.all(np.diff(label) >= 0) and label[-1] == len(segments) - 1
+    assert segments[0]["t_start"] == 0.0 and segments[-1]["t_end"] == 1.0
+    for before, move, after in zip(segments[:-1], moves, segments[1:], strict=True):
+        assert before["t_end"] == move["t"] == pytest.approx(after["t_start"], abs=1e-12)
+        assert before["q_end"] == move["q_from"] and after["q_start"] == move["q_to"]
+        distance = np.linalg.norm(np.subtract(move["q_to"], move["q_from"]))
+        assert move["joint_distance"] == pytest.approx(distance)
+        for s in np.linspace(0, 1, 101):  # the linear joint-space move stays inside the limits
+            q = (1 - s) * np.array(move["q_from"]) + s * np.array(move["q_to"])
+            assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
+        assert before["barrier"]["kind"] == "coupled_singularity"
+        assert before["barrier"]["joint"] == "wrist_3_joint"
+
+
+def test_reconfigure_always_on_the_paper_path_is_the_search_run(tmp_path):
+    common = ["--urdf", "robots/planar3r.urdf", "--path", "paths/paper_line.csv", "--candidates", "8",
+              "--barrier-check", "off", "--step", "0.002",
+              "--refine-evaluations", "0", "--quiet"]
+    assert main([*common, "--out", str(tmp_path / "search")]) == 0
+    assert main([*common, "--reconfigure", "always", "--out", str(tmp_path / "plan")]) == 0
+    report = json.loads((tmp_path / "plan" / "report.json").read_text())
+    assert report["reconfigurations"] == [] and len(report["segments"]) == 1
+    plan, search = _rows(tmp_path / "plan"), _rows(tmp_path / "search")
+    assert [r.pop("segment") for r in plan] == ["0"] * len(plan)
+    assert plan == search
+
+
+@pytest.mark.parametrize("extra", [["--reconfigure", "--start", "0.8,0.78,-0.59"],
+                                   ["--reconfigure", "sometimes"]])
+def test_bad_reconfigure_input_exits_2(extra, capsys):
+    status = main(["--urdf", "robots/planar3r.urdf", "--path", "paths/paper_line.csv", *extra])
+    assert status == 2
+    err = capsys.readouterr().err
+    assert err.startswith("kinsmooth: error:") and "reconfigure" in err and "Traceback" not in err
+
+
+def test_api_rejects_reconfigure_with_a_start():
+    from kinsmooth.api import plan
+    with pytest.raises(OptionError, match="reconfigure"):
+        plan("robots/planar3r.urdf", "paths/paper_line.csv", start=[0.8, 0.78, -0.59], reconfigure=True)
+    with pytest.raises(OptionError, match="reconfigure"):
+        plan("robots/planar3r.urdf", "paths/paper_line.csv", reconfigure="sometimes")
