@@ -436,7 +436,7 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
         from .plots import plot
-        written = plot(robot, result, args.plots, trials=trials, path=path)
+        written = plot(robot, result, args.plots, trials=trials, path=path, segments=segments)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:

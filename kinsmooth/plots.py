@@ -59,8 +59,11 @@ def _along_path(ax, result: TrackResult) -> None:
     ax.set_xlabel(f"path parameter t (A = {result.t_start:g}, B = {result.t_end_path:g})")
 
 
-def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), title: str = ""):
-    """Each joint [rad or m] against the path parameter, limit bands shaded, events marked.
+def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), title: str = "",
+                  segments: np.ndarray | None = None):
+    """Each joint [rad or m] against the path parameter, limit bands shaded, events marked; with
+    ``segments`` (the segment number of each row of a reconfiguration plan) each segment in its own
+    colour and each reconfiguration as a dashed vertical move at its ``t``.
 
     Returns:
         A matplotlib figure, one axes per joint (top to bottom).
@@ -73,8 +76,10 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
                                            for k, t in enumerate(trials)]
     for i, ax in enumerate(axes):
         j = robot.joints[i]
-        for run, color, label in runs:
+        for run, color, label in runs[1 if segments is not None else 0:]:
             ax.plot(run.t, run.joints[:, i], color=color, lw=1.8 if run is result else 1.0, label=label)
+        if segments is not None:
+            _segments(ax, result, segments, i)
         values = np.concatenate([run.joints[:, i] for run, _, _ in runs])
         if np.isfinite(j.lower):
             span = max(j.upper - j.lower, 1e-9)
@@ -95,11 +100,22 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
         ax.set_ylabel(f"q{i + 1} ({j.name})", fontsize=8)
         ax.grid(alpha=0.3)
     axes[0].set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 100), fontsize=8)
-    if trials:
+    if trials or segments is not None:
         axes[0].legend(fontsize=7, loc="best")
     _along_path(axes[-1], result)
     fig.tight_layout()
     return fig
+
+
+def _segments(ax, result: TrackResult, segments: np.ndarray, i: int) -> None:
+    """Joint ``i`` of each segment in its own colour, and the reconfiguration moves between them."""
+    for k in range(int(segments.max()) + 1):
+        rows = np.flatnonzero(segments == k)
+        ax.plot(result.t[rows], result.joints[rows, i], color=TRIAL_COLORS[k % len(TRIAL_COLORS)], lw=1.8,
+                label=f"segment {k}")
+        if rows[-1] + 1 < len(segments):
+            ax.plot(result.t[[rows[-1], rows[-1] + 1]], result.joints[[rows[-1], rows[-1] + 1], i],
+                    color=EVENT_COLOR, lw=1.0, ls="--", label="reconfiguration" if k == 0 else None)
 
 
 def _monitors(result: TrackResult) -> dict[str, np.ndarray]:
@@ -209,14 +225,16 @@ def save(fig, file: str | os.PathLike) -> FilePath:
 
 
 def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),
-         path: Path | None = None, barriers: Sequence[np.ndarray] = ()) -> list[FilePath]:
-    """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms).
+         path: Path | None = None, barriers: Sequence[np.ndarray] = (),
+         segments: np.ndarray | None = None) -> list[FilePath]:
+    """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms);
+    ``segments``: the segment number of each row of a reconfiguration plan (see :func:`joints_figure`).
 
     Returns:
         The files written.
     """
     folder = FilePath(folder)
-    written = [save(joints_figure(robot, result, trials), folder / "joints.png")]
+    written = [save(joints_figure(robot, result, trials, segments=segments), folder / "joints.png")]
     monitors = monitors_figure(result)
     if monitors is not None:
         written.append(save(monitors, folder / "monitors.png"))

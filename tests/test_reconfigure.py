@@ -61,7 +61,9 @@ def _minimum_cover(intervals, t0, t1, h):
 @pytest.fixture(scope="module")
 def spin_plan(tmp_path_factory):
     out = tmp_path_factory.mktemp("spin")
-    status = main(["--robot", "ur5", "--path", SPIN, *FAST, "--reconfigure", "--out", str(out), "--quiet"])
+    status = main(["--robot", "ur5", "--path", SPIN, *FAST, "--reconfigure", "--out", str(out), "--quiet",
+                   "--plots", str(out / "plots")])
+    assert (out / "plots" / "joints.png").stat().st_size > 0  # segments coloured, transitions drawn
     return status, json.loads((out / "report.json").read_text()), _rows(out)
 
 
