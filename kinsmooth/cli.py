@@ -441,12 +441,14 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:
         from .replay import to_html
-        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections)
+        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections,
+                          segments=segments)
         if not args.quiet:
             print(f"wrote {written}")
     if args.replay:
         from .replay import replay
-        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port)
+        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port,
+                      segments=segments)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:
             while True:

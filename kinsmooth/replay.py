@@ -145,7 +145,7 @@ def _frame_rows(result: TrackResult, fractions: np.ndarray) -> np.ndarray:
 
 def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
                 trials: Sequence[TrackResult] = (), path: Path | None = None,
-                intersections: Sequence[Sequence[float]] = ()) -> None:
+                intersections: Sequence[Sequence[float]] = (), segments: np.ndarray | None = None) -> None:
     """Draw the run into a MeshCat visualizer (live or recording) and set its animation.
 
     Args:
@@ -155,6 +155,8 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
         trials: further runs (e.g. failed trials), drawn as end-effector traces in their own colours.
         path: the desired path, drawn whole; ``None`` draws the run's targets only.
         intersections: path-barrier intersection points [m] (x, y[, z]).
+        segments: the segment number of each row of a reconfiguration plan: each segment's trace in its
+            own colour, each reconfiguration's joint-space move as the tool's off-path trace.
     """
     model, geom = _visual_model(robot)
     viz = MeshcatVisualizer(model, None, geom)
@@ -166,7 +168,10 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
     size = float(np.max(np.ptp(scene_points, axis=0))) or 1.0
     radius = 0.012 * size
     _curve(vis["path/desired"], desired, PATH_COLOR, radius)
-    _curve(vis["path/achieved"], trace, TRACE_COLOR, 0.7 * radius)
+    if segments is None:
+        _curve(vis["path/achieved"], trace, TRACE_COLOR, 0.7 * radius)
+    else:
+        _segment_traces(vis, robot, result, segments, trace, 0.7 * radius)
     for i, e in enumerate(run_events(result)):
         _sphere(vis[f"events/run/{i}"], _event_point(robot, e), 1.5 * radius, EVENT_COLOR)
     for i, point in enumerate(intersections):
@@ -181,6 +186,19 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
         _sphere(vis[f"trials/{k}/tip"], _positions(robot, trial.q[:1])[0], radius, color)
     _set_camera(vis, scene_points)
     _animate(vis, robot, model, geom, result, trials)
+
+
+def _segment_traces(vis: meshcat.Visualizer, robot: Robot, result: TrackResult, segments: np.ndarray,
+                    trace: np.ndarray, size: float) -> None:
+    """Each segment's end-effector trace in its colour, and the tool's path during each reconfiguration
+    (the linear joint-space move between the two rows at the switch)."""
+    for k in range(int(segments.max()) + 1):
+        rows = np.flatnonzero(segments == k)
+        _curve(vis[f"path/segment/{k}"], trace[rows], TRIAL_COLORS[k % len(TRIAL_COLORS)], size)
+        if rows[-1] + 1 < len(segments):
+            a, b = result.joints[rows[-1]], result.joints[rows[-1] + 1]
+            move = [robot.to_q(a + s * (b - a)) for s in np.linspace(0.0, 1.0, 32)]
+            _curve(vis[f"path/reconfiguration/{k}"], _positions(robot, np.array(move)), EVENT_COLOR, size)
 
 
 def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
@@ -246,10 +264,10 @@ def viewer_javascript() -> str:
 
 
 def html(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), path: Path | None = None,
-         intersections: Sequence[Sequence[float]] = ()) -> str:
+         intersections: Sequence[Sequence[float]] = (), segments: np.ndarray | None = None) -> str:
     """The self-contained HTML text of the replay (see :func:`to_html`)."""
     recorder = _Recorder()
-    build_scene(meshcat.Visualizer(window=recorder), robot, result, trials, path, intersections)
+    build_scene(meshcat.Visualizer(window=recorder), robot, result, trials, path, intersections, segments)
     commands = json.dumps([base64.b64encode(c).decode("ascii") for c in recorder.commands])
     title = f"kinsmooth replay: {robot.name}, {result.status.value}"
     # "</" cannot occur in base64; the bundle is inlined as the meshcat server does.
@@ -257,7 +275,8 @@ def html(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), 
 
 
 def to_html(robot: Robot, result: TrackResult, file: str | os.PathLike, trials: Sequence[TrackResult] = (),
-            path: Path | None = None, intersections: Sequence[Sequence[float]] = ()) -> FilePath:
+            path: Path | None = None, intersections: Sequence[Sequence[float]] = (),
+            segments: np.ndarray | None = None) -> FilePath:
     """Write the replay into one HTML file that opens with no server and no network.
 
     The file is written to a temporary name in the same folder, then renamed into place.
@@ -265,7 +284,7 @@ def to_html(robot: Robot, result: TrackResult, file: str | os.PathLike, trials: 
     Returns:
         The file written.
     """
-    return write_file(file, html(robot, result, trials, path, intersections))
+    return write_file(file, html(robot, result, trials, path, intersections, segments))
 
 
 # -- live: a MeshCat server on 127.0.0.1 -------------------------------------------------------------
@@ -325,7 +344,7 @@ class LiveReplay:
 
 def replay(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), path: Path | None = None,
            intersections: Sequence[Sequence[float]] = (), port: int | None = None,
-           open_browser: bool = False) -> LiveReplay:
+           open_browser: bool = False, segments: np.ndarray | None = None) -> LiveReplay:
     """Serve the replay live on 127.0.0.1; the caller keeps it alive and calls ``close()``.
 
     Returns:
@@ -333,7 +352,7 @@ def replay(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = ()
     """
     live = LiveReplay(port)
     try:
-        build_scene(live.visualizer, robot, result, trials, path, intersections)
+        build_scene(live.visualizer, robot, result, trials, path, intersections, segments)
     except BaseException:
         live.close()
         raise

@@ -62,13 +62,29 @@ def _minimum_cover(intervals, t0, t1, h):
 def spin_plan(tmp_path_factory):
     out = tmp_path_factory.mktemp("spin")
     status = main(["--robot", "ur5", "--path", SPIN, *FAST, "--reconfigure", "--out", str(out), "--quiet",
-                   "--plots", str(out / "plots")])
+                   "--plots", str(out / "plots"), "--html", str(out / "replay.html")])
     assert (out / "plots" / "joints.png").stat().st_size > 0  # segments coloured, transitions drawn
-    return status, json.loads((out / "report.json").read_text()), _rows(out)
+    return status, json.loads((out / "report.json").read_text()), _rows(out), out
+
+
+def test_replay_draws_each_segment_and_each_reconfiguration_move(spin_plan):
+    import base64
+    import re
+
+    import umsgpack
+    _, report, _, out = spin_plan
+    text = (out / "replay.html").read_text(encoding="utf-8")
+    encoded = json.loads(re.search(r"var commands = (\[.*?\]);", text).group(1))
+    paths = {umsgpack.unpackb(base64.b64decode(c)).get("path") for c in encoded}
+    for k in range(len(report["segments"])):
+        assert f"/meshcat/path/segment/{k}/line" in paths
+    for k in range(len(report["reconfigurations"])):
+        assert f"/meshcat/path/reconfiguration/{k}/line" in paths
+    assert f"/meshcat/path/reconfiguration/{len(report['reconfigurations'])}/line" not in paths
 
 
 def test_spin_has_no_smooth_start_and_is_covered_with_the_fewest_reconfigurations(spin_plan, capsys):
-    status, report, _ = spin_plan
+    status, report, _, _ = spin_plan
     assert status == 0
     assert report["reached"] == 0 and all(tr["status"] != "reached" for tr in report["trials"])
     intervals = [(iv["t_start"], iv["t_end"]) for iv in report["reconfigure"]["intervals"]]
@@ -79,7 +95,7 @@ def test_spin_has_no_smooth_start_and_is_covered_with_the_fewest_reconfiguration
 
 
 def test_spin_segments_are_smooth_inside_the_limits_and_join_at_their_transitions(spin_plan):
-    _, report, rows = spin_plan
+    _, report, rows, _ = spin_plan
     robot = load_robot("ur5")
     segments, moves = report["segments"], report["reconfigurations"]
     joints = np.array([[float(r[name]) for name in robot.joint_names] for r in rows])
