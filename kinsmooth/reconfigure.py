@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .costs import Cost
+from .cover import best_cover, greedy_cover
 from .errors import OptionError
 from .path import Path
 from .robot import Robot
@@ -283,16 +284,9 @@ class _Planner:
             self.add(_interval(self.robot, self.grid, (t, x), forward, backward, self.intersections))
 
     def greedy(self) -> tuple[list[Interval], int]:
-        """The fewest intervals covering the path from its start (optimal for this set), and how far
-        they reach (grid index)."""
-        chain, p = [], 0
-        while p < self.grid.n:
-            options = [iv for iv in self.intervals if iv.a <= p < iv.b]
-            if not options:
-                break
-            chain.append(max(options, key=lambda iv: iv.b))
-            p = chain[-1].b
-        return chain, p
+        """The fewest intervals covering the path from its start, and how far they reach (grid index)."""
+        chain, reach = greedy_cover([(iv.a, iv.b) for iv in self.intervals], self.grid.n)
+        return [self.intervals[i] for i in chain], reach
 
     def build(self, points: Sequence[int], max_points: int) -> None:
         """Sample ``points``, then the barrier stops the greedy cover meets, until none is new."""
@@ -335,46 +329,13 @@ class _Planner:
         return self.cost.evaluate(t, seg.column("joints"), float(t[0]), float(t[-1])) * share
 
     def best_chain(self) -> tuple[list[Interval], list[int], float]:
-        """Among covers with the fewest intervals: lowest cost, then shortest transitions (a dynamic
-        programme over consecutive pairs). Returns the intervals, the switch indices and the cost."""
-        ivs, n = sorted(self.intervals, key=lambda iv: iv.b), self.grid.n
-        edges = {(None, j): (0, 0) for j, iv in enumerate(ivs) if iv.a == 0}
-        for i, first in enumerate(ivs):
-            for j, second in enumerate(ivs):
-                if first.a < second.a <= first.b < second.b:
-                    s, d = self.switch(first, second)
-                    if s >= 0:
-                        edges[(i, j)] = (s, d)
-        into: dict[int, list] = {}
-        for (i, j) in edges:
-            into.setdefault(j, []).append(i)
-        best: dict = {}
-        for (i, j) in sorted(edges, key=lambda e: -1 if e[0] is None else ivs[e[0]].b):
-            s, d = edges[(i, j)]
-            if i is None:
-                best[(i, j)] = ((1, 0.0, 0.0), None)
-                continue
-            options = [((v[0] + 1, v[1] + self.segment_cost(ivs[i], edges[(h, i)][0], s), v[2] + d), (h, i))
-                       for h in into.get(i, []) if (h, i) in best and s > edges[(h, i)][0]
-                       for v in [best[(h, i)][0]]]
-            if options:
-                best[(i, j)] = min(options, key=_rank)
-        finals = [((v[0], v[1] + self.segment_cost(ivs[j], edges[(i, j)][0], n), v[2]), (i, j))
-                  for (i, j), (v, _) in best.items() if ivs[j].b == n]
-        if not finals:
-            return [], [], np.inf
-        value, edge = min(finals, key=_rank)
-        chain, switches = [], []
-        while edge is not None:
-            chain.append(ivs[edge[1]])
-            switches.append(edges[edge][0])
-            edge = best[edge][1]
-        return chain[::-1], switches[::-1][1:], value[1]
-
-
-def _rank(option: tuple) -> tuple:
-    (count, cost, distance), _ = option
-    return count, round(cost, 9), distance
+        """Among covers with the fewest intervals: lowest cost, then shortest transitions. Returns the
+        intervals, the switch indices and the cost."""
+        ivs = self.intervals
+        chain, switches, cost = best_cover(
+            [(iv.a, iv.b) for iv in ivs], self.grid.n, lambda i, j: self.switch(ivs[i], ivs[j]),
+            lambda i, k0, k1: self.segment_cost(ivs[i], k0, k1))
+        return [ivs[i] for i in chain], switches, cost
 
 
 def transition(robot: Robot, q_from: np.ndarray, q_to: np.ndarray, t: float) -> Reconfiguration:
