@@ -1,20 +1,18 @@
 """When no start is smooth: the fewest reconfigurations that cover the whole path.
 
-1. **Intervals.** From a configuration on the path at ``t_c``, a forward run (:func:`track` on
-   ``path.between(t_c, t_end)``) and a backward run (on ``path.between(t_c, t_start)``) give the largest
-   part ``[t_a, t_b]`` of the path that configuration tracks smoothly; each side ends at the path's end
-   or at a barrier (the run's :class:`Event`). A run keeps its steps before the located barrier ``t*``,
-   so every kept step is inside the limits.
+1. **Intervals** (:mod:`kinsmooth.intervals`): a forward and a backward run from a configuration on the
+   path give the largest part of the path it tracks smoothly, ending at path ends or barriers.
 2. **Samples.** Configurations are sampled (:func:`kinsmooth.search.sample_starts`: every IK branch, or
    spread over the self-motion manifold) at the path's start (the start search's trials are reused),
    at checkpoints evenly spaced along the path, at its end, and at the barrier stops of the intervals
    the cover uses, until those stops have all been sampled. Samples on an interval already known are
    not tracked again. Every sample point is on the tracker's step grid from the path's start, so two
    intervals have steps at the same path points and a switch is exact.
-3. **Cover.** Greedy interval cover gives the fewest intervals covering the sampled set's union (it is
-   optimal for that set); a dynamic programme over pairs of consecutive intervals then picks, among the
-   covers with that count, the one of lowest cost (the length-weighted mean of its segments' costs,
-   each the search's ``--cost`` over the segment), then of shortest transitions.
+3. **Cover** (:mod:`kinsmooth.cover`). Greedy interval cover gives the fewest intervals covering the
+   path from the sampled set (it is optimal for that set); a dynamic programme over pairs of
+   consecutive intervals then picks, among the covers with that count, the one of lowest cost (the
+   length-weighted mean of its segments' costs, each the search's ``--cost`` over the segment), then
+   of shortest transitions.
 4. **Reconfigurations.** Two consecutive segments switch at the common step where their postures are
    nearest; the arm stops there and moves linearly in joint space from one to the other (the tool
    leaves the path), which is checked inside the joint limits.
@@ -31,9 +29,10 @@ import numpy as np
 from .costs import Cost
 from .cover import best_cover, greedy_cover
 from .errors import OptionError
+from .intervals import PATH_START, Grid, Interval, interval_from_runs
 from .path import Path
 from .robot import Robot
-from .search import DEDUP_TOL, SearchResult, UnreachableStart, interruption, sample_starts
+from .search import DEDUP_TOL, SearchResult, UnreachableStart, sample_starts
 from .tasks import Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, TrackStatus, track
 
@@ -45,48 +44,6 @@ DEFAULT_CHECKPOINTS = 4
 MAX_POINTS = 40
 #: Configurations checked along each transition.
 TRANSITION_CHECKS = 64
-#: Interval-end kinds of the path's own ends.
-PATH_START, PATH_END = "path_start", "path_end"
-
-
-@dataclass
-class Interval:
-    """The part of the path one solution curve tracks smoothly, in path order.
-
-    Attributes:
-        k: step-grid index of each row (increasing); ``rows``: per-step arrays of the runs (``t``,
-            ``joints``, ``q``, ``residual``, ...), in path order.
-        ends: what ends it before and after (an event's ``to_dict``, ``kind`` first), ``None`` at a path end.
-        origin: ``(t, joint coordinates)`` of the sample it was tracked from.
-        run: one of its runs (the forward one if any), a template for the plan's trajectory.
-    """
-
-    k: np.ndarray
-    rows: dict
-    ends: tuple[dict | None, dict | None]
-    origin: tuple[float, np.ndarray]
-    run: TrackResult
-
-    @property
-    def a(self) -> int:
-        return int(self.k[0])
-
-    @property
-    def b(self) -> int:
-        return int(self.k[-1])
-
-    def at(self, k: int) -> int:
-        """Row of grid index ``k``."""
-        return int(np.searchsorted(self.k, k))
-
-    def end_kind(self, side: int) -> str:
-        event = self.ends[side]
-        return (PATH_START, PATH_END)[side] if event is None else event["kind"]
-
-    def to_dict(self) -> dict:
-        t = self.rows["t"]
-        return {"t_start": float(t[0]), "t_end": float(t[-1]), "t_sample": self.origin[0],
-                "q_sample": self.origin[1].tolist(), "status": [self.end_kind(0), self.end_kind(1)]}
 
 
 @dataclass
@@ -106,7 +63,7 @@ class Segment:
         return {"t_start": float(t[0]), "t_end": float(t[-1]), "q_start": x[0].tolist(),
                 "q_end": x[-1].tolist(),
                 "status": {"start": PATH_START if first else "reconfiguration",
-                           "end": PATH_END if last else "reconfiguration"},
+                           "end": self.interval.end_kind(1) if last else "reconfiguration"},
                 "barrier": barrier, "interval": self.interval.to_dict(),
                 "max_residual": float(np.max(self.column("residual"))), "steps": len(t) - 1}
 
@@ -183,52 +140,6 @@ class ReconfigurationPlan:
                                 "tracked_runs": self.tracked_runs, "sample_points": self.points}}
 
 
-class _Grid:
-    """The tracker's step grid from the path's start: ``t_k = t_start + k h`` (last point ``t_end``)."""
-
-    def __init__(self, path: Path, step: float):
-        self.path, self.h = path, step * path.direction
-        self.n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
-
-    def t(self, k: int) -> float:
-        return self.path.t_end if k >= self.n else self.path.t_start + self.h * k
-
-    def index(self, t: np.ndarray) -> np.ndarray:
-        return np.minimum(np.rint((np.asarray(t) - self.path.t_start) / self.h).astype(int), self.n)
-
-
-def _before(run: TrackResult, t: float) -> int:
-    """Number of steps of a run strictly before ``t`` in its direction (at least the start)."""
-    return max(1, int(np.count_nonzero((run.t - t) * np.sign(run.t[-1] - run.t[0] or 1.0) < 0)))
-
-
-def _kept(robot: Robot, run: TrackResult, run_intersections: Sequence) -> tuple[dict, dict | None]:
-    """The per-step arrays of a run before its barrier (or an Eq. 15 interruption), and what ended it."""
-    n, end = len(run.t), run.event.to_dict() if run.event is not None else None
-    if end is not None and end.get("t_star") is not None:
-        n = _before(run, end["t_star"])
-    cut = interruption(robot, run, run_intersections) if run_intersections else None
-    if cut is not None and _before(run, cut["t"]) < n:
-        n, end = _before(run, cut["t"]), {**cut, "kind": "interrupted", "t_star": cut["t"]}
-    rows = {f.name: getattr(run, f.name)[:n] for f in dataclasses.fields(run)
-            if isinstance(getattr(run, f.name), np.ndarray) and len(getattr(run, f.name)) == len(run.t)}
-    return rows, end
-
-
-def _interval(robot: Robot, grid: _Grid, origin: tuple[float, np.ndarray], forward: TrackResult | None,
-              backward: TrackResult | None, run_intersections: Sequence) -> Interval:
-    """Join a backward and a forward run from the same configuration into one interval, in path order."""
-    parts, ends = [], [None, None]
-    if backward is not None:
-        rows, ends[0] = _kept(robot, backward, run_intersections)
-        parts.append({k: v[::-1] for k, v in rows.items()})
-    if forward is not None:
-        rows, ends[1] = _kept(robot, forward, run_intersections)
-        parts.append({k: v[1:] for k, v in rows.items()} if parts else rows)
-    rows = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    return Interval(grid.index(rows["t"]), rows, tuple(ends), origin, forward or backward)
-
-
 def _wrapped_difference(robot: Robot, x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
     """``x1 - x0`` [rad or m], continuous joints the short way round (rows or single configurations)."""
     d = np.asarray(x1, dtype=float) - x0
@@ -245,7 +156,7 @@ class _Planner:
         self.robot, self.path, self.task, self.cost = robot, path, task, cost
         self.samples, self.seed, self.intersections, self.progress = samples, seed, intersections, progress
         self.options = track_options
-        self.grid = _Grid(path, track_options["step"])
+        self.grid = Grid(path, track_options["step"])
         self.intervals: list[Interval] = []
         self.tracked_runs = 0
 
@@ -281,7 +192,7 @@ class _Planner:
                 continue
             forward = self._track(x, t, t1) if k < self.grid.n else None
             backward = self._track(x, t, t0) if k > 0 else None
-            self.add(_interval(self.robot, self.grid, (t, x), forward, backward, self.intersections))
+            self.add(interval_from_runs(self.robot, self.grid, (t, x), forward, backward, self.intersections))
 
     def greedy(self) -> tuple[list[Interval], int]:
         """The fewest intervals covering the path from its start, and how far they reach (grid index)."""
@@ -409,12 +320,13 @@ def plan_reconfigurations(robot: Robot, path: Path, task: Task, cost: Cost,
     if search is not None:
         trials = [search.chosen] if search.chosen is not None else search.trials
         for trial in trials:
-            planner.add(_interval(robot, planner.grid, (path.t_start, np.asarray(trial.q0)), trial.run, None,
-                                  intersections))
+            origin = (path.t_start, np.asarray(trial.q0))
+            planner.add(interval_from_runs(robot, planner.grid, origin, trial.run, None, intersections))
         points = [] if search.chosen is not None else points[1:]
     if search is None or search.chosen is None:
         n = planner.grid.n
-        points += [int(round(n * i / (checkpoints + 1))) for i in range(1, checkpoints + 1)] + [n]
+        points += [int(round(n * i / (checkpoints + 1))) for i in range(1, checkpoints + 1)]
+        points.append(planner.grid.last_full)
     planner.build(points, max_points)
     chain, reach = planner.greedy()
     if reach < planner.grid.n:
