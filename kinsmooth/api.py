@@ -75,7 +75,7 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
          step: float = DEFAULT_STEP, z_correction: bool = True, reconfigure: bool | str = False,
-         **search_options) -> PlanResult:
+         reconfigure_samples: int = 8, **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -91,6 +91,7 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         reconfigure: ``True`` (or ``"auto"``): when no start is smooth, plan the fewest reconfigurations
             covering the path (:func:`kinsmooth.reconfigure.plan_reconfigurations`); ``"always"``: plan
             them even when a start is smooth (0 reconfigurations, the search's run).
+        reconfigure_samples: IK samples per sample point of the reconfiguration plan.
         **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
             with a ``start``.
 
@@ -116,9 +117,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if reconfigure and (found.chosen is None or reconfigure == "always"):
         from .reconfigure import plan_reconfigurations
 
-        result.reconfiguration = plan_reconfigurations(robot, path, task, found.cost, found,
-                                                       seed=search_options.get("seed", 0), step=step,
-                                                       z_correction=z_correction,
-                                                       intersections=found.intersections)
+        tolerances = {k: v for k, v in search_options.items() if k in ("singular_tol", "limit_tol")}
+        result.reconfiguration = plan_reconfigurations(
+            robot, path, task, found.cost, found, samples=reconfigure_samples,
+            seed=search_options.get("seed", 0), intersections=found.intersections, step=step,
+            z_correction=z_correction, **tolerances)
         result.trajectory = result.reconfiguration.trajectory or result.trajectory
     return result

@@ -145,3 +145,13 @@ def test_api_rejects_reconfigure_with_a_start():
         plan("robots/planar3r.urdf", "paths/paper_line.csv", start=[0.8, 0.78, -0.59], reconfigure=True)
     with pytest.raises(OptionError, match="reconfigure"):
         plan("robots/planar3r.urdf", "paths/paper_line.csv", reconfigure="sometimes")
+
+
+def test_api_reconfigure_always_on_the_paper_path_keeps_the_search_run():
+    from kinsmooth.api import plan
+    options = {"candidates": 4, "refine_evaluations": 0, "step": 0.002}
+    found = plan("robots/planar3r.urdf", "paths/paper_line.csv", **options)
+    planned = plan("robots/planar3r.urdf", "paths/paper_line.csv", reconfigure="always", **options)
+    assert planned.reconfiguration.covered and planned.reconfiguration.reconfigurations == []
+    assert planned.reached and np.array_equal(planned.joints, found.joints)
+    assert np.array_equal(planned.reconfiguration.segment_of_row, np.zeros(len(found.t)))
