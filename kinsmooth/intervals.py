@@ -4,7 +4,8 @@ From a configuration on the path at ``t_c``, a forward run (:func:`kinsmooth.tra
 ``path.between(t_c, t_end)``) and a backward run (on ``path.between(t_c, t_start)``) give the largest
 part ``[t_a, t_b]`` of the path that configuration tracks smoothly; each side ends at a path end or at a
 barrier (the run's event, with its kind, joints and located ``t*``). A run keeps its steps strictly
-before ``t*`` (and before an Eq. 15 interruption), so every kept step is inside the limits. Only the
+before ``t*`` (and, for a forward run, before an Eq. 15 interruption at a path-barrier intersection not
+crossable in the path's direction), so every kept step is inside the limits. Only the
 public fields of :class:`~kinsmooth.tracker.TrackResult` are read.
 """
 
@@ -109,7 +110,7 @@ def interval_from_runs(robot: Robot, grid: Grid, origin: tuple[float, np.ndarray
     """Join a backward and a forward run from the same configuration into one interval, in path order."""
     parts, ends = [], [None, None]
     if backward is not None:
-        rows, ends[0] = _kept(robot, backward, run_intersections)
+        rows, ends[0] = _kept(robot, backward, ())  # the intersections' verdicts are for the path's way
         parts.append({k: v[::-1] for k, v in rows.items()})
     if forward is not None:
         rows, ends[1] = _kept(robot, forward, run_intersections)

@@ -35,6 +35,32 @@ def test_between_is_the_same_interpolant_on_the_sub_range_and_reverses():
             path.between(*bad)
 
 
+def test_an_interval_from_a_mid_run_configuration_retraces_the_run_both_ways():
+    """The paper's Table 1 trial stops at step 314 (joint 2 past pi/3): from its configuration at step 150
+    a backward and a forward run give back the same interval, the same steps, to the start."""
+    from kinsmooth import Robot, track
+    from kinsmooth.intervals import Grid, interval_from_runs
+    robot, path = Robot.from_urdf("robots/planar3r.urdf"), Path.from_csv("paths/paper_line.csv")
+    start, h = [0.8030, 0.7816, -0.5946], 0.0005
+    run = track(robot, path, start, step=h)
+    grid = Grid(path, h)
+    whole = interval_from_runs(robot, grid, (path.t_start, np.array(start)), run, None)
+    assert whole.ends[0] is None and whole.ends[1]["kind"] == "joint_limit"
+    assert whole.ends[1]["joint"] == "joint2" and whole.ends[1]["step"] == 314
+    assert (whole.a, whole.b) == (0, 313) and whole.rows["t"][-1] > whole.ends[1]["t_star"]
+    assert np.all(whole.rows["joints"] <= robot.upper) and np.all(whole.rows["joints"] >= robot.lower)
+    t_c, x = run.t[150], run.joints[150]
+    forward = track(robot, path.between(t_c, path.t_end), x, step=h)
+    backward = track(robot, path.between(t_c, path.t_start), x, step=h)
+    mid = interval_from_runs(robot, grid, (t_c, x), forward, backward)
+    assert (mid.a, mid.b) == (whole.a, whole.b) and mid.ends[0] is None
+    assert mid.ends[1]["t_star"] == pytest.approx(whole.ends[1]["t_star"], abs=1e-9)
+    assert np.allclose(mid.rows["t"], whole.rows["t"], atol=1e-12, rtol=0)
+    # the printed start is rounded to 4 decimals, off the path; the first step lands on it
+    assert np.max(np.abs(mid.rows["joints"][1:] - whole.rows["joints"][1:])) < 1e-8
+    assert mid.rows["residual"][0] <= 1e-9 < whole.rows["residual"][0]
+
+
 def _rows(folder):
     with open(folder / "trajectory.csv") as fh:
         return list(csv.DictReader(fh))
