@@ -3,9 +3,12 @@
 Without ``--start`` it searches for the start: IK candidates at the first path point are tracked, the
 cheapest that reaches the end is refined and reported (:mod:`kinsmooth.search`).
 
-Exit status: 0 when the path is tracked to its end, 1 when the run stops early or, in a search, when no
-candidate reaches the end (the verdict says why), 2 for bad input (one line on stderr, no traceback, no
-output file written).
+With ``--reconfigure`` it plans, when no start is smooth, the fewest reconfigurations whose smooth segments
+cover the path (:mod:`kinsmooth.reconfigure`).
+
+Exit status: 0 when the path is tracked to its end (or covered, with ``--reconfigure``), 1 when the run
+stops early or, in a search, when no candidate reaches the end (the verdict says why), 2 for bad input
+(one line on stderr, no traceback, no output file written).
 """
 
 from __future__ import annotations
@@ -69,8 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "serial arm: track the path from a start configuration without switching IK solution, or "
                 "search the best start (without --start).",
                 epilog="Other commands: 'kinsmooth robots' lists the example-robot-data arms; 'kinsmooth "
-                "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end, 1 not, 2 bad "
-                "input.")
+                "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end (or covered with "
+                "--reconfigure), 1 not, 2 bad input.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
