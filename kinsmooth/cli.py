@@ -240,6 +240,8 @@ def _run(args: argparse.Namespace) -> int:
         raise OptionError(f"--port must be a TCP port number (1-65535), got {args.port}")
     if args.reconfigure and args.start is not None:
         raise OptionError("--reconfigure plans from the start search; it does not apply with --start")
+    if args.reconfigure_samples < 1:
+        raise OptionError(f"--reconfigure-samples must be a positive integer, got {args.reconfigure_samples}")
     if args.plots:
         from .plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
@@ -337,8 +339,6 @@ def _run_reconfigure(args: argparse.Namespace, robot: Robot, path: Path, task: T
     """``--reconfigure``: the fewest reconfigurations covering the path, after the start search."""
     from .reconfigure import plan_reconfigurations
 
-    if args.reconfigure_samples < 1:
-        raise OptionError(f"--reconfigure-samples must be a positive integer, got {args.reconfigure_samples}")
     plan = plan_reconfigurations(
         robot, path, task, cost, found, samples=args.reconfigure_samples, seed=args.seed,
         intersections=found.intersections, progress=None if args.quiet else _stderr, step=args.step,

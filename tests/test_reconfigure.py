@@ -157,7 +157,8 @@ def test_reconfigure_always_on_the_paper_path_is_the_search_run(tmp_path):
 
 
 @pytest.mark.parametrize("extra", [["--reconfigure", "--start", "0.8,0.78,-0.59"],
-                                   ["--reconfigure", "sometimes"]])
+                                   ["--reconfigure", "sometimes"],
+                                   ["--reconfigure", "--reconfigure-samples", "0"]])
 def test_bad_reconfigure_input_exits_2(extra, capsys):
     status = main(["--urdf", "robots/planar3r.urdf", "--path", "paths/paper_line.csv", *extra])
     assert status == 2
