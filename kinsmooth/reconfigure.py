@@ -90,6 +90,7 @@ class ReconfigurationPlan:
         cost: the plan's cost (length-weighted mean of its segments' costs); ``intervals``: the whole
             sampled set; ``tracked_runs``: runs tracked for the plan (the search's trials not counted);
         points: path parameters sampled; ``t_covered``: how far along the path the cover reaches.
+        trajectory: the segments' steps as one run (``None`` if no interval starts at the path's start).
     """
 
     segments: list[Segment]
@@ -100,12 +101,12 @@ class ReconfigurationPlan:
     points: list[float]
     covered: bool
     t_covered: float
-    trajectory: TrackResult
+    trajectory: TrackResult | None
 
     @property
     def segment_of_row(self) -> np.ndarray:
         """Segment number (0-based) of each row of ``trajectory``."""
-        return np.concatenate([np.full(s.k1 - s.k0 + 1, i) for i, s in enumerate(self.segments)])
+        return np.concatenate([np.full(len(s.column("t")), i) for i, s in enumerate(self.segments)])
 
     @property
     def verdict(self) -> str:
