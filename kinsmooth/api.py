@@ -33,6 +33,8 @@ class PlanResult:
         trials: every run tried.
         search: the start search's own result (:class:`kinsmooth.search.SearchResult`), when a search ran.
         robot, path: the arm and the path planned for (used by :meth:`plot`, :meth:`to_html`, :meth:`replay`).
+        reconfiguration: the reconfiguration plan (:class:`kinsmooth.reconfigure.ReconfigurationPlan`),
+            when one was built; ``trajectory`` is then its segments' steps.
     """
 
     start: np.ndarray
@@ -41,6 +43,7 @@ class PlanResult:
     search: SearchResult | None = None
     robot: Robot | None = None
     path: Path | None = None
+    reconfiguration: object | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -106,7 +109,7 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
          step: float | None = None, z_correction: bool = True, interp: str = "spline",
-         **search_options) -> PlanResult:
+         reconfigure: bool | str = False, reconfigure_samples: int = 8, **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -121,6 +124,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
             end-effector motion per step; the paper's tables use 0.0005).
         z_correction: re-solve ``z`` from paper Eq. 7 after each step.
         interp: interpolation of the waypoints, ``spline`` or ``linear`` (:meth:`Path.with_interpolation`).
+        reconfigure: ``True`` (or ``"auto"``): when no start is smooth, plan the fewest reconfigurations
+            covering the path (:func:`kinsmooth.reconfigure.plan_reconfigurations`); ``"always"``: plan
+            them even when a start is smooth (0 reconfigurations, the search's run).
+        reconfigure_samples: IK samples per sample point of the reconfiguration plan.
         **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
             with a ``start``.
 
@@ -134,6 +141,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         path = path.with_interpolation(interp)
     if not isinstance(task, Task):
         task = make_task(robot, path, task, tool_axis=tool_axis)
+    if reconfigure not in (False, True, "auto", "always"):
+        raise OptionError(f"reconfigure must be True, False, 'auto' or 'always', got {reconfigure!r}")
+    if start is not None and reconfigure:
+        raise OptionError("reconfigure plans from the start search; it does not apply with a start")
     if start is not None:
         if search_options:
             raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
@@ -142,5 +153,15 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     require_reachable(robot, path, task, seed=search_options.get("seed", 0))
     found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
     pick = found.chosen or found.furthest
-    trials = [trial.run for trial in found.trials]
-    return PlanResult(np.asarray(pick.q0), pick.run, trials, found, robot, path)
+    result = PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found,
+                        robot, path)
+    if reconfigure and (found.chosen is None or reconfigure == "always"):
+        from .reconfigure import plan_reconfigurations
+
+        tolerances = {k: v for k, v in search_options.items() if k in ("singular_tol", "limit_tol")}
+        result.reconfiguration = plan_reconfigurations(
+            robot, path, task, found.cost, found, samples=reconfigure_samples,
+            seed=search_options.get("seed", 0), intersections=found.intersections, step=step,
+            z_correction=z_correction, **tolerances)
+        result.trajectory = result.reconfiguration.trajectory or result.trajectory
+    return result

@@ -3,9 +3,12 @@
 Without ``--start`` it searches for the start: IK candidates at the first path point are tracked, the
 cheapest that reaches the end is refined and reported (:mod:`kinsmooth.search`).
 
-Exit status: 0 when the path is tracked to its end, 1 when the run stops early or, in a search, when no
-candidate reaches the end (the verdict says why), 2 for bad input (one line on stderr, no traceback, no
-output file written).
+With ``--reconfigure`` it plans, when no start is smooth, the fewest reconfigurations whose smooth segments
+cover the path (:mod:`kinsmooth.reconfigure`).
+
+Exit status: 0 when the path is tracked to its end (or covered, with ``--reconfigure``), 1 when the run
+stops early or, in a search, when no candidate reaches the end (the verdict says why), 2 for bad input
+(one line on stderr, no traceback, no output file written).
 """
 
 from __future__ import annotations
@@ -88,8 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "serial arm: track the path from a start configuration without switching IK solution, or "
                 "search the best start (without --start).",
                 epilog="Other commands: 'kinsmooth robots' lists the example-robot-data arms; 'kinsmooth "
-                "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end, 1 not, 2 bad "
-                "input.")
+                "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end (or covered with "
+                "--reconfigure), 1 not, 2 bad input.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
@@ -192,6 +195,11 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help="also track this start, comma-separated joint coordinates (repeatable)")
     g.add_argument("--compare-at", type=float, action="append", default=[], metavar="T",
                    help="also compare the configurations at path parameter T (repeatable)")
+    g.add_argument("--reconfigure", nargs="?", const="auto", choices=("auto", "always"),
+                   help="when no start is smooth (auto, the default of the flag) or always: plan the fewest "
+                   "reconfigurations (stops to change posture) whose smooth segments cover the path")
+    g.add_argument("--reconfigure-samples", type=int_at_least(1, "IK samples"), default=8, metavar="N",
+                   help="IK samples per sample point of --reconfigure (default 8)")
     g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
                    "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks, "
@@ -276,6 +284,8 @@ def _run(args: argparse.Namespace) -> int:
     from .tracker import track
 
     _check_destinations([("--out", args.out), ("--plots", args.plots)], [("--html", args.html)])
+    if args.reconfigure and args.start is not None:
+        raise OptionError("--reconfigure plans from the start search; it does not apply with --start")
     if args.plots:
         from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
@@ -330,13 +340,13 @@ def _settings(args: argparse.Namespace, path: Path) -> dict:
 
 
 def _write_run(args: argparse.Namespace, run: TrackResult, report: dict,
-               timed: TimedTrajectory | None = None) -> None:
+               timed: TimedTrajectory | None = None, segment: np.ndarray | None = None) -> None:
     """Write ``trajectory.csv`` (the run) and ``report.json`` to ``--out``, and with a time law
     ``timed.csv`` (and the report's ``timing`` block)."""
     from .show.outputs import write_outputs
     from .show.report import to_json, trajectory_csv
 
-    files = {"trajectory.csv": trajectory_csv(run)}
+    files = {"trajectory.csv": trajectory_csv(run, segment)}
     if _timing_asked(args):
         report["timing"] = timed.to_dict() if timed is not None else None
     if timed is not None:
@@ -370,6 +380,8 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
                     progress=ProgressBar(), **_tolerances(args))
+    if args.reconfigure and (result.chosen is None or args.reconfigure == "always"):
+        return _run_reconfigure(args, robot, path, task, cost, result)
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
@@ -500,6 +512,34 @@ def _show_timing(args: argparse.Namespace, timed: TimedTrajectory | None) -> Non
             print(f"wrote {written}")
 
 
+def _run_reconfigure(args: argparse.Namespace, robot: Robot, path: Path, task: Task, cost, found) -> int:
+    """``--reconfigure``: the fewest reconfigurations covering the path, after the start search."""
+    from .reconfigure import plan_reconfigurations
+    from .show.json_report import reconfigure_report
+
+    plan = plan_reconfigurations(
+        robot, path, task, cost, found, samples=args.reconfigure_samples, seed=args.seed,
+        intersections=found.intersections, progress=None if args.quiet else _stderr, step=args.step,
+        z_correction=not args.no_z_correction, **_tolerances(args))
+    run = plan.trajectory or found.furthest.run
+    if not args.quiet:
+        print(_header(args, robot, path, run))
+        print(f"{len(found.feasible)} of {len(found.trials)} candidate starts reached the end of the path; "
+              f"reconfigure: {len(plan.intervals)} intervals from {len(plan.points)} sample points "
+              f"({plan.tracked_runs} tracked runs)")
+        print(plan.table())
+    print(("OK: " if plan.covered else "NOT SMOOTH: ") + plan.verdict)
+    if args.out:
+        report = reconfigure_report(robot, path, found, plan, _settings(args, path), args.seed)
+        _write_run(args, run, report, segment=plan.segment_of_row if plan.segments else None)
+    _show(args, robot, path, run, segments=plan.segment_of_row if plan.segments else None)
+    return EXIT_OK if plan.covered else EXIT_NOT_SMOOTH
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
 def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:
     """Path-barrier intersections for the search's Eq. 15 test (``mode``: auto, on or off), computed when
     the search asks for them."""
@@ -575,21 +615,24 @@ def _run_barriers(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResult,
-          trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = ()) -> None:
+          trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = (),
+          segments: np.ndarray | None = None) -> None:
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
         from .show.plots import plot
-        written = plot(robot, result, args.plots, trials=trials, path=path)
+        written = plot(robot, result, args.plots, trials=trials, path=path, segments=segments)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:
         from .show.replay import to_html
-        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections)
+        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections,
+                          segments=segments)
         if not args.quiet:
             print(f"wrote {written}")
     if args.replay:
         from .show.replay import replay
-        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port)
+        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port,
+                      segments=segments)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:
             while True:

@@ -92,6 +92,17 @@ def search_report(robot: Robot, path: Path, found: SearchResult, settings: Mappi
     return {**_robot_block(robot, path, settings), "seed": seed, **block, **search_summary(found, robot)}
 
 
+def reconfigure_report(robot: Robot, path: Path, found: SearchResult, plan, settings: Mapping,
+                       seed: int) -> dict:
+    """``report.json`` of ``--reconfigure``: the plan's joined run (``status`` and ``message`` say whether
+    the segments cover the path: ``reached``), the search, then ``segments`` and ``reconfigurations``."""
+    run = plan.trajectory or found.furthest.run
+    block = run_summary(run, robot)
+    block["message"] = plan.verdict
+    return {**_robot_block(robot, path, settings), "seed": seed, **block, **search_summary(found, robot),
+            **plan.to_dict()}
+
+
 def barriers_report(robot: Robot, task: Task, path_file: str | None, samples: Sequence[BarrierSample],
                     intersections: Sequence[Intersection]) -> dict:
     """``barriers.json``: the barrier sets with their sample counts, and the path's intersections."""
