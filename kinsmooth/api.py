@@ -14,6 +14,7 @@ import numpy as np
 
 from .errors import OptionError
 from .path import Path
+from .redundancy import make_self_motion
 from .registry import load_robot
 from .robot import Robot
 from .search import SearchResult, search
@@ -71,7 +72,8 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
-         step: float = DEFAULT_STEP, z_correction: bool = True, **search_options) -> PlanResult:
+         step: float = DEFAULT_STEP, z_correction: bool = True, redundancy: str | Sequence[str] | None = None,
+         **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -84,6 +86,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         tool_axis: end-effector axis held by the ``axis`` task.
         step: |h| in path-parameter units.
         z_correction: re-solve ``z`` from paper Eq. 7 after each step.
+        redundancy: the redundancy resolution (:func:`kinsmooth.redundancy.make_self_motion` spec, e.g.
+            ``"limits"``); without a start a list of them may be given (every start is tried with each);
+            ``None``: the paper's minimum-norm flow (the search falls back as documented in
+            :func:`kinsmooth.search.search`).
         **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
             with a ``start``.
 
@@ -97,8 +103,12 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if start is not None:
         if search_options:
             raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
-        run = track(robot, path, start, task=task, step=step, z_correction=z_correction)
+        if not (redundancy is None or isinstance(redundancy, str)):
+            raise OptionError("with a start, redundancy is a single resolution (a spec string)")
+        motion = make_self_motion(redundancy, robot, task.kind, abs(path.t_end - path.t_start))
+        run = track(robot, path, start, task=task, step=step, z_correction=z_correction, self_motion=motion)
         return PlanResult(run.joints[0], run, [run])
-    found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
+    found = search(robot, path, task=task, step=step, z_correction=z_correction, redundancy=redundancy,
+                   **search_options)
     pick = found.chosen or found.furthest
     return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)

@@ -25,6 +25,7 @@ from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
 from .outputs import write_outputs
 from .path import Path
+from .redundancy import MIN_NORM, make_self_motion, name_of
 from .registry import load_robot, registry
 from .report import barriers_csv, to_json, trace_table, trajectory_csv
 from .robot import Robot
@@ -94,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
+    _add_redundancy_arguments(p.add_argument_group("redundancy resolution (redundant tasks)"))
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
     p.add_argument("--replay", action="store_true",
@@ -156,6 +158,23 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
                    "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks, "
                    "whose barrier map is cheap and complete (default auto)")
+
+
+def _add_redundancy_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--redundancy", action="append", metavar="SPEC",
+                   help="self-motion added in the task's null space: min-norm (the paper's flow), limits, "
+                        "barrier, manipulability, or a weighted sum such as limits=1,manipulability=0.5 "
+                        "(weights multiply the default gains); repeat it to try every start with each "
+                        "(default: min-norm, and limits from the same starts if no min-norm trial "
+                        "reaches the end of a redundant task)")
+
+
+def _self_motion(args: argparse.Namespace, robot: Robot, path: Path, task: Task):
+    """The one ``--redundancy`` resolution of a run with ``--start`` (``None``: min-norm)."""
+    specs = args.redundancy or [None]
+    if len(specs) > 1:
+        raise OptionError("--redundancy is given more than once; with --start a single resolution is tracked")
+    return make_self_motion(specs[0], robot, task.kind, abs(path.t_end - path.t_start))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -239,15 +258,16 @@ def _run(args: argparse.Namespace) -> int:
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
+    motion = _self_motion(args, robot, path, task)
     result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
-                   **_tolerances(args))
+                   self_motion=motion, **_tolerances(args))
     if not args.quiet:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
     print(("OK: " if result.reached else "NOT SMOOTH: ") + result.message)
     if args.out:
-        _write_run(args, robot, path, result, result.to_dict())
+        _write_run(args, robot, path, result, {**result.to_dict(), "redundancy": name_of(motion)})
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
@@ -277,7 +297,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
-                    progress=ProgressBar(), **_tolerances(args))
+                    progress=ProgressBar(), redundancy=args.redundancy, **_tolerances(args))
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
@@ -301,8 +321,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
             print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
-        print(f"chosen start: {_rounded(result.chosen.q0, 6)} ({result.chosen.origin}), "
-              f"cost {result.chosen.cost:.6f}")
+        print(f"chosen start: {_rounded(result.chosen.q0, 6)} ({result.chosen.origin}"
+              + (f", redundancy {result.chosen.redundancy}" if result.chosen.redundancy != MIN_NORM else "")
+              + f"), cost {result.chosen.cost:.6f}")
         print(trace_table(run, every=args.every))
         print(f"max constraint residual after a step: {run.max_residual:.3g}")
         print("comparison (paper Table 6):")

@@ -30,6 +30,7 @@ from .barriers import DEFAULT_EPS, Intersection, check_intersections
 from .costs import DEFAULT_COST, Cost, StartCost, make_cost
 from .errors import InputError, OptionError
 from .path import Path
+from .redundancy import DEFAULT_FALLBACK, MIN_NORM, make_self_motion
 from .robot import Robot
 from .tasks import Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, check_start, track
@@ -83,6 +84,7 @@ class Trial:
         interruption: the paper's Eq. 15 verdict (``ArrivalVerdict.to_dict``) at the first non-crossable
             path-barrier intersection the run arrived at in the barrier's singular configuration, or
             ``None``; an interrupted trial is rejected even if its run reached the end.
+        redundancy: the redundancy resolution of the run (a ``--redundancy`` spec, e.g. ``min-norm``).
     """
 
     index: int
@@ -91,6 +93,7 @@ class Trial:
     run: TrackResult
     cost: float
     interruption: dict | None = None
+    redundancy: str = MIN_NORM
 
     @property
     def status(self) -> str:
@@ -126,7 +129,7 @@ class Trial:
         return {"q0": self.q0.tolist(), "status": self.status, "t_stop": self.t_stop,
                 "fraction": self.fraction, "cost": self.cost, "origin": self.origin,
                 "event": self.run.event.to_dict() if self.run.event else None, "message": self.message,
-                "interruption": self.interruption}
+                "interruption": self.interruption, "redundancy": self.redundancy}
 
 
 def interruption(robot: Robot, run: TrackResult, intersections: Sequence[Intersection],
@@ -198,7 +201,8 @@ class SearchResult:
         """``trials``, ``chosen`` and the search settings, for ``report.json``."""
         return {"trials": [tr.to_dict() for tr in self.trials],
                 "chosen": ({"q0": self.chosen.q0.tolist(), "cost": self.chosen.cost,
-                            "origin": self.chosen.origin} if self.chosen else None),
+                            "origin": self.chosen.origin, "redundancy": self.chosen.redundancy}
+                           if self.chosen else None),
                 "best_sampled": ({"q0": self.best.q0.tolist(), "cost": self.best.cost}
                                  if self.best else None),
                 "refinement": self.refinement.to_dict() if self.refinement else None,
@@ -381,6 +385,18 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     return runs
 
 
+def _trials(robot: Robot, path: Path, task: Task, cost: Cost, sampled: list, given: list, spec: str,
+            self_motion, first: int, intersections: Sequence[Intersection], **options) -> list[Trial]:
+    """The trials of every start tracked with one redundancy resolution, numbered from ``first``."""
+    starts = sampled + given
+    if self_motion is not None:
+        options["self_motion"] = self_motion
+    runs = run_trials(robot, path, starts, task, **options)
+    return [Trial(first + i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run,
+                  cost(run), interruption(robot, run, intersections), spec)
+            for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
+
+
 # -- refinement --------------------------------------------------------------------------------------
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float = DEFAULT_STEP,
            z_correction: bool = True, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
@@ -419,7 +435,7 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
             return penalty_base + (1.0 - run.fraction)
         c = cost(run)
         if c < best[0]:
-            best[:] = [c, Trial(-1, x, "refined", run, c)]
+            best[:] = [c, Trial(-1, x, "refined", run, c, redundancy=start.redundancy)]
         return c
 
     d = N.shape[1]
@@ -445,7 +461,8 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
            jobs: int = 1, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
            step: float = DEFAULT_STEP, z_correction: bool = True,
            intersections: Sequence[Intersection] | Callable[[], Sequence[Intersection]] = (),
-           progress: Progress | None = None, **track_options) -> SearchResult:
+           progress: Progress | None = None, redundancy: str | Sequence[str] | None = None,
+           **track_options) -> SearchResult:
     """Find starts that track the whole path, and pick and refine the cheapest.
 
     Args:
@@ -465,6 +482,10 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
             or a function computing them, called once the candidates are found (so that bad input fails
             before the costly barrier map).
         progress: called as ``progress(done, total, reached)`` while trials run.
+        redundancy: the redundancy resolutions (:func:`kinsmooth.redundancy.make_self_motion` specs)
+            every start is tracked with, a trial per (start, resolution); ``None``: ``min-norm``, then,
+            on a redundant task where no minimum-norm trial reached the end,
+            :data:`kinsmooth.redundancy.DEFAULT_FALLBACK` from the same starts.
         **track_options: more options of :func:`kinsmooth.tracker.track` (``singular_tol``, ...).
 
     Raises:
@@ -479,23 +500,30 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     check_jobs(jobs)
     if refine_evaluations < 0:
         raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
+    specs = [MIN_NORM] if redundancy is None else [redundancy] if isinstance(redundancy, str) else redundancy
+    span = abs(path.t_end - path.t_start)
+    resolutions = {spec: make_self_motion(spec, robot, task.kind, span) for spec in specs}
     given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
-    starts = sampled + given
     if callable(intersections):
         intersections = intersections()
-    runs = run_trials(robot, path, starts, task, step=step, z_correction=z_correction, jobs=jobs,
-                      progress=progress, **track_options)
-    trials = [Trial(i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run, cost(run),
-                    interruption(robot, run, intersections))
-              for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
+    trials: list[Trial] = []
+    for spec, self_motion in resolutions.items():
+        trials += _trials(robot, path, task, cost, sampled, given, spec, self_motion, len(trials),
+                          intersections, step=step, z_correction=z_correction, jobs=jobs, progress=progress,
+                          **track_options)
+    if redundancy is None and task.dim < robot.nv and not any(tr.reached for tr in trials):
+        resolutions[DEFAULT_FALLBACK] = make_self_motion(DEFAULT_FALLBACK, robot, task.kind, span)
+        trials += _trials(robot, path, task, cost, sampled, given, DEFAULT_FALLBACK,
+                          resolutions[DEFAULT_FALLBACK], len(trials), intersections, step=step,
+                          z_correction=z_correction, jobs=jobs, progress=progress, **track_options)
     feasible = [tr for tr in trials if tr.reached]
     best = min(feasible, key=lambda tr: tr.cost) if feasible else None
     chosen, refinement = best, None
     if best is not None and refine_evaluations > 0:
         refined, refinement = refine(robot, path, task, cost, best, step=step, z_correction=z_correction,
                                      evaluations=refine_evaluations, intersections=intersections,
-                                     **track_options)
+                                     self_motion=resolutions[best.redundancy], **track_options)
         if refined is not None and refined.cost <= best.cost:
             refined.index = len(trials)
             chosen = refined

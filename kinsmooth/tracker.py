@@ -20,6 +20,7 @@ from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
 from .errors import OptionError, StartConfigurationError
 from .path import Path
+from .redundancy import project  # TEMP hook, replaced by core's
 from .robot import Robot
 from .tasks import Task, make_task
 
@@ -198,10 +199,11 @@ class TrackingDAE(IndexTwoDAE):
 
     linear_in_z = True
 
-    def __init__(self, task: Task):
+    def __init__(self, task: Task, self_motion=None):
         self.task, self.robot = task, task.robot
         self.n_v, self.n_z = task.robot.nv, task.dim
         self._key: tuple | None = None
+        self.self_motion = self_motion  # TEMP hook, replaced by core's (TrackOptions.self_motion)
 
     def _kinematics(self, t: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self._key is None or self._key[0] is not q or self._key[1] != t:
@@ -215,6 +217,8 @@ class TrackingDAE(IndexTwoDAE):
 
     def evaluate(self, t, y, z):
         g, G = self._kinematics(t, y)
+        if self.self_motion is not None:  # TEMP hook, replaced by core's: q' = J^T z + P w
+            return G.T @ z + project(G, self.self_motion(y, G)), g
         return G.T @ z, g
 
     def jacobians(self, t, y, z):
@@ -253,7 +257,8 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
           step: float = DEFAULT_STEP, z_correction: bool = True, newton_tol: float = NEWTON_TOL,
           start_tolerance: float = START_TOLERANCE,
           progress: Callable[[float], None] | None = None, monitors: bool = True,
-          singular_tol: float = DEFAULT_SINGULAR_TOL, limit_tol: float = DEFAULT_LIMIT_TOL) -> TrackResult:
+          singular_tol: float = DEFAULT_SINGULAR_TOL, limit_tol: float = DEFAULT_LIMIT_TOL,
+          self_motion=None) -> TrackResult:
     """Track ``path`` from the joint coordinates ``start`` until its end or the first barrier.
 
     Args:
@@ -273,6 +278,9 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         singular_tol: stop when the smallest singular value of the task Jacobian, or of the Jacobian of
             the joints held at a limit removed, drops below this [task units per rad or m].
         limit_tol: joints this close to a limit count as held there [rad or m].
+        self_motion: TEMP hook, replaced by core's ``TrackOptions.self_motion``: ``None`` (the paper's
+            minimum-norm flow) or a :mod:`kinsmooth.redundancy` resolution ``w(q, J)``, tracked as
+            ``q' = J^T z + P w``.
 
     Raises:
         StartConfigurationError: wrong length, not finite, outside the limits, or not on the path.
@@ -288,7 +296,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
     grid = path.t_start + h * np.arange(n + 1)
     grid[-1] = path.t_end
     task.prepare(grid)
-    dae = TrackingDAE(task)
+    dae = TrackingDAE(task, self_motion)  # TEMP hook, replaced by core's
     solver = LobattoIIIA(dae, path.t_start, q0, path.t_end, h, z_correction=z_correction,
                          newton_tol=newton_tol)
     watch = _Watch(robot, task, singular_tol, limit_tol) if monitors else None
