@@ -1,7 +1,8 @@
 """How many sampled starts reach the end of each shipped redundant example with each redundancy resolution.
 
-Run from the repository root: ``PYTHONPATH=$PWD python benchmarks/redundancy_counts.py [N]`` (N candidate
-starts per case, default 16). The same N starts (seed 0) are tracked with every resolution.
+Run from the repository root: ``PYTHONPATH=$PWD python benchmarks/redundancy_counts.py [N [SPEC ...]]`` (N
+candidate starts per case, default 16; the ``--redundancy`` specs to compare, default
+:data:`RESOLUTIONS`). The same N starts (seed 0) are tracked with every resolution.
 """
 
 from __future__ import annotations
@@ -22,14 +23,14 @@ CASES = [("robots/planar3r.urdf", "paths/paper_line.csv", "xy"),
 RESOLUTIONS = ["min-norm", "limits", "barrier", "manipulability", "limits=1,manipulability=1"]
 
 
-def main(n: int = 16) -> None:
-    print(f"{'case':45s} " + " ".join(f"{r:>26s}" for r in RESOLUTIONS))
+def main(n: int = 16, resolutions: list[str] = RESOLUTIONS) -> None:
+    print(f"{'case':45s} " + " ".join(f"{r:>26s}" for r in resolutions))
     for robot_name, path_file, kind in CASES:
         robot, path = resolve_robot(robot_name), Path.from_csv(path_file)
         task = make_task(robot, path, kind)
         starts = sample_starts(robot, path, task, n, seed=0)
         counts = []
-        for spec in RESOLUTIONS:
+        for spec in resolutions:
             motion = make_self_motion(spec, robot, task.kind, abs(path.t_end - path.t_start))
             counts.append(sum(track(robot, path, s, task=task, self_motion=motion).reached for s in starts))
         label = f"{robot_name} {path_file} {kind}"
@@ -37,4 +38,4 @@ def main(n: int = 16) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 16)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 16, sys.argv[2:] or RESOLUTIONS)

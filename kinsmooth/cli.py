@@ -302,7 +302,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     run = chosen.run
     if not args.quiet:
         print(_header(args, robot, path, run))
-        print(f"search: {len(result.trials)} candidate starts at the first point "
+        print(f"search: {_starts(result)} candidate starts at the first point "
               f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}")
         print(trials_table(result))
         print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path")
@@ -310,8 +310,8 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         if not args.quiet:
             print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
             print(trace_table(run, every=args.every))
-        print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}")
+        print(f"NOT SMOOTH: none of the {_starts(result)} candidate starts tracks the whole path; the "
+              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {chosen.message}{_tried(result)}")
     elif not args.quiet:
         ref = result.refinement
         if ref is not None and ref.dim == 0:
@@ -338,6 +338,17 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
     _show(args, robot, path, run, failed, [i.point for i in result.intersections])
     return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
+
+
+def _starts(result) -> int:
+    """Number of distinct starts of a search (each is tried once per redundancy resolution)."""
+    return len({tuple(tr.q0) for tr in result.trials})
+
+
+def _tried(result) -> str:
+    """`` (starts tried with min-norm, limits)`` when other resolutions than the paper's flow were tried."""
+    names = list(dict.fromkeys(tr.redundancy for tr in result.trials))
+    return "" if names == [MIN_NORM] else f" (starts tried with {', '.join(names)})"
 
 
 def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:

@@ -137,11 +137,15 @@ class Manipulability:
         return float(np.sqrt(max(np.linalg.det(Jm @ Jm.T), 0.0)))
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """``grad log m`` along the tangent directions: ``tr((J_m J_m^T)^-1 J_m dJ_m/dq_k^T)``."""
+        """``grad log m`` along the tangent directions: ``tr((J_m J_m^T)^-1 J_m dJ_m/dq_k^T)`` (0 where
+        ``m = 0``: there the tracker's singularity barrier decides)."""
         model, robot = self.robot.model, self.robot
         Jm = self._jacobian(q)
-        B = np.linalg.solve(Jm @ Jm.T, Jm)
-        grad = np.empty(robot.nv)
+        grad = np.zeros(robot.nv)
+        try:
+            B = np.linalg.solve(Jm @ Jm.T, Jm)
+        except np.linalg.LinAlgError:
+            return grad
         e = np.zeros(robot.nv)
         for k in range(robot.nv):
             e[k] = 1.0

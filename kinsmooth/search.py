@@ -501,6 +501,8 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     if refine_evaluations < 0:
         raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
     specs = [MIN_NORM] if redundancy is None else [redundancy] if isinstance(redundancy, str) else redundancy
+    if not specs:
+        raise OptionError("redundancy: give at least one resolution (e.g. 'min-norm')")
     span = abs(path.t_end - path.t_start)
     resolutions = {spec: make_self_motion(spec, robot, task.kind, span) for spec in specs}
     given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]

@@ -217,7 +217,8 @@ class TrackingDAE(IndexTwoDAE):
 
     def evaluate(self, t, y, z):
         g, G = self._kinematics(t, y)
-        if self.self_motion is not None:  # TEMP hook, replaced by core's: q' = J^T z + P w
+        # TEMP hook, replaced by core's: q' = J^T z + P w (P = 0 when the task is not redundant)
+        if self.self_motion is not None and self.n_z < self.n_v:
             return G.T @ z + project(G, self.self_motion(y, G)), g
         return G.T @ z, g
 

@@ -182,7 +182,7 @@ def test_dae_order_two_with_a_null_space_term():
         assert solver.status is StepStatus.FINISHED
         errors.append(err)
     slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
-    assert 1.9 < slope < 2.1, slope  # measured: 2.00
+    assert 1.9 < slope < 2.1, slope  # measured: 1.99
 
 
 def test_planar4r_sweep_needs_the_self_motion():
