@@ -32,12 +32,15 @@ class PlanResult:
         trajectory: the tracked run from that start.
         trials: every run tried.
         search: the start search's own result (:class:`kinsmooth.search.SearchResult`), when a search ran.
+        robot, path: the arm and the path planned for (used by :meth:`plot`, :meth:`to_html`, :meth:`replay`).
     """
 
     start: np.ndarray
     trajectory: TrackResult
     trials: list[TrackResult] = field(default_factory=list)
     search: SearchResult | None = None
+    robot: Robot | None = None
+    path: Path | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -58,6 +61,36 @@ class PlanResult:
     def events(self) -> list[Event]:
         """Why each trial that stopped early stopped."""
         return [trial.event for trial in self.trials if trial.event is not None]
+
+    @property
+    def message(self) -> str:
+        """How the chosen run ended, in words (see :func:`kinsmooth.show.text.describe`)."""
+        from .show.text import describe
+        return describe(self.trajectory, self.robot)
+
+    # -- views: the free functions of kinsmooth.show, imported when used -------------------------------
+    def plot(self, folder, **kw):
+        """Write the PNG plots of the chosen run into ``folder``; see :func:`kinsmooth.show.plots.plot`."""
+        from .show.plots import plot
+        return plot(self.robot, self.trajectory, folder, **{"path": self.path, **kw})
+
+    def to_html(self, file, **kw):
+        """Write a self-contained HTML replay of the chosen run; see :func:`kinsmooth.show.replay.to_html`."""
+        from .show.replay import to_html
+        return to_html(self.robot, self.trajectory, file, **{"path": self.path, **kw})
+
+    def replay(self, **kw):
+        """Serve a live MeshCat replay of the chosen run; see :func:`kinsmooth.show.replay.replay`."""
+        from .show.replay import replay
+        return replay(self.robot, self.trajectory, **{"path": self.path, **kw})
+    def timed(self, rate: float = 250.0, tool_speed: float | None = None,
+              max_joint_acc: float | Sequence[float] | None = None):
+        """The chosen run's time law, sampled at ``rate`` [Hz]: time-optimal within the joint velocity
+        (URDF) and acceleration limits [rad/s^2 or m/s^2; one value, one per joint, or ``None`` for the
+        registry's default], the tool at ``tool_speed`` [m/s] where they allow it; see
+        :func:`kinsmooth.timing.time_law` (a :class:`kinsmooth.timing.TimedTrajectory`)."""
+        from .timing import time_law
+        return time_law(self.trajectory, rate=rate, tool_speed=tool_speed, max_joint_acc=max_joint_acc)
 
 
 def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) -> Robot:
@@ -107,8 +140,9 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
             raise OptionError("with a start, redundancy is a single resolution (a spec string)")
         motion = make_self_motion(redundancy, robot, task.kind, abs(path.t_end - path.t_start))
         run = track(robot, path, start, task=task, step=step, z_correction=z_correction, self_motion=motion)
-        return PlanResult(run.joints[0], run, [run])
+        return PlanResult(run.joints[0], run, [run], robot=robot, path=path)
     found = search(robot, path, task=task, step=step, z_correction=z_correction, redundancy=redundancy,
                    **search_options)
     pick = found.chosen or found.furthest
-    return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)
+    trials = [trial.run for trial in found.trials]
+    return PlanResult(np.asarray(pick.q0), pick.run, trials, found, robot, path)

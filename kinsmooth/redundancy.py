@@ -173,39 +173,55 @@ class WeightedSum:
 TERMS = ("limits", "barrier", "manipulability")
 
 
-def make_self_motion(spec: str | None, robot: Robot, task_kind: str, span: float = 1.0):
-    """The resolution of a ``--redundancy`` spec: ``None`` for ``min-norm`` (or ``None``), else an object
-    with ``name`` and ``__call__(q, J) -> w``.
+def parse_spec(spec: str | None) -> list[tuple[float, str]]:
+    """The ``(weight, term)`` pairs of a spec (empty for ``min-norm`` or ``None``).
 
-    ``spec`` is ``min-norm`` or comma-separated ``TERM[=WEIGHT]`` with TERM in :data:`TERMS`; a weight
-    multiplies the term's default gain (a single term with weight 1 is the term itself). ``span``: the
-    path's parameter range ``|t_end - t_start|``; the gains are divided by it (they are per traversal).
+    ``spec`` is ``min-norm`` or comma-separated ``TERM[=WEIGHT]`` with TERM in :data:`TERMS`.
 
     Raises:
-        OptionError: an unknown term, a weight that is not a finite positive number, a repeated term.
+        ValueError: an unknown term, a weight that is not a finite positive number, a repeated term.
     """
     text = (spec or MIN_NORM).strip()
     if text == MIN_NORM:
-        return None
+        return []
     terms, seen = [], set()
     for part in text.split(","):
         name, _, value = part.strip().partition("=")
         if name not in TERMS:
-            raise OptionError(f"--redundancy {text!r}: unknown term {name!r}; choose {MIN_NORM} or a "
-                              f"comma-separated list of {', '.join(TERMS)} (each optionally =WEIGHT)")
+            raise ValueError(f"unknown term {name!r} in {text!r}; choose {MIN_NORM} or a comma-separated "
+                             f"list of {', '.join(TERMS)} (each optionally =WEIGHT)")
         if name in seen:
-            raise OptionError(f"--redundancy {text!r}: term {name!r} given twice")
+            raise ValueError(f"term {name!r} given twice in {text!r}")
         seen.add(name)
         try:
             weight = float(value) if value else 1.0
         except ValueError:
             weight = float("nan")
         if not (np.isfinite(weight) and weight > 0):
-            raise OptionError(f"--redundancy {text!r}: the weight of {name!r} must be a positive number, "
-                              f"got {value!r}")
+            raise ValueError(f"the weight of {name!r} in {text!r} must be a positive number, got {value!r}")
         terms.append((weight, name))
+    return terms
+
+
+def make_self_motion(spec: str | None, robot: Robot, task_kind: str, span: float = 1.0):
+    """The resolution of a ``--redundancy`` spec (:func:`parse_spec`): ``None`` for ``min-norm`` (or
+    ``None``), else an object with ``name`` and ``__call__(q, J) -> w``.
+
+    A weight multiplies the term's default gain (a single term with weight 1 is the term itself).
+    ``span``: the path's parameter range ``|t_end - t_start|``; the gains are divided by it (they are per
+    traversal).
+
+    Raises:
+        OptionError: a bad spec (see :func:`parse_spec`) or a span that is not positive.
+    """
+    try:
+        terms = parse_spec(spec)
+    except ValueError as error:
+        raise OptionError(f"redundancy: {error}") from None
+    if not terms:
+        return None
     if not span > 0:
-        raise OptionError(f"--redundancy needs a path of positive parameter span, got {span}")
+        raise OptionError(f"redundancy needs a path of positive parameter span, got {span}")
     if len(terms) == 1 and terms[0][0] == 1.0:
         return _term(terms[0][1], robot, task_kind, 1.0 / span)
     return WeightedSum([(w, _term(name, robot, task_kind, 1.0 / span)) for w, name in terms])

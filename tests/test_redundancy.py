@@ -13,6 +13,7 @@ from kinsmooth.dae import LOBATTO_IIIA_2, IndexTwoDAE, LobattoIIIA, StepStatus
 from kinsmooth.errors import OptionError
 from kinsmooth.redundancy import JointLimits, Manipulability, WeightedSum, make_self_motion, name_of, project
 from kinsmooth.search import sample_starts, search
+from kinsmooth.show.json_report import search_summary
 from kinsmooth.tasks import make_task
 from kinsmooth.tracker import track
 
@@ -81,7 +82,7 @@ def test_specs(planar3r):
     J = planar3r.placement_and_jacobian(q)[1][:2]
     np.testing.assert_allclose(mixed(q, J), mixed.terms[0][1](q, J) + 0.5 * mixed.terms[1][1](q, J))
     for bad in ("limit", "limits=0", "limits=x", "limits,limits", "limits=nan"):
-        with pytest.raises(OptionError, match="--redundancy"):
+        with pytest.raises(OptionError, match="^redundancy: "):
             make_self_motion(bad, planar3r, "xy")
 
 
@@ -196,8 +197,9 @@ def test_planar4r_sweep_needs_the_self_motion():
     assert [tr.q0.tolist() for tr in plain] == [tr.q0.tolist() for tr in steered]  # the same starts
     assert sum(tr.reached for tr in steered) >= 3 and found.chosen.redundancy == "limits"
     assert found.chosen.run.max_residual <= 1e-9
-    assert found.to_dict()["chosen"]["redundancy"] == "limits"
-    assert {t["redundancy"] for t in found.to_dict()["trials"]} == {"min-norm", "limits"}
+    summary = search_summary(found, robot)
+    assert summary["chosen"]["redundancy"] == "limits"
+    assert {t["redundancy"] for t in summary["trials"]} == {"min-norm", "limits"}
 
 
 def test_cli_redundancy(tmp_path, capsys):
@@ -210,4 +212,4 @@ def test_cli_redundancy(tmp_path, capsys):
     assert report["chosen"]["redundancy"] == "limits"
     assert [t["redundancy"] for t in report["trials"]] == ["limits"] * 4 + ["min-norm"] * 4
     code = main(["--urdf", str(PLANAR4R), "--path", str(SWEEP), "--redundancy", "limits=-1"])
-    assert code == 2 and "--redundancy" in capsys.readouterr().err
+    assert code == 2 and "--redundancy: the weight of 'limits'" in capsys.readouterr().err

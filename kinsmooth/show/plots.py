@@ -4,7 +4,8 @@
 - :func:`monitors_figure`: the barrier monitors (``sigma_min``, limit margin) against the path parameter,
   when the run carries them;
 - :func:`snapshots_figure`: for a planar arm, the arm drawn at several points of the path over the
-  workspace (path, barrier curves, events), in the manner of the paper's Figs. 4, 5 and 7.
+  workspace (path, barrier curves, events), in the manner of the paper's Figs. 4, 5 and 7;
+- :func:`timing_figure`: a time law's joint velocities and accelerations against time, with the limits.
 
 :func:`plot` writes them all into a folder. The x axis runs along the path from A to B, whichever way the
 path parameter goes.
@@ -19,13 +20,14 @@ from collections.abc import Sequence
 from pathlib import Path as FilePath
 
 import numpy as np
-import pinocchio as pin
 
-from .errors import InputError, MissingDependency
+from ..errors import InputError, MissingDependency
+from ..path import Path
+from ..robot import Robot
+from ..timing import TimedTrajectory
+from ..tracker import TrackResult
 from .outputs import write_file
-from .path import Path
-from .robot import Robot
-from .tracker import TrackResult
+from .text import describe
 
 #: Monitor arrays a run may carry (one value per row), with their axis labels.
 MONITORS = {"sigma_min": "smallest singular value of the task Jacobian",
@@ -94,7 +96,7 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
                                 textcoords="offset points", xytext=(8, -18), fontsize=8, color=EVENT_COLOR)
         ax.set_ylabel(f"q{i + 1} ({j.name})", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 100), fontsize=8)
+    axes[0].set_title(textwrap.fill(title or f"{robot.name}: {describe(result, robot)}", 100), fontsize=8)
     if trials:
         axes[0].legend(fontsize=7, loc="best")
     _along_path(axes[-1], result)
@@ -130,43 +132,29 @@ def monitors_figure(result: TrackResult, title: str = ""):
     return fig
 
 
-def is_planar(robot: Robot) -> bool:
-    """Whether every joint moves the arm in the world xy plane (revolute about z, prismatic in xy)."""
-    model, data = robot.model, robot.model.createData()
-    J = pin.computeJointJacobians(model, data, pin.neutral(model))
-    return bool(np.allclose(J[[2, 3, 4], :], 0.0, atol=1e-9))
-
-
 def arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """World positions [m] of the joint origins from the base to the end-effector frame (rows)."""
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    joints = [robot.data.oMi[j].translation for j in range(1, robot.model.njoints)]
-    return np.array([np.zeros(3), *joints, robot.data.oMf[robot.frame_id].translation])
+    """World positions [m] of the base, the joint origins and the end-effector frame (rows)."""
+    return np.vstack([np.zeros(3), robot.joint_origins(q)])
 
 
 def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (),
-                     path: Path | None = None, barriers: Sequence[np.ndarray] = (),
-                     snapshots: int = SNAPSHOTS, title: str = ""):
-    """A planar arm drawn at ``snapshots`` points of the run, over the path and the barrier curves.
+                     path: Path | None = None, snapshots: int = SNAPSHOTS, title: str = ""):
+    """A planar arm drawn at ``snapshots`` points of the run, over the path.
 
     Args:
-        robot: a planar arm (see :func:`is_planar`).
+        robot: a planar arm (see :meth:`Robot.is_planar`).
         result: the run; its stop event, if any, is drawn in red.
         trials: further runs whose end-effector traces are drawn in their own colours.
         path: the desired path, drawn whole from A to B; ``None`` draws the run's targets.
-        barriers: curves of the barrier map, each an array of (x, y) rows [m].
         snapshots: how many configurations to draw.
 
     Raises:
         InputError: the arm is not planar.
     """
-    if not is_planar(robot):
+    if not robot.is_planar():
         raise InputError(f"robot {robot.name!r} is not a planar arm; snapshots are drawn for planar arms")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 7.0))
-    for k, curve in enumerate(barriers):
-        curve = np.asarray(curve, dtype=float)
-        ax.plot(curve[:, 0], curve[:, 1], color="k", lw=1.2, label="barrier" if k == 0 else None)
     desired = path.value(np.linspace(path.t_start, path.t_end, 200)) if path is not None else result.target
     ax.plot(desired[:, 0], desired[:, 1], color="k", lw=1.3, ls=(0, (4, 2)), zorder=6, label="desired path")
     ax.plot(desired[[0, -1], 0], desired[[0, -1], 1], "ko", ms=4, zorder=6)
@@ -193,7 +181,32 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    ax.set_title(textwrap.fill(title or f"{robot.name}: {result.message}", 90), fontsize=8)
+    ax.set_title(textwrap.fill(title or f"{robot.name}: {describe(result, robot)}", 90), fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def timing_figure(timed: TimedTrajectory, title: str = ""):
+    """Joint velocities (top) and accelerations (bottom) of a time law against time, each joint's limits
+    as dashed lines of its colour, the intervals where the tool was slowed down shaded."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    rows = ((timed.qd, timed.velocity_limit, "joint velocity [rad/s or m/s]"),
+            (timed.qdd, timed.acceleration_limit, "joint acceleration [rad/s² or m/s²]"))
+    for ax, (values, limits, label) in zip(axes, rows, strict=True):
+        for j, name in enumerate(timed.joint_names):
+            color = plt.cm.tab10(j % 10)
+            ax.plot(timed.time, values[:, j], color=color, lw=1.2, label=name)
+            for sign in (-1, 1):
+                ax.axhline(sign * limits[j], color=color, lw=0.8, ls="--")
+        for r in timed.reductions:
+            ax.axvspan(*r.time, color="#999999", alpha=0.15, lw=0)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=4, loc="upper right")
+    axes[1].set_xlabel("time [s]")
+    law = f"tool at {timed.tool_speed:g} m/s (shaded: slower)" if timed.tool_speed else "time-optimal"
+    axes[0].set_title(title or f"time law, {law}: {timed.duration:.4g} s", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -209,7 +222,7 @@ def save(fig, file: str | os.PathLike) -> FilePath:
 
 
 def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),
-         path: Path | None = None, barriers: Sequence[np.ndarray] = ()) -> list[FilePath]:
+         path: Path | None = None) -> list[FilePath]:
     """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms).
 
     Returns:
@@ -220,7 +233,7 @@ def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: S
     monitors = monitors_figure(result)
     if monitors is not None:
         written.append(save(monitors, folder / "monitors.png"))
-    if is_planar(robot):
-        snapshots = snapshots_figure(robot, result, trials, path, barriers)
+    if robot.is_planar():
+        snapshots = snapshots_figure(robot, result, trials, path)
         written.append(save(snapshots, folder / "snapshots.png"))
     return written

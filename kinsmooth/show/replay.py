@@ -33,14 +33,14 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-from .errors import InputError, URDFError
+from ..errors import ReplayError, URDFError
+from ..path import Path
+from ..registry import share_dir
+from ..robot import Robot, chain_lock, frame_id_of
+from ..tracker import TrackResult
 from .outputs import write_file
-from .path import Path
 from .plots import TRIAL_COLORS as PLOT_TRIAL_COLORS
 from .plots import run_events
-from .registry import share_dir
-from .robot import Robot, chain_lock, frame_id_of
-from .tracker import TrackResult
 
 #: Animation frame rate [1/s] and largest number of frames of an animation.
 FPS, MAX_FRAMES = 30, 300
@@ -49,10 +49,6 @@ ROBOT_NODE = "robot"
 #: Colours (0xRRGGBB) of the scene.
 PATH_COLOR, TRACE_COLOR, EVENT_COLOR, INTERSECTION_COLOR = 0x555555, 0x1E9E3A, 0xD62728, 0xE6C619
 TRIAL_COLORS = tuple(int(c[1:], 16) for c in PLOT_TRIAL_COLORS)  # as in the plots
-
-
-class ReplayError(InputError):
-    """The run cannot be replayed (e.g. the robot has no URDF file to read its meshes from)."""
 
 
 class _Recorder:
@@ -134,13 +130,10 @@ def _event_point(robot: Robot, event) -> np.ndarray:
     return robot.placement(robot.to_q(event.q)).translation.copy()
 
 
-def _fractions(result: TrackResult) -> np.ndarray:
-    return (result.t - result.t_start) / (result.t_end_path - result.t_start)
-
-
 def _frame_rows(result: TrackResult, fractions: np.ndarray) -> np.ndarray:
     """Row of ``result`` shown at each path fraction (held at its last row once it stopped)."""
-    return np.clip(np.searchsorted(_fractions(result), fractions, side="right") - 1, 0, len(result.t) - 1)
+    rows = np.searchsorted(result.fraction_at(result.t), fractions, side="right") - 1
+    return np.clip(rows, 0, len(result.t) - 1)
 
 
 def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
@@ -180,7 +173,7 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
             _sphere(vis[f"trials/{k}/event/{i}"], _event_point(robot, e), 1.5 * radius, color)
         _sphere(vis[f"trials/{k}/tip"], _positions(robot, trial.q[:1])[0], radius, color)
     _set_camera(vis, scene_points)
-    _animate(vis, robot, model, geom, result, trials)
+    _animate(vis, viz, robot, result, trials)
 
 
 def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
@@ -191,10 +184,12 @@ def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
     vis["/Cameras/default/rotated/<object>"].set_property("position", [eye[0], eye[2], -eye[1]])
 
 
-def _animate(vis: meshcat.Visualizer, robot: Robot, model: pin.Model, geom: pin.GeometryModel,
-             result: TrackResult, trials: Sequence[TrackResult]) -> None:
-    """The chosen run moves the meshes; each trial moves its tip sphere along its trace."""
-    last = max([_fractions(r)[-1] for r in (result, *trials)])
+def _animate(vis: meshcat.Visualizer, viz: MeshcatVisualizer, robot: Robot, result: TrackResult,
+             trials: Sequence[TrackResult]) -> None:
+    """The chosen run moves the meshes (the viewer nodes ``viz`` loaded); each trial moves its tip sphere
+    along its trace."""
+    model, geom = viz.model, viz.visual_model
+    last = max([r.fraction for r in (result, *trials)])
     fractions = np.linspace(0.0, last, min(MAX_FRAMES, len(result.t)))
     data, gdata = model.createData(), geom.createData()
     anim = Animation(default_framerate=FPS)
@@ -206,7 +201,7 @@ def _animate(vis: meshcat.Visualizer, robot: Robot, model: pin.Model, geom: pin.
         pin.updateGeometryPlacements(model, data, geom, gdata)
         for obj, placement in zip(geom.geometryObjects, gdata.oMg, strict=True):
             T = applyScalingOnHomegeneousTransform(placement.homogeneous, obj.meshScale)
-            frame[f"{ROBOT_NODE}/visuals/{obj.name}"].set_transform(T)
+            frame[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)].set_transform(T)
         for k, trial in enumerate(trials):
             tip = _positions(robot, trial.q[trial_rows[k][f]:trial_rows[k][f] + 1])[0]
             frame[f"trials/{k}/tip"].set_transform(pin.SE3(np.eye(3), tip).homogeneous)
