@@ -15,6 +15,7 @@ import numpy as np
 from .errors import OptionError
 from .path import Path
 from .reachability import require_reachable
+from .redundancy import make_self_motion
 from .registry import load_robot
 from .robot import Robot
 from .search import SearchResult, search
@@ -109,7 +110,8 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
          step: float | None = None, z_correction: bool = True, interp: str = "spline",
-         reconfigure: bool | str = False, reconfigure_samples: int = 8, **search_options) -> PlanResult:
+         redundancy: str | Sequence[str] | None = None, reconfigure: bool | str = False,
+         reconfigure_samples: int = 8, **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -128,6 +130,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
             covering the path (:func:`kinsmooth.reconfigure.plan_reconfigurations`); ``"always"``: plan
             them even when a start is smooth (0 reconfigurations, the search's run).
         reconfigure_samples: IK samples per sample point of the reconfiguration plan.
+        redundancy: the redundancy resolution (:func:`kinsmooth.redundancy.make_self_motion` spec, e.g.
+            ``"limits"``); without a start a list of them may be given (every start is tried with each);
+            ``None``: the paper's minimum-norm flow (the search falls back as documented in
+            :func:`kinsmooth.search.search`).
         **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
             with a ``start``.
 
@@ -148,10 +154,14 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if start is not None:
         if search_options:
             raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
-        run = track(robot, path, start, task=task, step=step, z_correction=z_correction)
+        if not (redundancy is None or isinstance(redundancy, str)):
+            raise OptionError("with a start, redundancy is a single resolution (a spec string)")
+        motion = make_self_motion(redundancy, robot, task.kind, abs(path.t_end - path.t_start))
+        run = track(robot, path, start, task=task, step=step, z_correction=z_correction, self_motion=motion)
         return PlanResult(run.joints[0], run, [run], robot=robot, path=path)
     require_reachable(robot, path, task, seed=search_options.get("seed", 0))
-    found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
+    found = search(robot, path, task=task, step=step, z_correction=z_correction, redundancy=redundancy,
+                   **search_options)
     pick = found.chosen or found.furthest
     result = PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found,
                         robot, path)

@@ -131,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trace", action="store_true", help="also print the full trace table of the run (the "
                    "paper's Tables 1-2) and, in a search, the trials and the Table-6 comparison")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
+    _add_redundancy_arguments(p.add_argument_group("redundancy resolution (redundant tasks)"))
     _add_timing_arguments(p.add_argument_group("time law (timed.csv; any of these flags asks for it)"))
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png (and "
                    "timing.png with a time law) into DIR")
@@ -206,6 +207,36 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    "whose barrier map is cheap and complete (default auto)")
 
 
+def _add_redundancy_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--redundancy", action="append", metavar="SPEC", type=_redundancy_spec,
+                   help="self-motion added in the task's null space: min-norm (the paper's flow), limits, "
+                        "barrier, manipulability, or a weighted sum such as limits=1,manipulability=0.5 "
+                        "(weights multiply the default gains); repeat it to try every start with each "
+                        "(default: min-norm, and limits from the same starts if no min-norm trial "
+                        "reaches the end of a redundant task)")
+
+
+def _redundancy_spec(text: str) -> str:
+    """A ``--redundancy`` spec, checked (:func:`kinsmooth.redundancy.parse_spec`)."""
+    from .redundancy import parse_spec
+
+    try:
+        parse_spec(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+def _self_motion(args: argparse.Namespace, robot: Robot, path: Path, task: Task):
+    """The one ``--redundancy`` resolution of a run with ``--start`` (``None``: min-norm)."""
+    from .redundancy import make_self_motion
+
+    specs = args.redundancy or [None]
+    if len(specs) > 1:
+        raise OptionError("--redundancy is given more than once; with --start a single resolution is tracked")
+    return make_self_motion(specs[0], robot, task.kind, abs(path.t_end - path.t_start))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     argv = _attach_negative_values(list(sys.argv[1:] if argv is None else argv))
@@ -276,6 +307,7 @@ def _check_destinations(folders: Sequence[tuple[str, str | None]] = (),
 
 def _run(args: argparse.Namespace) -> int:
     from .path import Path
+    from .redundancy import name_of
     from .registry import resolve_example
     from .show.json_report import run_report
     from .show.report import run_summary, trace_table
@@ -301,8 +333,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
+    motion = _self_motion(args, robot, path, task)
     result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
-                   **_tolerances(args))
+                   self_motion=motion, **_tolerances(args))
     if not args.quiet:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every) if args.trace else run_summary(result))
@@ -310,7 +343,8 @@ def _run(args: argparse.Namespace) -> int:
     print(("OK: " if result.reached else "NOT SMOOTH: ") + describe(result, robot))
     timed = _time_run(args, result)
     if args.out:
-        _write_run(args, result, run_report(robot, path, result, _settings(args, path)), timed)
+        settings = {**_settings(args, path), "redundancy": name_of(motion)}
+        _write_run(args, result, run_report(robot, path, result, settings), timed)
     _show_timing(args, timed)
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
@@ -379,7 +413,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
-                    progress=ProgressBar(), **_tolerances(args))
+                    progress=ProgressBar(), redundancy=args.redundancy, **_tolerances(args))
     if args.reconfigure and (result.chosen is None or args.reconfigure == "always"):
         return _run_reconfigure(args, robot, path, task, cost, result)
     chosen = result.chosen or result.furthest
@@ -387,8 +421,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     if not args.quiet:
         _print_search(args, robot, path, result)
     if result.chosen is None:
-        print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {_rounded(run.joints[0], 4)}, {trial_message(chosen, robot)}")
+        print(f"NOT SMOOTH: none of the {_starts(result)} candidate starts tracks the whole path; the "
+              f"furthest, #{chosen.index} from {_rounded(run.joints[0], 4)}, {trial_message(chosen, robot)}"
+              f"{_tried(result)}")
     else:
         print(f"OK: start {_rounded(run.joints[0], 6)} (cost {result.chosen.cost:.6g}) "
               f"{describe(run, robot)}")
@@ -426,7 +461,7 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
     chosen = result.chosen or result.furthest
     run = chosen.run
     print(_header(args, robot, path, run))
-    print(f"search: {len(result.trials)} candidate starts at the first point "
+    print(f"search: {_starts(result)} candidate starts at the first point "
           f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {result.cost.describe()}")
     if result.sampling is not None:
         print(result.sampling.describe())
@@ -447,14 +482,26 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
             print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
-        print(f"chosen start: {_rounded(run.joints[0], 6)} ({result.chosen.origin}), "
-              f"cost {result.chosen.cost:.6f}")
+        print(f"chosen start: {_rounded(run.joints[0], 6)} ({result.chosen.origin}"
+              + (f", redundancy {result.chosen.redundancy}" if result.chosen.redundancy != "min-norm" else "")
+              + f"), cost {result.chosen.cost:.6f}")
     print(trace_table(run, every=args.every) if args.trace else run_summary(run))
     print(f"max constraint residual after a step: {run.max_residual:.3g}")
     if args.trace and result.chosen is not None:
         print("comparison (paper Table 6):")
         print(comparison_table(result, getattr(result.cost, "neutral", robot.neutral_coordinates()),
                                at=args.compare_at))
+
+
+def _starts(result) -> int:
+    """Number of distinct starts of a search (each is tried once per redundancy resolution)."""
+    return len({tuple(tr.q0) for tr in result.trials})
+
+
+def _tried(result) -> str:
+    """`` (starts tried with min-norm, limits)`` when other resolutions than the paper's flow were tried."""
+    names = list(dict.fromkeys(tr.redundancy for tr in result.trials))
+    return "" if names == ["min-norm"] else f" (starts tried with {', '.join(names)})"
 
 
 def _add_timing_arguments(g: argparse._ArgumentGroup) -> None:
