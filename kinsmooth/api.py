@@ -13,12 +13,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import OptionError
+from .options import TrackOptions
 from .path import Path
 from .registry import load_robot
 from .robot import Robot
 from .search import SearchResult, search
 from .tasks import Task, make_task
-from .tracker import DEFAULT_STEP, Event, TrackResult, track
+from .tracker import Event, TrackResult, track
 
 
 @dataclass
@@ -71,7 +72,8 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
-         step: float = DEFAULT_STEP, z_correction: bool = True, **search_options) -> PlanResult:
+         step: float | None = None, z_correction: bool | None = None, options: TrackOptions | None = None,
+         **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -82,14 +84,15 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         start: joint coordinates at the first path point [rad or m]; ``None`` to search for one.
         frame: end-effector frame (default: the registry's or the chain's tip).
         tool_axis: end-effector axis held by the ``axis`` task.
-        step: |h| in path-parameter units.
-        z_correction: re-solve ``z`` from paper Eq. 7 after each step.
+        step, z_correction: override the fields of ``options`` of the same names.
+        options: the options of every tracked run (:class:`kinsmooth.options.TrackOptions`).
         **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
             with a ``start``.
 
     Raises:
         InputError: bad robot, path, task, start or search option.
     """
+    options = TrackOptions.build(options, step=step, z_correction=z_correction)
     robot = resolve_robot(robot, frame)
     path = path if isinstance(path, Path) else Path.from_csv(path)
     if not isinstance(task, Task):
@@ -97,8 +100,8 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if start is not None:
         if search_options:
             raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
-        run = track(robot, path, start, task=task, step=step, z_correction=z_correction)
+        run = track(robot, path, start, task=task, options=options)
         return PlanResult(run.joints[0], run, [run])
-    found = search(robot, path, task=task, step=step, z_correction=z_correction, **search_options)
+    found = search(robot, path, task=task, options=options, **search_options)
     pick = found.chosen or found.furthest
     return PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found)

@@ -25,6 +25,7 @@ from scipy.optimize import brentq, least_squares, linprog, lsq_linear, minimize
 from scipy.spatial import cKDTree
 
 from .errors import OptionError
+from .options import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL  # noqa: F401 (re-exported)
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
@@ -34,11 +35,6 @@ if TYPE_CHECKING:
 
 #: Tasks whose barriers are mapped: sets in the position workspace of the end-effector.
 MAP_TASKS = ("xy", "xyz")
-#: The tracker stops when the smallest singular value of the (reduced) task Jacobian drops below this
-#: [task units per rad or m].
-DEFAULT_SINGULAR_TOL = 1e-2
-#: A joint closer than this to a limit counts as held there [rad or m].
-DEFAULT_LIMIT_TOL = 1e-3
 #: Tolerance of the located event parameter ``t*`` [path-parameter units].
 EVENT_XTOL = 1e-13
 #: Eq. 15's epsilon: a trial arriving closer than this (squared norm) to ``q_s`` is interrupted [rad^2].

@@ -20,9 +20,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import __version__
-from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
+from .options import DEFAULT_LIMIT_TOL, DEFAULT_MIN_MARGIN, DEFAULT_SINGULAR_TOL, TrackOptions
 from .outputs import write_outputs
 from .path import Path
 from .registry import load_robot, registry
@@ -87,6 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--singular-tol", type=float, default=DEFAULT_SINGULAR_TOL,
                    help="stop where the smallest singular value of the task Jacobian (or of the joints not "
                    f"held at a limit) drops below this (default {DEFAULT_SINGULAR_TOL:g})")
+    p.add_argument("--min-margin", type=float, default=DEFAULT_MIN_MARGIN, metavar="RAD",
+                   help="clearance the refined start's trajectory keeps from every joint limit along the "
+                   f"whole path [rad; prismatic joints: a tenth of it in m] (default "
+                   f"{DEFAULT_MIN_MARGIN:g}; 0 reproduces the paper's Table 6); the verdict says when a run "
+                   "comes closer")
     p.add_argument("--limit-tol", type=float, default=DEFAULT_LIMIT_TOL,
                    help=f"joints this close to a limit count as held there [rad or m] (default "
                    f"{DEFAULT_LIMIT_TOL:g})")
@@ -123,7 +128,10 @@ def _tolerances(args: argparse.Namespace) -> dict:
     for option, value in (("--singular-tol", args.singular_tol), ("--limit-tol", args.limit_tol)):
         if not (np.isfinite(value) and value > 0):
             raise OptionError(f"{option} must be a positive number, got {value:g}")
-    return {"singular_tol": args.singular_tol, "limit_tol": args.limit_tol}
+    if not (np.isfinite(args.min_margin) and args.min_margin >= 0):
+        raise OptionError(f"--min-margin must be a number >= 0, got {args.min_margin:g}")
+    return {"singular_tol": args.singular_tol, "limit_tol": args.limit_tol, "min_margin": args.min_margin,
+            "min_margin_prismatic": args.min_margin / 10}
 
 
 def _load_robot(args: argparse.Namespace) -> Robot:
@@ -144,7 +152,9 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
                    "(default: mid-range of the joint limits)")
-    g.add_argument("--jobs", type=int, default=1, help="worker processes for the trials (default 1)")
+    g.add_argument("--jobs", type=int, default=None,
+                   help="worker processes for the trials (default: the number of cores when there are enough "
+                   "distinct runs to gain, else 1; the results do not depend on it)")
     g.add_argument("--refine-evaluations", type=int, default=DEFAULT_REFINE_EVALUATIONS,
                    help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
                    f"refine; default {DEFAULT_REFINE_EVALUATIONS})")
@@ -239,8 +249,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
-    result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
-                   **_tolerances(args))
+    result = track(robot, path, start, task=task, options=TrackOptions(
+        step=args.step, z_correction=not args.no_z_correction, **_tolerances(args)))
     if not args.quiet:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every))
@@ -276,8 +286,8 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
-                    step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
-                    progress=ProgressBar(), **_tolerances(args))
+                    intersections=intersections, progress=ProgressBar(), options=TrackOptions(
+                        step=args.step, z_correction=not args.no_z_correction, **_tolerances(args)))
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:

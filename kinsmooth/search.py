@@ -18,8 +18,10 @@ The paper's procedure (sections OPTIMIZATION and EXAMPLE), for any arm:
 from __future__ import annotations
 
 import concurrent.futures as cf
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -29,10 +31,11 @@ from scipy.optimize import minimize
 from .barriers import DEFAULT_EPS, Intersection, check_intersections
 from .costs import DEFAULT_COST, Cost, StartCost, make_cost
 from .errors import InputError, OptionError
+from .options import BarrierKind, TrackOptions
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
-from .tracker import DEFAULT_STEP, TrackResult, check_start, track
+from .tracker import TrackResult, check_start, track, track_shifted
 
 #: Default number of candidate starts.
 DEFAULT_CANDIDATES = 64
@@ -48,6 +51,10 @@ IK_MAXITER = 100
 DEDUP_TOL = 1e-4
 #: Default budget of tracked runs for the refinement.
 DEFAULT_REFINE_EVALUATIONS = 60
+#: Two starts whose difference is this close to multiples of 2 pi make the same motion [rad or m].
+POSTURE_TOL = 1e-8
+#: Independent runs per core below which the trials run in one process by default.
+PARALLEL_MIN_RUNS = 4
 #: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
 REFINE_SIMPLEX = 0.05
 
@@ -70,6 +77,28 @@ class UnreachableStart(InputError):
         super().__init__(message)
 
 
+@dataclass(frozen=True)
+class Interruption:
+    """The paper's Eq. 15 verdict that rejected a trial: it arrived in the singular configuration of a
+    non-crossable path-barrier intersection.
+
+    Attributes:
+        barrier: the barrier's label (e.g. ``q2 = pi/3, q3 = -pi/3``); ``t``: the intersection's path
+            parameter; ``q_s``: the barrier's singular configuration there [rad or m]; ``q_c``: the run's
+            configuration there; ``distance2``: ``||q_c - q_s||^2`` [rad^2].
+    """
+
+    barrier: str
+    t: float
+    q_s: tuple[float, ...]
+    q_c: tuple[float, ...]
+    distance2: float
+
+    def to_dict(self) -> dict:
+        return {"barrier": self.barrier, "t": self.t, "q_s": list(self.q_s), "reached": True,
+                "q_c": list(self.q_c), "distance2": self.distance2, "interrupted": True}
+
+
 @dataclass
 class Trial:
     """One candidate start and its tracked run.
@@ -80,9 +109,9 @@ class Trial:
         origin: ``sampled`` (IK candidate), ``given`` (an extra start) or ``refined``.
         run: the tracked run.
         cost: the search's cost of the run (over the part covered if it stopped early).
-        interruption: the paper's Eq. 15 verdict (``ArrivalVerdict.to_dict``) at the first non-crossable
-            path-barrier intersection the run arrived at in the barrier's singular configuration, or
-            ``None``; an interrupted trial is rejected even if its run reached the end.
+        interruption: the paper's Eq. 15 verdict at the first non-crossable path-barrier intersection the
+            run arrived at in the barrier's singular configuration, or ``None``; an interrupted trial is
+            rejected even if its run reached the end.
     """
 
     index: int
@@ -90,11 +119,11 @@ class Trial:
     origin: str
     run: TrackResult
     cost: float
-    interruption: dict | None = None
+    interruption: Interruption | None = None
 
     @property
-    def status(self) -> str:
-        return "interrupted" if self.interruption else self.run.status.value
+    def status(self) -> BarrierKind:
+        return BarrierKind.INTERRUPTED if self.interruption else self.run.status
 
     @property
     def reached(self) -> bool:
@@ -103,7 +132,7 @@ class Trial:
     @property
     def t_stop(self) -> float:
         """Where the trial stopped: the end of its run, or the intersection that interrupted it."""
-        return self.interruption["t"] if self.interruption else self.run.t_stop
+        return self.interruption.t if self.interruption else self.run.t_stop
 
     @property
     def fraction(self) -> float:
@@ -116,25 +145,32 @@ class Trial:
         """How the trial ended, in words."""
         if self.interruption:
             i = self.interruption
-            return (f"interrupted at t = {i['t']:.4f}: it arrives in the singular configuration of the "
-                    f"non-crossable barrier {i['barrier']} (paper Eq. 15, ||q_c - q_s||^2 = "
-                    f"{i['distance2']:.3g})")
+            return (f"interrupted at t = {i.t:.4f}: it arrives in the singular configuration of the "
+                    f"non-crossable barrier {i.barrier} (paper Eq. 15, ||q_c - q_s||^2 = "
+                    f"{i.distance2:.3g})")
         return self.run.message
 
     def to_dict(self) -> dict:
         """The trial as written to ``report.json``."""
-        return {"q0": self.q0.tolist(), "status": self.status, "t_stop": self.t_stop,
+        return {"q0": self.q0.tolist(), "status": self.status.value, "t_stop": self.t_stop,
                 "fraction": self.fraction, "cost": self.cost, "origin": self.origin,
                 "event": self.run.event.to_dict() if self.run.event else None, "message": self.message,
-                "interruption": self.interruption}
+                "interruption": self.interruption.to_dict() if self.interruption else None,
+                "limit_margin": _finite(self.run.smallest_margin)}
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
 
 
 def interruption(robot: Robot, run: TrackResult, intersections: Sequence[Intersection],
-                 eps: float = DEFAULT_EPS) -> dict | None:
+                 eps: float = DEFAULT_EPS) -> Interruption | None:
     """Eq. 15 for one run: the first intersection it arrives at in the singular configuration, or None."""
     for verdict in check_intersections(run, intersections, eps):
         if verdict.interrupted:
-            return verdict.to_dict(robot)
+            inter = verdict.intersection
+            return Interruption(inter.barrier.label(robot), inter.t, tuple(inter.q_s.tolist()),
+                                tuple(verdict.q_c.tolist()), verdict.distance2)
     return None
 
 
@@ -322,18 +358,43 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
 
 
 # -- trials ------------------------------------------------------------------------------------------
-_WORKER: dict = {}
+def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POSTURE_TOL
+                   ) -> list[tuple[int, list[tuple[int, np.ndarray]]]]:
+    """Group starts that are the same posture: equal up to multiples of 2 pi on revolute joints whose
+    range is wider than 2 pi (they make the same motion), within ``tol`` [rad or m] elsewhere.
+
+    Returns:
+        ``(representative, [(index, shift), ...])`` per group, in the order of ``starts``; the shift
+        (exact multiples of 2 pi) takes the representative to that start, 0 for the representative.
+    """
+    wide = np.array([j.angular and not j.continuous and j.upper - j.lower > 2 * np.pi for j in robot.joints])
+    groups: list[tuple[int, list[tuple[int, np.ndarray]]]] = []
+    for i, x in enumerate(np.asarray(s, dtype=float) for s in starts):
+        for rep, members in groups:
+            d = x - np.asarray(starts[rep], dtype=float)
+            turns = np.where(wide, np.round(d / (2 * np.pi)), 0.0)
+            if np.max(np.abs(d - 2 * np.pi * turns)) <= tol:
+                members.append((i, 2 * np.pi * turns))
+                break
+        else:
+            groups.append((i, [(i, np.zeros(robot.nv))]))
+    return groups
 
 
-def _init_worker(robot: Robot, path: Path, task_kind: str, tool_axis: str, options: dict) -> None:
-    _WORKER.update(robot=robot, path=path, task=make_task(robot, path, task_kind, tool_axis), options=options)
+def _track_group(robot: Robot, path: Path, task: Task | tuple[str, str], options: TrackOptions,
+                 group: tuple[np.ndarray, np.ndarray]) -> list[TrackResult]:
+    """The runs of one posture group: its representative start and the shifts of its members."""
+    if not isinstance(task, Task):
+        task = make_task(robot, path, *task)
+    start, shifts = group
+    return track_shifted(robot, path, start, shifts, task, options)
 
 
-def _track_in_worker(start: np.ndarray) -> TrackResult:
-    w = _WORKER
-    run = track(w["robot"], w["path"], start, task=w["task"], **w["options"])
-    run.robot = run.path = None  # the parent has them: do not pickle them back
-    return run
+def default_jobs(groups: int) -> int:
+    """Worker processes worth starting for ``groups`` independent runs: the cores when there are at least
+    :data:`PARALLEL_MIN_RUNS` runs per core, else 1 (a process costs more than a short run)."""
+    cores = os.cpu_count() or 1
+    return cores if groups >= PARALLEL_MIN_RUNS * cores else 1
 
 
 def check_jobs(jobs: int) -> None:
@@ -343,11 +404,14 @@ def check_jobs(jobs: int) -> None:
 
 
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
-               step: float = DEFAULT_STEP, z_correction: bool = True, jobs: int = 1,
-               progress: Progress | None = None, **track_options) -> list[TrackResult]:
-    """Track ``path`` from every start; ``jobs`` > 1 uses that many worker processes.
+               step: float | None = None, z_correction: bool | None = None, jobs: int | None = 1,
+               progress: Progress | None = None, *, options: TrackOptions | None = None,
+               **track_options) -> list[TrackResult]:
+    """Track ``path`` from every start, each posture once (:func:`posture_groups`: a start 2 pi away on a
+    wide revolute joint is derived exactly from its representative's run); ``jobs`` > 1 uses that many
+    worker processes, ``None`` picks :func:`default_jobs`. The runs do not depend on ``jobs``.
 
-    ``track_options`` (e.g. ``singular_tol``, ``limit_tol``) go to :func:`kinsmooth.tracker.track`.
+    ``step``, ``z_correction`` and ``track_options`` (e.g. ``singular_tol``) override ``options``.
 
     Returns:
         The runs, in the order of ``starts``.
@@ -355,47 +419,55 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     Raises:
         OptionError: ``jobs`` < 1.
     """
-    check_jobs(jobs)
+    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
-    options = {"step": step, "z_correction": z_correction, **track_options}
+    groups = posture_groups(robot, starts)
+    jobs = default_jobs(len(groups)) if jobs is None else jobs
+    check_jobs(jobs)
+    work = [(np.asarray(starts[rep], dtype=float), np.array([shift for _, shift in members]))
+            for rep, members in groups]
     runs: list[TrackResult | None] = [None] * len(starts)
-    reached = 0
-    if jobs == 1 or len(starts) < 2:
-        for i, s in enumerate(starts):
-            runs[i] = track(robot, path, s, task=task, **options)
-            reached += runs[i].reached
-            if progress:
-                progress(i + 1, len(starts), reached)
+    counts = {"done": 0, "reached": 0}
+
+    def store(k: int, group_runs: list[TrackResult]) -> None:
+        for (i, _), run in zip(groups[k][1], group_runs, strict=True):
+            runs[i] = run
+            counts["done"] += 1
+            counts["reached"] += run.reached
+        if progress:
+            progress(counts["done"], len(starts), counts["reached"])
+
+    if jobs == 1 or len(groups) < 2:
+        for k, group in enumerate(work):
+            store(k, _track_group(robot, path, task, options, group))
         return runs
-    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(starts)), initializer=_init_worker,
-                                initargs=(robot, path, task.kind, getattr(task, "tool_axis", "z"),
-                                          options)) as pool:
-        futures = {pool.submit(_track_in_worker, s): i for i, s in enumerate(starts)}
-        for done, fut in enumerate(cf.as_completed(futures), start=1):
-            runs[futures[fut]] = fut.result()
-            runs[futures[fut]].robot, runs[futures[fut]].path = robot, path
-            reached += runs[futures[fut]].reached
-            if progress:
-                progress(done, len(starts), reached)
+    job = partial(_track_group, robot, path, (task.kind, getattr(task, "tool_axis", "z")), options)
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(groups))) as pool:
+        futures = {pool.submit(job, group): k for k, group in enumerate(work)}
+        for fut in cf.as_completed(futures):
+            store(futures[fut], fut.result())
     return runs
 
 
 # -- refinement --------------------------------------------------------------------------------------
-def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float = DEFAULT_STEP,
-           z_correction: bool = True, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
-           intersections: Sequence[Intersection] = (), **track_options) -> tuple[Trial | None, Refinement]:
+def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,
+           z_correction: bool | None = None, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+           intersections: Sequence[Intersection] = (), *, options: TrackOptions | None = None,
+           **track_options) -> tuple[Trial | None, Refinement]:
     """Nelder-Mead over the self-motion manifold at the first point, from a feasible trial.
 
     A point ``u`` of the null space of the task Jacobian at ``start.q0`` maps to the start found by
     :func:`inverse_kinematics` from ``start.q0 + N u``; its cost is that of its tracked run, or a penalty
-    above ``start.cost`` if the run does not reach the end or is interrupted at one of ``intersections``.
-    For a cost that depends on the start only, a start no cheaper than the best so far is not tracked
-    (it cannot be chosen). ``track_options`` go to :func:`kinsmooth.tracker.track`.
+    above ``start.cost`` if the run does not reach the end, is interrupted at one of ``intersections``, or
+    comes closer to a joint limit than ``options.min_margin`` (the clearance kept along the whole
+    trajectory). For a cost that depends on the start only, a start no cheaper than the best so far is not
+    tracked (it cannot be chosen). ``step``, ``z_correction`` and ``track_options`` override ``options``.
 
     Returns:
         The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
     """
+    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
     t0 = path.t_start
     N = null_space(task.evaluate(robot.to_q(start.q0), t0)[1])
     summary = Refinement(N.shape[1], 0, start.cost, start.cost, False)
@@ -404,6 +476,7 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     best: list = [start.cost, None]
     penalty_base = start.cost + abs(start.cost) + 1.0
     start_only = isinstance(cost, StartCost)
+    wanted = np.array(options.margins([j.angular for j in robot.joints]))
 
     def objective(u: np.ndarray) -> float:
         x, residual = inverse_kinematics(robot, task, t0, start.q0 + N @ u)
@@ -414,9 +487,12 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
             if c >= best[0]:
                 return c
         summary.evaluations += 1
-        run = track(robot, path, x, task=task, step=step, z_correction=z_correction, **track_options)
+        run = track(robot, path, x, task=task, options=options)
         if not run.reached or interruption(robot, run, intersections):
             return penalty_base + (1.0 - run.fraction)
+        shortfall = _margin_shortfall(run, wanted)
+        if shortfall > 0:
+            return penalty_base + shortfall
         c = cost(run)
         if c < best[0]:
             best[:] = [c, Trial(-1, x, "refined", run, c)]
@@ -432,6 +508,13 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     return best[1], summary
 
 
+def _margin_shortfall(run: TrackResult, wanted: np.ndarray) -> float:
+    """How far the run comes closer to a joint limit than ``wanted`` (per joint) [rad or m]; 0 if never."""
+    if run.limit_distance is None or not np.any(wanted > 0):
+        return 0.0
+    return float(max(0.0, np.max(wanted - run.limit_distance)))
+
+
 def _budget(summary: Refinement, evaluations: int) -> Callable:
     def stop(*_args) -> None:
         if summary.evaluations >= evaluations:
@@ -442,10 +525,11 @@ def _budget(summary: Refinement, evaluations: int) -> Callable:
 # -- the whole search --------------------------------------------------------------------------------
 def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost | str | None = None,
            candidates: int = DEFAULT_CANDIDATES, seed: int = 0, extra_starts: Sequence[Sequence[float]] = (),
-           jobs: int = 1, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
-           step: float = DEFAULT_STEP, z_correction: bool = True,
+           jobs: int | None = None, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+           step: float | None = None, z_correction: bool | None = None,
            intersections: Sequence[Intersection] | Callable[[], Sequence[Intersection]] = (),
-           progress: Progress | None = None, **track_options) -> SearchResult:
+           progress: Progress | None = None, *, options: TrackOptions | None = None,
+           **track_options) -> SearchResult:
     """Find starts that track the whole path, and pick and refine the cheapest.
 
     Args:
@@ -457,15 +541,17 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         candidates: number of IK candidates (fewer if the IK has fewer distinct solutions).
         seed: seed of the random IK seeds (the search is deterministic for a given seed).
         extra_starts: more starts to try (joint coordinates [rad or m]), tracked after the candidates.
-        jobs: worker processes for the trials.
+        jobs: worker processes for the trials (``None``: :func:`default_jobs`).
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
-        step: |h| of the tracker; ``z_correction``: as in :func:`track`.
+        step, z_correction: override the fields of ``options`` (as in :func:`track`).
         intersections: path-barrier intersections (:func:`kinsmooth.barriers.path_intersections`) at
             which the paper's Eq. 15 rejects a trial that arrives in the barrier's singular configuration;
             or a function computing them, called once the candidates are found (so that bad input fails
             before the costly barrier map).
         progress: called as ``progress(done, total, reached)`` while trials run.
-        **track_options: more options of :func:`kinsmooth.tracker.track` (``singular_tol``, ...).
+        options: the options of every tracked run (:class:`kinsmooth.options.TrackOptions`); its
+            ``min_margin`` is the clearance the refinement keeps from every joint limit.
+        **track_options: more overrides of ``options`` (``singular_tol``, ...).
 
     Raises:
         UnreachableStart: the first point is out of reach.
@@ -476,28 +562,37 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         task = make_task(robot, path, task)
     if not isinstance(cost, Cost):
         cost = make_cost(cost or DEFAULT_COST, robot)
-    check_jobs(jobs)
+    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
+    if jobs is not None:
+        check_jobs(jobs)
     if refine_evaluations < 0:
         raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
-    given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
+    given = [robot.coordinates(check_start(robot, task, path.t_start, s, options.start_tolerance,
+                                           options.barriers)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
     starts = sampled + given
     if callable(intersections):
         intersections = intersections()
-    runs = run_trials(robot, path, starts, task, step=step, z_correction=z_correction, jobs=jobs,
-                      progress=progress, **track_options)
-    trials = [Trial(i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run, cost(run),
+    runs = run_trials(robot, path, starts, task, jobs=jobs, progress=progress, options=options)
+    trials = [Trial(i, _start_of(s, run), "sampled" if i < len(sampled) else "given", run, cost(run),
                     interruption(robot, run, intersections))
               for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
     feasible = [tr for tr in trials if tr.reached]
     best = min(feasible, key=lambda tr: tr.cost) if feasible else None
     chosen, refinement = best, None
     if best is not None and refine_evaluations > 0:
-        refined, refinement = refine(robot, path, task, cost, best, step=step, z_correction=z_correction,
-                                     evaluations=refine_evaluations, intersections=intersections,
-                                     **track_options)
+        refined, refinement = refine(robot, path, task, cost, best, evaluations=refine_evaluations,
+                                     intersections=intersections, options=options)
         if refined is not None and refined.cost <= best.cost:
             refined.index = len(trials)
             chosen = refined
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
                         intersections)
+
+
+def _start_of(start: np.ndarray, run: TrackResult) -> np.ndarray:
+    """The start a trial reports: the given one, or its run's when the run was derived from another
+    posture's by an exact 2 pi shift (they differ by the IK tolerance)."""
+    start = np.asarray(start, dtype=float)
+    gap = np.max(np.abs(run.joints[0] - start))
+    return run.joints[0].copy() if 0 < gap <= POSTURE_TOL else start

@@ -24,7 +24,7 @@ def _vec(v: Sequence[float]) -> str:
 def where_stopped(trial: Trial) -> str:
     """``t`` where the run stopped and the joint involved, e.g. ``t = 3.1430, joint2``."""
     if trial.interruption:
-        return f"t = {trial.interruption['t']:.4f}, in q_s of {trial.interruption['barrier']} (Eq. 15)"
+        return f"t = {trial.interruption.t:.4f}, in q_s of {trial.interruption.barrier} (Eq. 15)"
     e = trial.run.event
     if e is None:
         return f"t = {trial.t_stop:.4f} (end)"

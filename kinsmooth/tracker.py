@@ -3,241 +3,48 @@
 :func:`track` builds the index-2 DAE from a robot, a task and a path, integrates it with the Lobatto IIIA
 solver from a start configuration, records the barrier monitors of :mod:`kinsmooth.barriers` at every
 step, stops at the first barrier met (a joint leaving its limits, the task Jacobian or the Jacobian of the
-joints not held at a limit becoming singular), locates where the barrier was crossed within that step, and
-returns a :class:`TrackResult` holding the whole trace.
+joints not held at a limit becoming singular, an extra barrier's gap reaching 0), locates where the
+barrier was crossed within that step, and returns a :class:`TrackResult` holding the whole trace.
+
+:func:`track_shifted` tracks several starts that differ by multiples of 2 pi on revolute joints in one
+run: they make the same motion (the kinematics is 2 pi-periodic), so one solve serves them all and only
+their limits, held joints and extra barriers are watched lane by lane.
+
+Extra barriers (``TrackOptions.barriers``) are objects with ``kind`` (a :class:`BarrierKind` value),
+``column`` (its ``trajectory.csv`` column), ``gap(q) -> float`` (> 0 free) and ``bodies(q) -> (str, str)``.
 """
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import barriers
-from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
-from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
+from .dae import LobattoIIIA, StepInterpolant, StepStatus
 from .errors import OptionError, StartConfigurationError
+from .flow import Trace, TrackingDAE
+from .options import DEFAULT_STEP, START_TOLERANCE, BarrierKind, TrackOptions
 from .path import Path
+from .records import Event, TrackResult, TrackStatus
 from .robot import Robot
 from .tasks import Task, make_task
 
-#: Default step in path-parameter units (the paper's |h|).
-DEFAULT_STEP = 0.0005
-#: A start farther than this from the first path point (norm of the task residual [m, rad]) is rejected.
-START_TOLERANCE = 1e-2
+__all__ = ["DEFAULT_STEP", "START_TOLERANCE", "TrackStatus", "Event", "TrackResult", "TrackingDAE",
+           "check_start", "track", "track_shifted", "step_grid"]
+
 #: A Newton failure is reported as near a singularity when sigma_min fell below this fraction of its start.
 NEAR_SINGULAR = 0.2
 
 
-class TrackStatus(str, enum.Enum):
-    """How a tracked run ended."""
-
-    REACHED = "reached"
-    JOINT_LIMIT = "joint_limit"
-    SINGULARITY = "singularity"
-    COUPLED_SINGULARITY = "coupled_singularity"
-    NEWTON_FAILURE = "newton_failure"
-
-
-@dataclass(frozen=True)
-class Event:
-    """Where and why a run stopped.
-
-    Attributes:
-        kind: ``joint_limit``, ``singularity``, ``coupled_singularity`` or ``newton_failure``.
-        joint: name of the joint involved (``None`` if none; for a coupled singularity the first held one).
-        joint_index: its index in the joint coordinates (``None`` if none).
-        step: step number at which it was detected.
-        t: path parameter there.
-        q: joint coordinates there [rad or m].
-        joints: names of every joint involved (the held joints of a coupled singularity).
-        t_star: path parameter where the barrier was crossed, located within the step (``None`` if not
-            located, e.g. a Newton failure).
-        q_star: joint coordinates at ``t_star`` [rad or m].
-        point: task coordinates the arm realises at ``t_star``.
-    """
-
-    kind: str
-    joint: str | None
-    joint_index: int | None
-    step: int
-    t: float
-    q: tuple[float, ...]
-    joints: tuple[str, ...] = ()
-    t_star: float | None = None
-    q_star: tuple[float, ...] | None = None
-    point: tuple[float, ...] | None = None
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "joint": self.joint, "joint_index": self.joint_index,
-                "step": self.step, "t": self.t, "q": list(self.q), "joints": list(self.joints),
-                "t_star": self.t_star, "q_star": None if self.q_star is None else list(self.q_star),
-                "point": None if self.point is None else list(self.point)}
-
-
-@dataclass
-class TrackResult:
-    """The trace of one tracked run, one row per accepted step (row 0 is the start).
-
-    Attributes:
-        status: how the run ended; ``message`` says it in words.
-        task: the task kind (``xy``, ``xyz``, ...).
-        joint_names: names of the joint coordinates; ``components``: names of the task coordinates.
-        t: path parameter of each step.
-        q: Pinocchio configurations (rows of size nq).
-        joints: joint coordinates [rad or m], continuous joints unwrapped (rows of size nv).
-        z: multipliers after each step (corrected, or the last stage); ``stage_z``: the stage ``Z_s``
-            (NaN in row 0).
-        achieved: task coordinates realised by the arm; ``target``: the path's point at ``t``.
-        residual: ``||g(q, t)||`` after each step (row 0: at the start).
-        newton_iterations: per step (0 in row 0).
-        event: why it stopped early, or ``None`` if it reached the end.
-        t_start, t_end_path: the path's parameter range.
-        counters: solver work (``nfev``, ``njev``, ``nlu``); ``tolerances``: the thresholds of the run.
-        sigma_min: smallest singular value of the task Jacobian per step (``None`` without monitors).
-        limit_distance: signed distance of each joint to its nearer limit per step [rad or m].
-        coupled_sigma_min: smallest singular value of the Jacobian of the joints not held at a limit
-            (NaN where no joint is held).
-        robot, path: the arm and the path of the run (for :meth:`replay`, :meth:`to_html`, :meth:`plot`).
-    """
-
-    status: TrackStatus
-    message: str
-    task: str
-    joint_names: list[str]
-    components: list[str]
-    t: np.ndarray
-    q: np.ndarray
-    joints: np.ndarray
-    z: np.ndarray
-    stage_z: np.ndarray
-    achieved: np.ndarray
-    target: np.ndarray
-    residual: np.ndarray
-    newton_iterations: np.ndarray
-    event: Event | None
-    t_start: float
-    t_end_path: float
-    counters: dict = field(default_factory=dict)
-    tolerances: dict = field(default_factory=dict)
-    sigma_min: np.ndarray | None = None
-    limit_distance: np.ndarray | None = None
-    coupled_sigma_min: np.ndarray | None = None
-
-    @property
-    def limit_margin(self) -> np.ndarray | None:
-        """Smallest distance of any joint to its limits per step [rad or m]."""
-        return None if self.limit_distance is None else self.limit_distance.min(axis=1)
-    robot: Robot | None = field(default=None, repr=False, compare=False)
-    path: Path | None = field(default=None, repr=False, compare=False)
-
-    @property
-    def reached(self) -> bool:
-        """Whether the run tracked the whole path."""
-        return self.status is TrackStatus.REACHED
-
-    @property
-    def steps(self) -> int:
-        """Number of accepted steps."""
-        return len(self.t) - 1
-
-    @property
-    def t_stop(self) -> float:
-        """Path parameter of the last step."""
-        return float(self.t[-1])
-
-    @property
-    def fraction(self) -> float:
-        """Fraction of the path parameter range covered (1.0 when the end was reached)."""
-        return float((self.t[-1] - self.t_start) / (self.t_end_path - self.t_start)) + 0.0  # no -0.0
-
-    @property
-    def max_residual(self) -> float:
-        """Largest constraint residual after an accepted step (0 if no step was taken)."""
-        return float(np.max(self.residual[1:])) if self.steps else 0.0
-
-    # -- views: kinsmooth.replay and kinsmooth.plots, imported when used ------------------------------
-    def replay(self, **kw):
-        """Serve a live MeshCat replay of this run; see :func:`kinsmooth.replay.replay`."""
-        from .replay import replay
-        return replay(self.robot, self, **{"path": self.path, **kw})
-
-    def to_html(self, file, **kw):
-        """Write a self-contained HTML replay of this run; see :func:`kinsmooth.replay.to_html`."""
-        from .replay import to_html
-        return to_html(self.robot, self, file, **{"path": self.path, **kw})
-
-    def plot(self, folder, **kw):
-        """Write the PNG plots of this run into ``folder``; see :func:`kinsmooth.plots.plot`."""
-        from .plots import plot
-        return plot(self.robot, self, folder, **{"path": self.path, **kw})
-
-    def to_dict(self) -> dict:
-        """The run summary written to ``report.json``."""
-        return {"status": self.status.value, "message": self.message, "task": self.task, "steps": self.steps,
-                "t_start": self.t_start, "t_end": self.t_stop, "fraction": self.fraction,
-                "event": self.event.to_dict() if self.event else None,
-                "max_residual": self.max_residual, "start_residual": float(self.residual[0]),
-                "q_start": self.joints[0].tolist(), "q_end": self.joints[-1].tolist(),
-                "counters": dict(self.counters), "tolerances": dict(self.tolerances),
-                "monitors": self._monitor_summary()}
-
-    def _monitor_summary(self) -> dict | None:
-        """Smallest monitor values over the run and where they occurred (``None`` without monitors)."""
-        if self.sigma_min is None:
-            return None
-        k, j = int(np.argmin(self.sigma_min)), int(np.argmin(self.limit_margin))
-        return {"sigma_min": float(self.sigma_min[k]), "sigma_min_t": float(self.t[k]),
-                "limit_margin": float(self.limit_margin[j]), "limit_margin_t": float(self.t[j])}
-
-
-class TrackingDAE(IndexTwoDAE):
-    """``q' = G(q)^T z``, ``0 = g(q, t)`` for a task; caches the kinematics of the last ``q`` evaluated."""
-
-    linear_in_z = True
-
-    def __init__(self, task: Task):
-        self.task, self.robot = task, task.robot
-        self.n_v, self.n_z = task.robot.nv, task.dim
-        self._key: tuple | None = None
-
-    def _kinematics(self, t: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self._key is None or self._key[0] is not q or self._key[1] != t:
-            self._key = (q, t)
-            self._g, self._G = self.task.evaluate(q, t)
-        return self._g, self._G
-
-    def jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
-        """Task Jacobian at ``(t, y)``, from the cache when ``y`` was the last point evaluated."""
-        return self._kinematics(t, y)[1]
-
-    def evaluate(self, t, y, z):
-        g, G = self._kinematics(t, y)
-        return G.T @ z, g
-
-    def jacobians(self, t, y, z):
-        G = self._kinematics(t, y)[1]
-        return G.T, G
-
-    def g_t(self, t, y):
-        return self.task.g_t(y, t)
-
-    def integrate(self, y, dy):
-        return self.robot.integrate(y, dy)
-
-    def difference(self, y0, y1):
-        return self.robot.difference(y0, y1)
-
-
 def check_start(robot: Robot, task: Task, t0: float, start: Sequence[float],
-                tolerance: float = START_TOLERANCE) -> np.ndarray:
+                tolerance: float = START_TOLERANCE, extra: Sequence = ()) -> np.ndarray:
     """The Pinocchio configuration of a start given in joint coordinates, checked.
 
     Raises:
-        StartConfigurationError: wrong length, not finite, outside the limits, or farther than
-            ``tolerance`` (norm of the task residual [m, rad]) from the path's point at ``t0``.
+        StartConfigurationError: wrong length, not finite, outside the limits, farther than
+            ``tolerance`` (norm of the task residual [m, rad]) from the path's point at ``t0``, or on or past
+            one of the ``extra`` barriers (gap <= 0).
     """
     q0 = robot.to_q(start)
     robot.check_within_limits(q0)
@@ -246,14 +53,36 @@ def check_start(robot: Robot, task: Task, t0: float, start: Sequence[float],
         raise StartConfigurationError(
             f"start {np.round(robot.coordinates(q0), 6).tolist()} puts the end-effector "
             f"{residual:.4g} from the path's first point (accepted: {tolerance:g})")
+    for barrier in extra:
+        gap = float(barrier.gap(q0))
+        if not gap > 0:
+            raise StartConfigurationError(
+                f"start {np.round(robot.coordinates(q0), 6).tolist()} is on a {barrier.kind} barrier "
+                f"({barrier.column} = {gap:.4g}, {' / '.join(barrier.bodies(q0))})")
     return q0
 
 
+def step_grid(path: Path, step: float) -> np.ndarray:
+    """The path parameters of the steps from ``path.t_start`` to ``path.t_end`` (the last one shortened).
+
+    The one place where a run's step grid is made (a bound on its size belongs here).
+
+    Raises:
+        OptionError: a step that is not a positive number.
+    """
+    if not (np.isfinite(step) and step > 0):
+        raise OptionError(f"step must be a positive number, got {step}")
+    n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
+    grid = path.t_start + step * path.direction * np.arange(n + 1)
+    grid[-1] = path.t_end
+    return grid
+
+
 def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | None = None,
-          step: float = DEFAULT_STEP, z_correction: bool = True, newton_tol: float = NEWTON_TOL,
-          start_tolerance: float = START_TOLERANCE,
-          progress: Callable[[float], None] | None = None, monitors: bool = True,
-          singular_tol: float = DEFAULT_SINGULAR_TOL, limit_tol: float = DEFAULT_LIMIT_TOL) -> TrackResult:
+          step: float | None = None, z_correction: bool | None = None, newton_tol: float | None = None,
+          start_tolerance: float | None = None, progress: Callable[[float], None] | None = None,
+          monitors: bool | None = None, singular_tol: float | None = None, limit_tol: float | None = None,
+          *, options: TrackOptions | None = None) -> TrackResult:
     """Track ``path`` from the joint coordinates ``start`` until its end or the first barrier.
 
     Args:
@@ -262,167 +91,218 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         start: joint coordinates at the first path point [rad or m].
         task: a :class:`Task`, a task kind (``xy``, ``xyz``, ``pose``, ``axis``), or ``None`` for the
             path's default.
-        step: |h| in path-parameter units; the sign follows the path direction.
-        z_correction: re-solve ``z`` from paper Eq. 7 after each step.
-        newton_tol: Newton tolerance of the DAE solver.
-        start_tolerance: largest accepted ``||g(q0, t0)||`` of the start.
+        step, z_correction, newton_tol, start_tolerance, monitors, singular_tol, limit_tol: override the
+            fields of ``options`` of the same names (see :class:`kinsmooth.options.TrackOptions`).
         progress: called with the fraction of the path covered, now and then.
-        monitors: record the barrier monitors and stop on Jacobian singularities and on coupled
-            singularities the arm cannot cross in the path's direction (joint limits are watched either
-            way).
-        singular_tol: stop when the smallest singular value of the task Jacobian, or of the Jacobian of
-            the joints held at a limit removed, drops below this [task units per rad or m].
-        limit_tol: joints this close to a limit count as held there [rad or m].
+        options: the run's options (default: :class:`TrackOptions` defaults).
 
     Raises:
         StartConfigurationError: wrong length, not finite, outside the limits, or not on the path.
         OptionError: a step that is not a positive number.
     """
-    if not (np.isfinite(step) and step > 0):
-        raise OptionError(f"step must be a positive number, got {step}")
+    options = TrackOptions.build(options, step=step, z_correction=z_correction, newton_tol=newton_tol,
+                                 start_tolerance=start_tolerance, monitors=monitors,
+                                 singular_tol=singular_tol, limit_tol=limit_tol)
+    return track_shifted(robot, path, start, np.zeros((1, robot.nv)), task, options, progress)[0]
+
+
+def track_shifted(robot: Robot, path: Path, start: Sequence[float], shifts: np.ndarray,
+                  task: Task | str | None = None, options: TrackOptions | None = None,
+                  progress: Callable[[float], None] | None = None) -> list[TrackResult]:
+    """Track ``path`` from ``start + shift`` for every row of ``shifts`` in one solve.
+
+    ``shifts`` (K x nv) are multiples of 2 pi on revolute joints and 0 elsewhere: every lane makes the same
+    motion (computed once, from ``start``); each lane meets its own joint limits, held joints and extra
+    barriers and stops there, the others go on. The run of a lane is the shared trace shifted.
+
+    Raises:
+        StartConfigurationError, OptionError: as :func:`track`, for any lane's start.
+    """
+    options = options or TrackOptions()
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
-    q0 = check_start(robot, task, path.t_start, start, start_tolerance)
-    h = step * path.direction
-    n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
-    grid = path.t_start + h * np.arange(n + 1)
-    grid[-1] = path.t_end
+    grid = step_grid(path, options.step)
+    q0 = check_start(robot, task, path.t_start, start, options.start_tolerance, options.barriers)
+    shifts = np.atleast_2d(np.asarray(shifts, dtype=float))
+    x0 = robot.coordinates(q0)
+    lanes = [_Lane(robot, task, options, s) for s in shifts]
+    for lane in lanes[1:]:
+        check_start(robot, task, path.t_start, x0 + lane.shift, options.start_tolerance, options.barriers)
     task.prepare(grid)
-    dae = TrackingDAE(task)
-    solver = LobattoIIIA(dae, path.t_start, q0, path.t_end, h, z_correction=z_correction,
-                         newton_tol=newton_tol)
-    watch = _Watch(robot, task, singular_tol, limit_tol) if monitors else None
-    if watch:
-        watch.record(dae.jacobian(solver.t, solver.y), barriers.limit_distances(robot, robot.coordinates(q0)))
-    rows_q, rows_z, rows_Z = [solver.y], [solver.z], [np.full(task.dim, np.nan)]
-    rows_t, rows_res, rows_it = [solver.t], [solver.residual], [0]
-    status, event = TrackStatus.REACHED, None
-    every = max(1, n // 100)
-    while solver.status is StepStatus.RUNNING:
+    dae = TrackingDAE(task, options.self_motion, path.direction)
+    solver = LobattoIIIA(dae, path.t_start, q0, path.t_end, options.step * path.direction,
+                         z_correction=options.z_correction, newton_tol=options.newton_tol,
+                         max_halvings=options.max_halvings)
+    trace = Trace(solver)
+    sigma = _sigma(dae, solver, options)
+    for lane in lanes:
+        lane.record(dae.jacobian(solver.t, solver.y), x0, sigma, solver.y)
+    active, every = list(lanes), max(1, (len(grid) - 1) // 100)
+    while solver.status is StepStatus.RUNNING and active:
         solver.step()
         if solver.status is StepStatus.FAILED:
-            status = TrackStatus.NEWTON_FAILURE
-            event = Event("newton_failure", None, None, solver.n_steps, solver.t,
-                          tuple(robot.coordinates(solver.y)))
+            for lane in active:
+                lane.fail(solver, trace.rows)
             break
-        rows_q.append(solver.y)
-        rows_z.append(solver.z)
-        rows_Z.append(solver.stage_z)
-        rows_t.append(solver.t)
-        rows_res.append(solver.residual)
-        rows_it.append(solver.newton_iterations)
-        distance = barriers.limit_distances(robot, robot.coordinates(solver.y))
-        if watch:
-            watch.record(dae.jacobian(solver.t, solver.y), distance)
-        event = _crossing(robot, task, solver, watch, distance)
-        if event is not None:
-            status = TrackStatus(event.kind)
-            break
+        trace.append(solver)
+        G, x = dae.jacobian(solver.t, solver.y), robot.coordinates(solver.y)
+        sigma = _sigma(dae, solver, options)
+        for lane in list(active):
+            lane.record(G, x, sigma, solver.y)
+            if lane.crossing(solver, trace.rows):
+                active.remove(lane)
         if progress is not None and solver.n_steps % every == 0:
             progress(path.fraction(solver.t))
-    q = np.array(rows_q)
-    result = TrackResult(
-        status=status, message="", task=task.kind, joint_names=list(robot.joint_names),
-        components=list(task.components),
-        t=np.array(rows_t), q=q, joints=robot.coordinates_along(q), z=np.array(rows_z),
-        stage_z=np.array(rows_Z),
-        achieved=np.array([task.achieved(x, t) for x, t in zip(q, rows_t, strict=True)]),
-        target=np.array([task.target(t)[0] for t in rows_t]), residual=np.array(rows_res),
-        newton_iterations=np.array(rows_it), event=event, t_start=path.t_start, t_end_path=path.t_end,
-        counters={"nfev": solver.nfev, "njev": solver.njev, "nlu": solver.nlu},
-        tolerances={"newton_tol": newton_tol, "start_tolerance": start_tolerance,
-                    "singular_tol": singular_tol if monitors else None,
-                    "limit_tol": limit_tol if monitors else None},
-        robot=robot, path=path, **(watch.arrays() if watch else {}))
-    result.message = describe(result, robot, solver.message)
-    return result
+    shared = trace.arrays(task)
+    return [lane.result(shared, solver, path) for lane in lanes]
 
 
-class _Watch:
-    """The barrier monitors along a run, and the functions of ``t`` whose roots locate a crossing."""
+def _sigma(dae: TrackingDAE, solver: LobattoIIIA, options: TrackOptions) -> float | None:
+    return barriers.sigma_min(dae.jacobian(solver.t, solver.y)) if options.monitors else None
 
-    def __init__(self, robot: Robot, task: Task, singular_tol: float, limit_tol: float):
-        self.robot, self.task, self.singular_tol, self.limit_tol = robot, task, singular_tol, limit_tol
+
+class _Lane:
+    """One start of a shifted run: its monitors, its barrier crossing and its result."""
+
+    def __init__(self, robot: Robot, task: Task, options: TrackOptions, shift: np.ndarray):
+        self.robot, self.task, self.options, self.shift = robot, task, options, shift
+        self.zero = not np.any(shift)
         self.sigma: list[float] = []
         self.distance: list[np.ndarray] = []
         self.coupled: list[float] = []
-        self.held: list[np.ndarray] = []
+        self.held: list[np.ndarray] = []  # the last two steps' held joints only
+        self.gaps: list[list[float]] = [[] for _ in options.barriers]
+        self.stop: int | None = None  # number of rows when the lane stopped
+        self.event: Event | None = None
+        self.message = ""
 
-    def record(self, G: np.ndarray, distance: np.ndarray) -> None:
-        """Store the monitors of an accepted step from its Jacobian and joint-limit distances."""
-        held = np.flatnonzero(distance <= self.limit_tol)
-        self.sigma.append(barriers.sigma_min(G))
+    def q(self, y: np.ndarray) -> np.ndarray:
+        """The lane's configuration where the shared run is at ``y``."""
+        return y if self.zero else self.robot.integrate(y, self.shift)
+
+    def record(self, G: np.ndarray, x: np.ndarray, sigma: float | None, y: np.ndarray) -> None:
+        """Store the monitors of an accepted step (``x``: the shared joint coordinates there)."""
+        distance = barriers.limit_distances(self.robot, x if self.zero else x + self.shift)
         self.distance.append(distance)
-        self.held.append(held)
-        self.coupled.append(barriers.coupled_sigma_min(G, held))
+        if sigma is not None:
+            held = np.flatnonzero(distance <= self.options.limit_tol)
+            self.sigma.append(sigma)
+            self.held = [*self.held[-1:], held]
+            self.coupled.append(barriers.coupled_sigma_min(G, held))
+        for barrier, column in zip(self.options.barriers, self.gaps, strict=True):
+            column.append(float(barrier.gap(self.q(y))))
 
-    def arrays(self) -> dict:
-        return {"sigma_min": np.array(self.sigma), "limit_distance": np.array(self.distance),
-                "coupled_sigma_min": np.array(self.coupled)}
+    def fail(self, solver: LobattoIIIA, rows: int) -> None:
+        self.stop, self.message = rows, solver.message
+        if self.sigma:
+            self.message += (f"; there the task Jacobian's smallest singular value is {self.sigma[-1]:.3g} "
+                             f"(singular below {self.options.singular_tol:g}, {self.sigma[0]:.3g} at the "
+                             "start)")
+        self.event = Event(BarrierKind.NEWTON_FAILURE, None, None, solver.n_steps, solver.t,
+                           tuple(self.robot.coordinates(self.q(solver.y))))
 
-    def singular_entered(self) -> bool:
-        """The task Jacobian's smallest singular value dropped below the tolerance in the last step."""
-        return self.sigma[-1] < self.singular_tol <= self.sigma[-2]
+    # -- the barriers crossed in the last step ------------------------------------------------------------
+    def _singular_entered(self) -> bool:
+        return self.sigma[-1] < self.options.singular_tol <= self.sigma[-2]
 
-    def coupled_entered(self) -> bool:
+    def _coupled_entered(self) -> bool:
         """A set of held joints whose complement is singular appeared in the last step."""
-        if not self.coupled[-1] < self.singular_tol:          # also False for NaN: nothing held
+        if not self.coupled[-1] < self.options.singular_tol:          # also False for NaN: nothing held
             return False
         same = np.array_equal(self.held[-1], self.held[-2])
-        return not (same and self.coupled[-2] < self.singular_tol)
+        return not (same and self.coupled[-2] < self.options.singular_tol)
 
-    def sigma_gap(self, q: np.ndarray, t: float) -> float:
-        return barriers.sigma_min(self.task.evaluate(q, t)[1]) - self.singular_tol
+    def _sigma_gap(self, q: np.ndarray, t: float) -> float:
+        return barriers.sigma_min(self.task.evaluate(q, t)[1]) - self.options.singular_tol
 
-    def coupled_gap(self, q: np.ndarray, t: float) -> float:
+    def _coupled_gap(self, q: np.ndarray, t: float) -> float:
         """<= 0 where every joint held now is within the tolerance and its complement is singular."""
         held = self.held[-1]
         distance = barriers.limit_distances(self.robot, self.robot.coordinates(q))[held]
         sigma = barriers.coupled_sigma_min(self.task.evaluate(q, t)[1], held)
-        return max(float(distance.max()) - self.limit_tol, sigma - self.singular_tol)
+        return max(float(distance.max()) - self.options.limit_tol, sigma - self.options.singular_tol)
+
+    def _crossable_here(self, solver: LobattoIIIA) -> bool:
+        """Whether the arm, at the solver's point, can move on along the path (first/second-order test)."""
+        y = self.q(solver.y)
+        velocity, acceleration = barriers.path_motion(self.task, y, solver.t)
+        x = self.robot.coordinates(y)
+        return barriers.crossability(self.task, x, velocity, acceleration, t=solver.t).crossable
+
+    def crossing(self, solver: LobattoIIIA, rows: int) -> bool:
+        """Whether the lane met a barrier in the solver's last step; if so its event is located and the
+        lane stops."""
+        distance, robot = self.distance[-1], self.robot
+        gaps: list[tuple[BarrierKind, list[int], Callable[[np.ndarray, float], float], object]] = []
+        if distance.min() < 0:  # cheaper than flatnonzero on every step
+            for i in np.flatnonzero(distance < 0):
+                gaps.append((BarrierKind.JOINT_LIMIT, [int(i)], lambda q, t, i=i: barriers.limit_distances(
+                    robot, robot.coordinates(q))[i], None))
+        if self.sigma and self._singular_entered():
+            gaps.append((BarrierKind.SINGULARITY, [], self._sigma_gap, None))
+        if self.sigma and self._coupled_entered() and not self._crossable_here(solver):
+            gaps.append((BarrierKind.COUPLED_SINGULARITY, self.held[-1].tolist(), self._coupled_gap, None))
+        for barrier, column in zip(self.options.barriers, self.gaps, strict=True):
+            if column[-1] <= 0:
+                gaps.append((BarrierKind(barrier.kind), [], lambda q, t, b=barrier: float(b.gap(q)), barrier))
+        if not gaps:
+            return False
+        interp = solver.dense_output()
+        located = []
+        for kind, joints, gap, barrier in gaps:
+            t_star = barriers.locate(lambda t, gap=gap: gap(self.q(interp(t)), t), interp.t_old, interp.t_new)
+            located.append((abs(t_star - interp.t_old), t_star, kind.value, joints, kind, barrier))
+        _, t_star, _, joints, kind, barrier = min(located, key=lambda item: item[:4])
+        self.event = self._event(solver, interp, kind, joints, t_star, barrier)
+        self.stop = rows
+        return True
+
+    def _event(self, solver: LobattoIIIA, interp: StepInterpolant, kind: BarrierKind, joints: list[int],
+               t_star: float, barrier) -> Event:
+        robot, q_star = self.robot, self.q(interp(t_star))
+        first = joints[0] if joints else None
+        return Event(kind, None if first is None else robot.joint_names[first], first, solver.n_steps,
+                     solver.t, tuple(robot.coordinates(self.q(solver.y))),
+                     joints=tuple(robot.joint_names[i] for i in joints), t_star=float(t_star),
+                     q_star=tuple(float(v) for v in robot.coordinates(q_star)),
+                     point=tuple(float(v) for v in self.task.achieved(q_star)),
+                     bodies=None if barrier is None else tuple(barrier.bodies(q_star)))
+
+    # -- the result ---------------------------------------------------------------------------------------
+    def result(self, shared: dict, solver: LobattoIIIA, path: Path) -> TrackResult:
+        """The lane's run: the shared trace up to where it stopped, shifted."""
+        rows = slice(0, self.stop)
+        arrays = {k: v[rows] for k, v in shared.items()}
+        if not self.zero:
+            arrays["joints"] = arrays["joints"] + self.shift
+            arrays["q"] = np.array([self.q(y) for y in arrays["q"]])
+        monitors = {}
+        if self.sigma:
+            monitors = {"sigma_min": np.array(self.sigma), "limit_distance": np.array(self.distance),
+                        "coupled_sigma_min": np.array(self.coupled)}
+        status = BarrierKind.REACHED if self.event is None else BarrierKind(self.event.kind)
+        result = TrackResult(
+            status=status, message="", task=self.task.kind, joint_names=list(self.robot.joint_names),
+            components=list(self.task.components), **arrays, event=self.event, t_start=path.t_start,
+            t_end_path=path.t_end,
+            counters={"nfev": solver.nfev, "njev": solver.njev, "nlu": solver.nlu,
+                      "halvings": solver.n_halvings},
+            options=self.options, **monitors,
+            barrier_gaps={b.column: np.array(g)
+                          for b, g in zip(self.options.barriers, self.gaps, strict=True)})
+        result.message = describe(result, self.robot, self.message) + _margin_note(result, self.robot)
+        return result
 
 
-def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | None,
-              distance: np.ndarray) -> Event | None:
-    """The first barrier crossed in the solver's last step, located on its interpolant, or ``None``.
-
-    ``distance``: the joints' distances to their limits at the step's end [rad or m].
-    """
-    gaps: list[tuple[str, list[int], Callable[[np.ndarray, float], float]]] = []
-    if distance.min() < 0:  # cheaper than flatnonzero on every step
-        for i in np.flatnonzero(distance < 0):
-            gaps.append(("joint_limit", [int(i)], lambda q, t, i=i: barriers.limit_distances(
-                robot, robot.coordinates(q))[i]))
-    if watch and watch.singular_entered():
-        gaps.append(("singularity", [], watch.sigma_gap))
-    if watch and watch.coupled_entered() and not _crossable_here(task, solver):
-        gaps.append(("coupled_singularity", watch.held[-1].tolist(), watch.coupled_gap))
-    if not gaps:
-        return None
-    interp = solver.dense_output()
-    located = []
-    for kind, joints, gap in gaps:
-        t_star = barriers.locate(lambda t, gap=gap: gap(interp(t), t), interp.t_old, interp.t_new)
-        located.append((abs(t_star - interp.t_old), t_star, kind, joints))
-    _, t_star, kind, joints = min(located)
-    return _event(robot, task, solver, interp, kind, joints, t_star)
-
-
-def _crossable_here(task: Task, solver: LobattoIIIA) -> bool:
-    """Whether the arm, at the solver's point, can move on along the path (first/second-order test)."""
-    x = task.robot.coordinates(solver.y)
-    velocity, acceleration = barriers.path_motion(task, solver.y, solver.t)
-    return barriers.crossability(task, x, velocity, acceleration, t=solver.t).crossable
-
-
-def _event(robot: Robot, task: Task, solver: LobattoIIIA, interp: StepInterpolant, kind: str,
-           joints: list[int], t_star: float) -> Event:
-    q_star = interp(t_star)
-    first = joints[0] if joints else None
-    return Event(kind, None if first is None else robot.joint_names[first], first, solver.n_steps, solver.t,
-                 tuple(robot.coordinates(solver.y)), joints=tuple(robot.joint_names[i] for i in joints),
-                 t_star=float(t_star), q_star=tuple(float(v) for v in robot.coordinates(q_star)),
-                 point=tuple(float(v) for v in task.achieved(q_star)))
+def _margin_note(result: TrackResult, robot: Robot) -> str:
+    """The smallest limit margin of a run that reached the end, and whether it is below the minimum."""
+    if not result.reached or result.limit_distance is None or not result.limit_distance.size:
+        return ""
+    wanted = np.array(result.options.margins([j.angular for j in robot.joints]))
+    below = np.min(result.limit_distance - wanted) < 0
+    note = f"; smallest limit margin {result.smallest_margin:.4g}"
+    return note + (", below the minimum margin " + "/".join(f"{w:g}" for w in sorted(set(wanted)))
+                   if below else "")
 
 
 def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str:

@@ -135,10 +135,10 @@ def test_path_file_with_a_byte_order_mark(tmp_path, capsys):
                  "--quiet"]) == 0
 
 
-def test_newton_failure_is_reported_at_the_last_accepted_step(capsys):
+def test_a_step_longer_than_the_path_is_halved_until_newton_converges(capsys):
     status = main(BASE[:-2] + ["--step", "10", "--start", "0.7615,0.5989,0.2234", "--quiet"])
     out = capsys.readouterr().out
-    assert status == 1 and "stopped at step 0, t = 3.3000" in out and "after 0.0% of the path" in out
+    assert status == 0 and out.startswith("OK: reached the end of the path")
 
 
 def test_tolerance_flags_reach_the_tracker_and_the_report(tmp_path, capsys):

@@ -152,3 +152,49 @@ def test_nonlinear_in_z_problem_second_order_and_consistent_start():
         errors.append(np.max(np.abs(solver.y - exact_y(1.0))))
     slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
     assert 1.9 < slope < 2.1, slope
+
+
+class AffineSpiral(Spiral):
+    """The spiral declared affine in z: ``f = y z + f_0`` with ``f_0 = (-y2, y1)`` (a w-like term, as the
+    tracker's self-motion ``P w``), so the consistent z is one linear solve with the offset."""
+
+    linear_in_z = True
+
+    def offset(self, t, y):
+        return np.array([-y[1], y[0]])
+
+
+def affine_error(h):
+    solver = LobattoIIIA(AffineSpiral(), 0.0, exact_y(0.0), 1.0, h)
+    reference = LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 1.0, h)
+    err, z_gap = 0.0, abs(solver.z[0] - reference.z[0])
+    while solver.status is StepStatus.RUNNING:
+        solver.step()
+        reference.step()
+        err = max(err, np.max(np.abs(solver.y - exact_y(solver.t))))
+        z_gap = max(z_gap, abs(solver.z[0] - reference.z[0]))
+    return err, z_gap
+
+
+def test_affine_shortcut_is_exact_and_second_order():
+    hs = np.array([0.04, 0.02, 0.01, 0.005])
+    results = [affine_error(h) for h in hs]
+    slope = np.polyfit(np.log(hs), np.log([e for e, _ in results]), 1)[0]
+    assert 1.9 < slope < 2.1, slope
+    # the one-solve z equals the Newton-iterated z of the same DAE
+    assert max(gap for _, gap in results) < 1e-10
+
+
+def test_a_failed_step_is_halved_and_the_grid_resumes():
+    # h = 1.2 fails (Newton diverges on the spiral); halved steps reach t = 1.2, then full steps again
+    solver = LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 2.4, 1.2, max_halvings=8, newton_maxiter=4)
+    ts = [solver.t]
+    while solver.status is StepStatus.RUNNING:
+        solver.step()
+        ts.append(solver.t)
+    assert solver.status is StepStatus.FINISHED and solver.n_halvings > 0
+    assert 1.2 in ts and ts[-1] == 2.4
+    assert abs(np.linalg.norm(solver.y) - np.exp(np.sin(2.4))) < 1e-9
+    no_halving = LobattoIIIA(Spiral(), 0.0, exact_y(0.0), 2.4, 1.2, newton_maxiter=4)
+    no_halving.step()
+    assert no_halving.status is StepStatus.FAILED

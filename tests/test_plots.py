@@ -137,9 +137,11 @@ def test_missing_matplotlib_is_a_one_line_hint(monkeypatch, tmp_path, capsys):
     assert not (tmp_path / "plots").exists()
 
 
-def test_result_api(paper, tmp_path):
-    _, _, chosen, table1 = paper
-    written = chosen.plot(tmp_path / "plots", trials=[table1])
+def test_views_are_free_functions_of_robot_and_run(paper, tmp_path):
+    from kinsmooth.replay import to_html
+    robot, path, chosen, table1 = paper
+    assert not hasattr(chosen, "robot") and not hasattr(chosen, "plot")  # a plain record
+    written = plots.plot(robot, chosen, tmp_path / "plots", trials=[table1], path=path)
     assert [w.name for w in written] == ["joints.png", "monitors.png", "snapshots.png"]
-    page = chosen.to_html(tmp_path / "replay.html", trials=[table1])
+    page = to_html(robot, chosen, tmp_path / "replay.html", trials=[table1], path=path)
     assert page.stat().st_size > 500_000  # the inlined viewer and the scene

@@ -57,7 +57,7 @@ def paper_path():
 def paper_search(planar, paper_path):
     cost = make_cost("start", planar, [0.0, 0.0, 0.0])
     return search(planar, paper_path, cost=cost, candidates=24, seed=1,
-                  extra_starts=[TABLE1_START, TABLE4_START])
+                  extra_starts=[TABLE1_START, TABLE4_START], min_margin=0)  # the paper's Table 6
 
 
 def test_candidates_are_distinct_ik_solutions_inside_the_limits(planar, paper_path):
@@ -220,7 +220,7 @@ def test_ur5_chosen_run_stays_on_the_path_inside_the_limits(ur5_search):
 def test_cli_search_on_the_paper_example(tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--cost", "start", "--neutral", "0,0,0",
-                 "--candidates", "12", "--compare-at", "3.1225", "--out", str(out)])
+                 "--candidates", "12", "--compare-at", "3.1225", "--min-margin", "0", "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 0
     assert "comparison (paper Table 6)" in text and "At t = 3.1225 (with optimisation)" in text
@@ -301,9 +301,9 @@ def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar
                     extra_starts=[arriving, table2], intersections=intersections)
     rejected, accepted = result.trials[-2], result.trials[-1]
     assert rejected.status == "interrupted" and not rejected.reached
-    assert rejected.interruption["barrier"] == "q2 = pi/3, q3 = -pi/3"
-    assert rejected.interruption["t"] == pytest.approx(3.1225, abs=1e-4)
-    assert rejected.interruption["distance2"] < 1e-3
+    assert rejected.interruption.barrier == "q2 = pi/3, q3 = -pi/3"
+    assert rejected.interruption.t == pytest.approx(3.1225, abs=1e-4)
+    assert rejected.interruption.distance2 < 1e-3
     assert accepted.interruption is None and accepted.status == "joint_limit"
     assert rejected.to_dict()["interruption"]["interrupted"] is True
 

@@ -17,8 +17,8 @@ class IndexTwoDAE(ABC):
     Attributes:
         n_v: size of the tangent space of ``y`` (of ``f``).
         n_z: number of algebraic variables (of ``z`` and of ``g``).
-        linear_in_z: ``f(t, y, z) = f_z(t, y) z`` exactly (then the consistent ``z`` is one linear solve
-            and ``f`` at a new ``z`` needs no evaluation).
+        linear_in_z: ``f(t, y, z) = f_z(t, y) z + f_0(t, y)`` exactly, ``f_0`` given by :meth:`offset`
+            (then the consistent ``z`` is one linear solve).
     """
 
     n_v: int
@@ -36,6 +36,10 @@ class IndexTwoDAE(ABC):
     @abstractmethod
     def g_t(self, t: float, y: np.ndarray) -> np.ndarray:
         """Partial derivative of ``g`` with respect to ``t`` at fixed ``y``."""
+
+    def offset(self, t: float, y: np.ndarray) -> np.ndarray | None:
+        """``f_0(t, y) = f(t, y, 0)`` of a problem linear in ``z``, or ``None`` when it is zero."""
+        return None
 
     def integrate(self, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
         """Point reached from ``y`` by the tangent displacement ``dy`` (vector space: ``y + dy``)."""

@@ -79,6 +79,9 @@ class LobattoIIIA:
         z_correction: re-solve ``z`` from the hidden constraint after every step.
         newton_tol: see :data:`NEWTON_TOL`.
         newton_maxiter: see :data:`NEWTON_MAXITER`.
+        max_halvings: a step whose Newton iteration fails is retried with half the size, up to this many
+            times; the halved steps then go on to the next grid point ``t0 + k h`` and the full step
+            resumes there.
 
     Attributes:
         t, y, z: current point; ``f``: ``y'`` there; :meth:`dense_output` interpolates the last step.
@@ -86,12 +89,13 @@ class LobattoIIIA:
         status, message: solver state and the reason of a failure.
         newton_iterations: iterations of the last step. residual: ``||g(t, y)||`` at the current point.
         n_steps, nfev, njev, nlu: accepted steps, problem evaluations, Jacobian evaluations, factorizations.
+        n_halvings: step halvings done after Newton failures.
     """
 
     def __init__(self, problem: IndexTwoDAE, t0: float, y0: np.ndarray, t_bound: float, h: float,
                  z0: np.ndarray | None = None, tableau: Tableau = LOBATTO_IIIA_2,
                  z_correction: bool = True, newton_tol: float = NEWTON_TOL,
-                 newton_maxiter: int = NEWTON_MAXITER):
+                 newton_maxiter: int = NEWTON_MAXITER, max_halvings: int = 0):
         tableau.check()
         if h == 0 or not np.isfinite(h):
             raise ValueError(f"step h must be finite and non-zero, got {h}")
@@ -100,6 +104,9 @@ class LobattoIIIA:
         self.problem, self.tableau = problem, tableau
         self.t0, self.t_bound, self.h = float(t0), float(t_bound), float(h)
         self.z_correction, self.newton_tol, self.newton_maxiter = z_correction, newton_tol, newton_maxiter
+        self.max_halvings = max_halvings
+        self.n_halvings = self._grid = 0  # halvings done; grid points t0 + k h reached
+        self._sub_h: float | None = None  # size of the halved steps towards the next grid point
         self._a1 = tableau.A[1:, 0][:, None]  # column: the weights of f(t_n, y_n, z_n) in stages 2..s
         self._At = tableau.A[1:, 1:]
         self._At_inv = np.linalg.inv(self._At)
@@ -134,11 +141,34 @@ class LobattoIIIA:
         """Advance one step; sets :attr:`status` (and :attr:`message` on failure)."""
         if self.status is not StepStatus.RUNNING:
             raise RuntimeError(f"solver is {self.status.value}; cannot step")
-        success, message = self._step_impl()
+        t_grid = self.t0 + (self._grid + 1) * self.h
+        if (self.t_bound - t_grid) * math.copysign(1.0, self.h) <= T_BOUND_SNAP * abs(self.h):
+            t_grid = self.t_bound
+        t_new = t_grid if self._sub_h is None else self._towards(t_grid, self._sub_h)
+        success, message = self._step_impl(t_new)
+        halvings = 0
+        while not success and halvings < self.max_halvings and not self._singular:
+            halvings += 1
+            self._sub_h = (t_new - self.t) / 2
+            t_new = self.t + self._sub_h
+            success, message = self._step_impl(t_new)
+        self.n_halvings += halvings
         if not success:
+            if halvings:
+                message += f" (the step was halved {halvings} times, to {t_new - self.t:.3g})"
             self.status, self.message = StepStatus.FAILED, message
-        elif self.t == self.t_bound:
+            return
+        if self.t == t_grid:
+            self._grid, self._sub_h = self._grid + 1, None
+        if self.t == self.t_bound:
             self.status = StepStatus.FINISHED
+
+    def _towards(self, t_grid: float, h: float) -> float:
+        """``t + h``, or ``t_grid`` when that lands on it or beyond it."""
+        t_new = self.t + h
+        if (t_grid - t_new) * math.copysign(1.0, h) <= SAME_STEP * abs(h):
+            return t_grid
+        return t_new
 
     def dense_output(self) -> StepInterpolant:
         """Interpolant of ``y`` over the last accepted step.
@@ -168,6 +198,9 @@ class LobattoIIIA:
         linear solve when ``f`` is linear in ``z``, else Newton iterations from ``z``."""
         problem, gt = self.problem, self.problem.g_t(self.t, self.y)
         if problem.linear_in_z:
+            offset = problem.offset(self.t, self.y)
+            if offset is not None:
+                gt = gt + self._g_y @ offset
             return -(self._S_inv @ gt)
         for _ in range(self.newton_maxiter):
             f, _ = problem.evaluate(self.t, self.y, z)
@@ -178,13 +211,10 @@ class LobattoIIIA:
                 break
         return z
 
-    def _step_impl(self) -> tuple[bool, str]:
+    def _step_impl(self, t_new: float) -> tuple[bool, str]:
         if self._singular:
             return False, f"g_y f_z is singular at t = {self.t:.6g}"
         problem, y, c = self.problem, self.y, self._c
-        t_new = self.t0 + (self.n_steps + 1) * self.h
-        if (self.t_bound - t_new) * math.copysign(1.0, self.h) <= T_BOUND_SNAP * abs(self.h):
-            t_new = self.t_bound
         h = t_new - self.t
         ts = [self.t + ci * h for ci in self._c_list]
         # Predictors: y's increments and the last stage Z of the previous steps of this size extrapolated by
