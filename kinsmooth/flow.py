@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dae import IndexTwoDAE, LobattoIIIA
+from .dae import BatchDAE, IndexTwoDAE, LobattoIIIA
 from .tasks import Task
 
 
@@ -37,9 +37,13 @@ class TrackingDAE(IndexTwoDAE):
         whose ``t`` decreases)."""
         G = self._kinematics(t, y)[1]
         if self._Pw is None:
-            w = np.asarray(self.self_motion(y, G), dtype=float)
-            self._Pw = self.direction * (w - G.T @ np.linalg.solve(G @ G.T, G @ w))
+            self._Pw = self.null_motion_of(y, G)
         return self._Pw
+
+    def null_motion_of(self, y: np.ndarray, G: np.ndarray) -> np.ndarray:
+        """``s P w`` at ``y`` with the task Jacobian ``G`` there."""
+        w = np.asarray(self.self_motion(y, G), dtype=float)
+        return self.direction * (w - G.T @ np.linalg.solve(G @ G.T, G @ w))
 
     def evaluate(self, t, y, z):
         g, G = self._kinematics(t, y)
@@ -92,3 +96,61 @@ class Trace:
                 "target": np.array([task.target(s)[0] for s in self.t])}
 
 
+
+
+class BatchTrackingDAE(BatchDAE):
+    """The tracking DAE for a stack of configurations (rows): one task evaluation (one Pinocchio call)
+    per row and point, kept for the Jacobians and ``g_t`` at the same rows."""
+
+    def __init__(self, lane: TrackingDAE):
+        self.lane, self.task, self.robot = lane, lane.task, lane.robot
+        self.n_v, self.n_z = lane.n_v, lane.n_z
+        self._key: tuple | None = None
+
+    def _kinematics(self, t: float, Y: np.ndarray, rate: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``g`` and ``G`` of the rows of ``Y`` (with ``rate``: ``g_t`` too, from the same evaluation)."""
+        if self._key is None or self._key[0] is not Y or self._key[1] != t or (rate and self._gt is None):
+            if rate:
+                rows = [self.task.evaluate_with_rate(y, t) for y in Y]
+                self._gt = np.array([r[2] for r in rows]).reshape(len(Y), self.n_z)
+            else:
+                rows = [self.task.evaluate(y, t) for y in Y]
+                self._gt = None
+            self._key = (Y, t)
+            self._g = np.array([r[0] for r in rows]).reshape(len(Y), self.n_z)
+            self._G = np.array([r[1] for r in rows]).reshape(len(Y), self.n_z, self.n_v)
+            self._Pw = None
+        return self._g, self._G
+
+    def jacobian_rows(self, t: float, Y: np.ndarray) -> np.ndarray:
+        """Task Jacobians of the rows of ``Y`` (K, m, nv)."""
+        return self._kinematics(t, Y)[1]
+
+    def _null_motion(self, t: float, Y: np.ndarray) -> np.ndarray:
+        G = self._kinematics(t, Y)[1]
+        if self._Pw is None:
+            self._Pw = np.array([self.lane.null_motion_of(y, Gk) for y, Gk in zip(Y, G, strict=True)])
+        return self._Pw
+
+    def evaluate(self, t, Y, Z):
+        g, G = self._kinematics(t, Y)
+        F = np.einsum("kmn,km->kn", G, Z)
+        if self.lane.self_motion is not None:
+            F = F + self._null_motion(t, Y)
+        return F, g
+
+    def offset(self, t, Y):
+        return None if self.lane.self_motion is None else self._null_motion(t, Y)
+
+    def jacobians(self, t, Y):
+        G = self._kinematics(t, Y, rate=True)[1]  # at an accepted point, where g_t follows
+        return np.swapaxes(G, 1, 2), G
+
+    def g_t(self, t, Y):
+        self._kinematics(t, Y, rate=True)
+        return self._gt
+
+    def integrate(self, Y, dY):
+        if self.robot.nq == self.robot.nv:  # revolute and prismatic joints only: a vector space
+            return Y + dY
+        return np.array([self.robot.integrate(y, d) for y, d in zip(Y, dY, strict=True)])

@@ -35,7 +35,7 @@ from .options import BarrierKind, TrackOptions
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
-from .tracker import TrackResult, check_start, track, track_shifted
+from .tracker import TrackResult, check_start, track, track_batch
 
 #: Default number of candidate starts.
 DEFAULT_CANDIDATES = 64
@@ -53,8 +53,10 @@ DEDUP_TOL = 1e-4
 DEFAULT_REFINE_EVALUATIONS = 60
 #: Two starts whose difference is this close to multiples of 2 pi make the same motion [rad or m].
 POSTURE_TOL = 1e-8
-#: Independent runs per core below which the trials run in one process by default.
-PARALLEL_MIN_RUNS = 4
+#: Starts tracked together as the lanes of one batched run (fixed, so the runs do not depend on ``jobs``).
+BATCH_LANES = 16
+#: Batched runs per core below which the trials run in one process by default.
+PARALLEL_MIN_BATCHES = 1
 #: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
 REFINE_SIMPLEX = 0.05
 
@@ -381,20 +383,20 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
     return groups
 
 
-def _track_group(robot: Robot, path: Path, task: Task | tuple[str, str], options: TrackOptions,
-                 group: tuple[np.ndarray, np.ndarray]) -> list[TrackResult]:
-    """The runs of one posture group: its representative start and the shifts of its members."""
+def _track_chunk(robot: Robot, path: Path, task: Task | tuple[str, str], options: TrackOptions,
+                 chunk: list[tuple[np.ndarray, np.ndarray]]) -> list[list[TrackResult]]:
+    """The runs of a chunk of posture groups (representative start, shifts of its members), batched."""
     if not isinstance(task, Task):
         task = make_task(robot, path, *task)
-    start, shifts = group
-    return track_shifted(robot, path, start, shifts, task, options)
+    return track_batch(robot, path, [start for start, _ in chunk], [shifts for _, shifts in chunk], task,
+                       options)
 
 
-def default_jobs(groups: int) -> int:
-    """Worker processes worth starting for ``groups`` independent runs: the cores when there are at least
-    :data:`PARALLEL_MIN_RUNS` runs per core, else 1 (a process costs more than a short run)."""
+def default_jobs(batches: int) -> int:
+    """Worker processes worth starting for ``batches`` independent batched runs: the cores when there are
+    at least :data:`PARALLEL_MIN_BATCHES` per core, else 1 (a process costs more than a short run)."""
     cores = os.cpu_count() or 1
-    return cores if groups >= PARALLEL_MIN_RUNS * cores else 1
+    return min(cores, batches) if batches >= PARALLEL_MIN_BATCHES * cores else 1
 
 
 def check_jobs(jobs: int) -> None:
@@ -408,8 +410,10 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
                progress: Progress | None = None, *, options: TrackOptions | None = None,
                **track_options) -> list[TrackResult]:
     """Track ``path`` from every start, each posture once (:func:`posture_groups`: a start 2 pi away on a
-    wide revolute joint is derived exactly from its representative's run); ``jobs`` > 1 uses that many
-    worker processes, ``None`` picks :func:`default_jobs`. The runs do not depend on ``jobs``.
+    wide revolute joint is derived exactly from its representative's run), :data:`BATCH_LANES` postures at a
+    time as the lanes of one batched run (:func:`kinsmooth.tracker.track_batch`); ``jobs`` > 1 spreads the
+    batches over that many worker processes, ``None`` picks :func:`default_jobs`. The runs do not depend
+    on ``jobs``.
 
     ``step``, ``z_correction`` and ``track_options`` (e.g. ``singular_tol``) override ``options``.
 
@@ -423,28 +427,30 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     groups = posture_groups(robot, starts)
-    jobs = default_jobs(len(groups)) if jobs is None else jobs
+    jobs = default_jobs(-(-len(groups) // BATCH_LANES)) if jobs is None else jobs
     check_jobs(jobs)
     work = [(np.asarray(starts[rep], dtype=float), np.array([shift for _, shift in members]))
             for rep, members in groups]
     runs: list[TrackResult | None] = [None] * len(starts)
     counts = {"done": 0, "reached": 0}
 
-    def store(k: int, group_runs: list[TrackResult]) -> None:
-        for (i, _), run in zip(groups[k][1], group_runs, strict=True):
-            runs[i] = run
-            counts["done"] += 1
-            counts["reached"] += run.reached
+    def store(k: int, chunk_runs: list[list[TrackResult]]) -> None:
+        for g, group_runs in enumerate(chunk_runs, start=k * BATCH_LANES):
+            for (i, _), run in zip(groups[g][1], group_runs, strict=True):
+                runs[i] = run
+                counts["done"] += 1
+                counts["reached"] += run.reached
         if progress:
             progress(counts["done"], len(starts), counts["reached"])
 
-    if jobs == 1 or len(groups) < 2:
-        for k, group in enumerate(work):
-            store(k, _track_group(robot, path, task, options, group))
+    chunks = [work[k:k + BATCH_LANES] for k in range(0, len(work), BATCH_LANES)]
+    if jobs == 1 or len(chunks) < 2:
+        for k, chunk in enumerate(chunks):
+            store(k, _track_chunk(robot, path, task, options, chunk))
         return runs
-    job = partial(_track_group, robot, path, (task.kind, getattr(task, "tool_axis", "z")), options)
-    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(groups))) as pool:
-        futures = {pool.submit(job, group): k for k, group in enumerate(work)}
+    job = partial(_track_chunk, robot, path, (task.kind, getattr(task, "tool_axis", "z")), options)
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(chunks))) as pool:
+        futures = {pool.submit(job, chunk): k for k, chunk in enumerate(chunks)}
         for fut in cf.as_completed(futures):
             store(futures[fut], fut.result())
     return runs

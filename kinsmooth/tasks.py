@@ -92,6 +92,11 @@ class Task(ABC):
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
         """Partial derivative of the residual with respect to ``t`` (m,)."""
 
+    def evaluate_with_rate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``g``, ``G`` and ``g_t`` at ``(q, t)`` from one kinematics evaluation."""
+        g, G = self.evaluate(q, t)
+        return g, G, self.g_t(q, t)
+
     @abstractmethod
     def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:
         """Task coordinates the arm realises at ``q``, comparable with ``target(t)[0]`` (``t`` picks the

@@ -5,9 +5,10 @@ with a Lobatto IIIA Runge-Kutta method (the 2-stage one is the trapezoidal rule)
 modified Newton iterations with the Jacobian frozen at the start of the step.
 """
 
+from .batch import BatchDAE, BatchLobattoIIIA
 from .problem import IndexTwoDAE
 from .solver import NEWTON_MAXITER, NEWTON_TOL, LobattoIIIA, StepInterpolant, StepStatus
 from .tableau import LOBATTO_IIIA_2, LOBATTO_IIIA_3, Tableau
 
-__all__ = ["IndexTwoDAE", "LobattoIIIA", "StepInterpolant", "StepStatus", "Tableau", "LOBATTO_IIIA_2",
-           "LOBATTO_IIIA_3", "NEWTON_TOL", "NEWTON_MAXITER"]
+__all__ = ["BatchDAE", "BatchLobattoIIIA", "IndexTwoDAE", "LobattoIIIA", "StepInterpolant", "StepStatus",
+           "Tableau", "LOBATTO_IIIA_2", "LOBATTO_IIIA_3", "NEWTON_TOL", "NEWTON_MAXITER"]

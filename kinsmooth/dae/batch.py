@@ -1,0 +1,254 @@
+"""Many lanes of one index-2 DAE through the same step grid: :class:`BatchLobattoIIIA`.
+
+K initial points are stepped together as (K x n) arrays, so each NumPy operation of a step serves every
+lane; a lane is evaluated only while its Newton iteration runs, and a lane whose iteration fails, or that
+the caller drops, leaves the batch while the others go on. Lane by lane the arithmetic is that of
+:class:`kinsmooth.dae.LobattoIIIA` (same predictor, same frozen Newton matrix, same stopping test), so a
+lane's trace is the single-lane trace up to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from .problem import IndexTwoDAE
+from .solver import (
+    _EXTRAPOLATION,
+    NEWTON_DIVERGENCE,
+    NEWTON_MAXITER,
+    NEWTON_TOL,
+    T_BOUND_SNAP,
+    StepInterpolant,
+)
+from .tableau import LOBATTO_IIIA_2, Tableau
+
+
+class BatchDAE(ABC):
+    """``y' = f_z(t, y) z + f_0(t, y)``, ``0 = g(t, y)`` evaluated for a stack of points (rows).
+
+    Attributes:
+        n_v, n_z: sizes of the tangent space of ``y`` and of ``z``.
+        lane: a single-lane :class:`IndexTwoDAE` of the same problem (for the interpolants).
+    """
+
+    n_v: int
+    n_z: int
+    lane: IndexTwoDAE
+
+    @abstractmethod
+    def evaluate(self, t: float, Y: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(F, G)``: rows ``f(t, y_k, z_k)`` (K, n_v) and ``g(t, y_k)`` (K, n_z)."""
+
+    @abstractmethod
+    def jacobians(self, t: float, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f_z, g_y)`` per row: shapes (K, n_v, n_z) and (K, n_z, n_v)."""
+
+    @abstractmethod
+    def g_t(self, t: float, Y: np.ndarray) -> np.ndarray:
+        """``g_t`` per row (K, n_z)."""
+
+    def offset(self, t: float, Y: np.ndarray) -> np.ndarray | None:
+        """``f_0`` per row (K, n_v), or ``None`` when it is zero."""
+        return None
+
+    def integrate(self, Y: np.ndarray, dY: np.ndarray) -> np.ndarray:
+        """Rows reached from ``Y`` by the tangent displacements ``dY``."""
+        return Y + dY
+
+
+class BatchLobattoIIIA:
+    """Step K lanes of ``y' = f(t, y, z), 0 = g(t, y)`` (linear in ``z``) from ``t0`` to ``t_bound``.
+
+    Args:
+        problem: the batched DAE.
+        t0, t_bound, h: as :class:`kinsmooth.dae.LobattoIIIA`.
+        Y0: initial points, one row per lane (consistent ``z`` is solved from the hidden constraint).
+        tableau, z_correction, newton_tol, newton_maxiter: as :class:`kinsmooth.dae.LobattoIIIA`.
+
+    Attributes:
+        lanes: original index of each row still in the batch.
+        t, y, z, f, residual, stage_z, newton_iterations: per row, as the single-lane solver's.
+        failed: ``(lane, message)`` of the lanes whose last step failed (they have left the batch).
+        finished: the batch reached ``t_bound``. n_steps: steps taken.
+        counts: per row, the work done for it as the single-lane solver counts it: problem evaluations,
+            Jacobian evaluations, factorizations (columns ``nfev, njev, nlu``).
+    """
+
+    def __init__(self, problem: BatchDAE, t0: float, Y0: np.ndarray, t_bound: float, h: float,
+                 tableau: Tableau = LOBATTO_IIIA_2, z_correction: bool = True,
+                 newton_tol: float = NEWTON_TOL, newton_maxiter: int = NEWTON_MAXITER):
+        tableau.check()
+        if h == 0 or not np.isfinite(h) or (t_bound - t0) * h < 0:
+            raise ValueError(f"step h = {h} must be finite, non-zero and point from {t0} to {t_bound}")
+        self.problem = problem
+        self.t0, self.t_bound, self.h = float(t0), float(t_bound), float(h)
+        self.z_correction, self.newton_tol, self.newton_maxiter = z_correction, newton_tol, newton_maxiter
+        self._a1 = tableau.A[1:, 0][:, None]
+        self._At = tableau.A[1:, 1:]
+        self._At_inv = np.linalg.inv(self._At)
+        self._c = tableau.c[1:][:, None]
+        self._c_list = tableau.c[1:].tolist()
+        self.y = np.array(Y0, dtype=float)
+        K = len(self.y)
+        self.lanes = np.arange(K)
+        self.t, self.n_steps = self.t0, 0
+        self.counts = np.zeros((K, 3), dtype=int)
+        self.failed: list[tuple[int, str]] = []
+        self.stage_z: np.ndarray | None = None
+        self.newton_iterations = np.zeros(K, dtype=int)
+        self._dy_history = np.zeros((K, len(_EXTRAPOLATION), problem.n_v))
+        self._dZ_history = np.zeros((K, len(_EXTRAPOLATION), problem.n_z))
+        self._n_increments, self._last_h = 0, 0.0
+        self._step_start: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._linearize()
+        self.z = self._consistent_z()
+        self.f, g = problem.evaluate(self.t, self.y, self.z)
+        self.counts[:, 0] += 1
+        self.residual = np.sqrt(np.einsum("ij,ij->i", g, g))
+        self.finished = self.t == self.t_bound
+
+    @property
+    def running(self) -> bool:
+        return not self.finished and len(self.lanes) > 0
+
+    def drop(self, keep: np.ndarray) -> None:
+        """Keep only the rows where ``keep`` is true (the other lanes leave the batch)."""
+        for name in ("y", "z", "f", "residual", "newton_iterations", "stage_z", "_dy_history", "_dZ_history",
+                     "_S_inv", "_f_z", "_g_y", "_singular", "lanes", "counts"):
+            value = getattr(self, name)
+            if value is not None:
+                setattr(self, name, value[keep])
+        if self._step_start is not None:
+            t_old, y_old, f_old = self._step_start
+            self._step_start = t_old, y_old[keep], f_old[keep]
+
+    def dense_output(self, row: int) -> StepInterpolant:
+        """Interpolant of row ``row``'s last step (in the single-lane problem's coordinates)."""
+        t_old, y_old, f_old = self._step_start
+        return StepInterpolant(self.problem.lane, t_old, y_old[row], f_old[row], self.t, self.y[row],
+                               self.f[row])
+
+    # -- internals ---------------------------------------------------------------------------------
+    def _linearize(self) -> None:
+        f_z, g_y = self.problem.jacobians(self.t, self.y)
+        self.counts[:, 1:] += 1
+        S = g_y @ f_z
+        with np.errstate(all="ignore"):
+            try:
+                S_inv = np.linalg.inv(S)
+                bad = ~np.isfinite(S_inv).all(axis=(1, 2))
+            except np.linalg.LinAlgError:
+                S_inv, bad = self._invert_each(S)
+        self._singular = bad
+        S_inv[bad] = np.nan
+        self._S_inv, self._f_z, self._g_y = S_inv, f_z, g_y
+
+    @staticmethod
+    def _invert_each(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        out, bad = np.full_like(S, np.nan), np.zeros(len(S), dtype=bool)
+        for k, s in enumerate(S):
+            try:
+                out[k] = np.linalg.inv(s)
+            except np.linalg.LinAlgError:
+                bad[k] = True
+        return out, bad | ~np.isfinite(out).all(axis=(1, 2))
+
+    def _consistent_z(self) -> np.ndarray:
+        gt = self.problem.g_t(self.t, self.y)
+        offset = self.problem.offset(self.t, self.y)
+        if offset is not None:
+            gt = gt + np.einsum("kmn,kn->km", self._g_y, offset)
+        return -np.einsum("kij,kj->ki", self._S_inv, gt)
+
+    def step(self) -> None:
+        """Advance every lane one step; lanes whose Newton iteration fails leave the batch (``failed``)."""
+        self.failed = []
+        t_new = self.t0 + (self.n_steps + 1) * self.h
+        if (self.t_bound - t_new) * math.copysign(1.0, self.h) <= T_BOUND_SNAP * abs(self.h):
+            t_new = self.t_bound
+        dY, Z, ok, iterations = self._newton(t_new)
+        if not ok.all():
+            self.drop(ok)
+            dY, Z, iterations = dY[ok], Z[ok], iterations[ok]
+        if not len(self.lanes):
+            return
+        self._accept(t_new, dY, Z, iterations)
+
+    def _predict(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        c, k = self._c, self._n_increments
+        if k == 0:
+            return c * (h * self.f)[:, None, :], np.repeat(self.z[:, None, :], len(c), axis=1)
+        w, ratio = _EXTRAPOLATION[k], h / self._last_h
+        dY = c * (ratio * np.einsum("j,kjn->kn", w, self._dy_history[:, :k]))[:, None, :]
+        dZ = ratio * np.einsum("j,kjn->kn", w, self._dZ_history[:, :k])
+        Z = self.stage_z[:, None, :] + c * dZ[:, None, :]
+        return dY, Z
+
+    def _newton(self, t_new: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Stage increments and stage ``Z`` of every row, which rows converged, and their iterations."""
+        problem, y, h = self.problem, self.y, t_new - self.t
+        ts = [self.t + ci * h for ci in self._c_list]
+        dY, Z = self._predict(h)
+        K = len(y)
+        hf1 = (h * self._a1) * self.f[:, None, :]
+        ok = ~self._singular
+        todo = ok.copy()
+        previous = np.full(K, np.inf)
+        iterations = np.zeros(K, dtype=int)
+        g_y_T, f_z_T, S_inv_T = (np.swapaxes(a, 1, 2) for a in (self._g_y, self._f_z, self._S_inv))
+        for iteration in range(1, self.newton_maxiter + 1):
+            rows = np.flatnonzero(todo)
+            if not len(rows):
+                break
+            F, G = np.empty_like(dY[rows]), np.empty_like(Z[rows])
+            for i, ti in enumerate(ts):
+                F[:, i], G[:, i] = problem.evaluate(ti, problem.integrate(y[rows], dY[rows, i]), Z[rows, i])
+            self.counts[rows, 0] += len(ts)
+            r = dY[rows] - hf1[rows] - h * np.einsum("ij,kjn->kin", self._At, F)
+            X = (r @ g_y_T[rows] - G) @ S_inv_T[rows]
+            dZ = np.einsum("ij,kjm->kim", self._At_inv, X) / h
+            ddY = X @ f_z_T[rows] - r
+            dY[rows] += ddY
+            Z[rows] += dZ
+            size = np.maximum(np.abs(ddY).max(axis=(1, 2)), abs(h) * np.abs(dZ).max(axis=(1, 2)))
+            diverged = ~np.isfinite(size) | (size > NEWTON_DIVERGENCE * previous[rows])
+            done = size <= self.newton_tol
+            iterations[rows] = iteration
+            ok[rows[diverged]] = False
+            todo[rows[diverged | done]] = False
+            previous[rows] = size
+        ok &= ~todo  # not converged within the iterations allowed
+        for k in np.flatnonzero(~ok):
+            self.failed.append((int(self.lanes[k]), self._failure(t_new, k)))
+        return dY, Z, ok, iterations
+
+    def _failure(self, t_new: float, k: int) -> str:
+        if self._singular[k]:
+            return f"g_y f_z is singular at t = {self.t:.6g}"
+        return f"Newton failed in the step to t = {t_new:.6g}"
+
+    def _accept(self, t_new: float, dY: np.ndarray, Z: np.ndarray, iterations: np.ndarray) -> None:
+        problem, y, h = self.problem, self.y, t_new - self.t
+        self.newton_iterations = iterations
+        dZ_s = Z[:, -1] - (self.z if self.stage_z is None else self.stage_z)
+        self.stage_z = Z[:, -1].copy()
+        self._step_start = self.t, y, self.f
+        self.t, self.y = t_new, problem.integrate(y, dY[:, -1])
+        self._linearize()
+        z_new = self._consistent_z() if self.z_correction else self.stage_z
+        self.f, g = problem.evaluate(t_new, self.y, z_new)
+        self.counts[:, 0] += 1
+        if abs(h - self._last_h) > 1e-9 * abs(h):
+            self._n_increments = 0
+        self._dy_history[:, 1:] = self._dy_history[:, :-1]
+        self._dZ_history[:, 1:] = self._dZ_history[:, :-1]
+        self._dy_history[:, 0], self._dZ_history[:, 0] = dY[:, -1], dZ_s
+        self._n_increments = min(self._n_increments + 1, len(_EXTRAPOLATION))
+        self._last_h = h
+        self.z = z_new
+        self.residual = np.sqrt(np.einsum("ij,ij->i", g, g))
+        self.n_steps += 1
+        self.finished = self.t == self.t_bound

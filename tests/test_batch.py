@@ -1,0 +1,102 @@
+"""Batched lanes (issue 10): lane by lane the batched run is the single-start run, also for lanes that stop
+mid-batch at a joint limit, a singularity or a coupled singularity; 2 pi copies of a posture are derived
+from one run; the search's report does not depend on the number of worker processes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import PAPER_PATH, PLANAR3R, ROOT
+
+from kinsmooth import Path, Robot, TrackStatus, load_robot, track
+from kinsmooth.cli import main
+from kinsmooth.options import TrackOptions
+from kinsmooth.search import posture_groups, run_trials, sample_starts
+from kinsmooth.tracker import track_batch
+
+TABLE1_START = [0.8030, 0.7816, -0.5946]   # stops at joint 2's limit (paper Table 1)
+CHOSEN = [0.7615, 0.5989, 0.2234]          # reaches the end (paper Table 6)
+
+
+def assert_same_run(batched, single):
+    assert batched.status is single.status and batched.steps == single.steps
+    for name in ("t", "q", "joints", "residual", "sigma_min", "limit_distance", "achieved"):
+        np.testing.assert_allclose(getattr(batched, name), getattr(single, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
+    # z grows like 1/sigma_min towards a singularity (to ~40 here): the same to 1e-12 relative
+    np.testing.assert_allclose(batched.z, single.z, rtol=1e-12, atol=1e-12)
+    assert batched.counters == single.counters and batched.message == single.message
+    if single.event is not None:
+        a, b = batched.event, single.event
+        assert (a.kind, a.joints, a.step) == (b.kind, b.joints, b.step)
+        assert a.t_star == pytest.approx(b.t_star, abs=1e-12)
+        np.testing.assert_allclose(a.q_star, b.q_star, rtol=0, atol=1e-12)
+
+
+def coupled_start(robot, path):
+    """A start whose run arrives in q_s of the coupled barrier q2 = pi/3, q3 = -pi/3 at C (t = sqrt(39)/2):
+    integrated backwards from q_s on the reversed path (the links are 4, 2, 1: at C the arm points along
+    6 + i sqrt(3))."""
+    t_c = np.sqrt(39) / 2
+    q_s = [np.pi / 3 - np.arctan2(np.sqrt(3), 6), np.pi / 3, -np.pi / 3]
+    ts = np.linspace(t_c, path.t_start, 50)
+    return track(robot, Path(ts, np.c_[ts, np.sqrt(3) * ts], ("x", "y")), q_s).joints[-1]
+
+
+def test_lanes_stopping_at_limits_and_coupled_singularities_match_single_runs():
+    robot, path = Robot.from_urdf(PLANAR3R), Path.from_csv(PAPER_PATH)
+    starts = [TABLE1_START, coupled_start(robot, path), CHOSEN, *sample_starts(robot, path, count=5, seed=3)]
+    batched = track_batch(robot, path, starts, [np.zeros((1, 3))] * len(starts))
+    singles = [track(robot, path, s) for s in starts]
+    statuses = {run.status for run in singles}
+    assert {TrackStatus.JOINT_LIMIT, TrackStatus.COUPLED_SINGULARITY, TrackStatus.REACHED} <= statuses
+    for (b,), s in zip(batched, singles, strict=True):
+        assert_same_run(b, s)
+
+
+def test_lanes_stopping_at_a_jacobian_singularity_match_single_runs():
+    robot = Robot.from_urdf(ROOT / "robots" / "planar2r.urdf")
+    start = np.array([0.0, 1.2])
+    p0 = robot.placement(robot.to_q(start)).translation[:2].copy()
+    ts = np.linspace(0.0, 1.0, 20)
+    outward = Path(ts, p0 + np.outer(ts, p0 / np.linalg.norm(p0)), ("x", "y"))  # through the reach boundary
+    starts = [start, sample_starts(robot, outward, count=2, seed=0)[-1]]
+    kw = {"step": 0.0002, "singular_tol": 0.05}
+    singles = [track(robot, outward, s, **kw) for s in starts]
+    assert all(run.status is TrackStatus.SINGULARITY for run in singles)
+    batched = track_batch(robot, outward, starts, [np.zeros((1, 2))] * 2, options=TrackOptions(**kw))
+    for (b,), s in zip(batched, singles, strict=True):
+        assert_same_run(b, s)
+
+
+def test_2pi_copies_are_one_run_shifted():
+    robot = load_robot("ur5")
+    path = Path.from_csv(ROOT / "paths" / "ur5_weld_seam.csv")
+    start = sample_starts(robot, path, task="pose", count=1)[0]
+    copy = start + np.array([2 * np.pi, 0, 0, 0, 0, 0]) * (1 if start[0] < 0 else -1)
+    groups = posture_groups(robot, [start, copy])
+    assert len(groups) == 1 and len(groups[0][1]) == 2
+    derived = run_trials(robot, path, [start, copy], task="pose", step=0.002)
+    direct = track(robot, path, copy, task="pose", step=0.002)
+    assert derived[1].status is direct.status and derived[1].steps == direct.steps
+    n = min(len(direct.t), len(derived[0].t))  # each meets its own limits: here the start stops first
+    shift = np.tile(copy - start, (n, 1))
+    np.testing.assert_allclose(derived[1].joints[:n] - derived[0].joints[:n], shift, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(derived[1].joints, direct.joints, rtol=0, atol=1e-9)
+    if direct.event is not None:
+        assert derived[1].event.kind == direct.event.kind
+        assert derived[1].event.t_star == pytest.approx(direct.event.t_star, abs=1e-9)
+
+
+def test_jobs_do_not_change_the_report(tmp_path, capsys):
+    reports = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"jobs{jobs}"
+        assert main(["--urdf", str(PLANAR3R), "--path", str(PAPER_PATH), "--step", "0.002", "--candidates",
+                     "40", "--refine-evaluations", "3", "--barrier-check", "off", "--jobs", jobs, "--quiet",
+                     "--out", str(out)]) == 0
+        reports.append(json.loads((out / "report.json").read_text()))
+    capsys.readouterr()
+    assert reports[0] == reports[1]
