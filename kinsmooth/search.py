@@ -17,11 +17,8 @@ The paper's procedure (sections OPTIMIZATION and EXAMPLE), for any arm:
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -35,7 +32,8 @@ from .options import BarrierKind, TrackOptions
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
-from .tracker import TrackResult, check_start, track, track_batch
+from .tracker import TrackResult, check_start, track
+from .trials import POSTURE_TOL, Progress, check_jobs, run_trials
 
 #: Default number of candidate starts.
 DEFAULT_CANDIDATES = 64
@@ -51,17 +49,9 @@ IK_MAXITER = 100
 DEDUP_TOL = 1e-4
 #: Default budget of tracked runs for the refinement.
 DEFAULT_REFINE_EVALUATIONS = 60
-#: Two starts whose difference is this close to multiples of 2 pi make the same motion [rad or m].
-POSTURE_TOL = 1e-8
-#: Starts tracked together as the lanes of one batched run (fixed, so the runs do not depend on ``jobs``).
-BATCH_LANES = 16
-#: Batched runs per core below which the trials run in one process by default.
-PARALLEL_MIN_BATCHES = 1
 #: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
 REFINE_SIMPLEX = 0.05
 
-Progress = Callable[[int, int, int], None]
-"""Called as ``progress(done, total, reached)`` while trials run."""
 
 
 class UnreachableStart(InputError):
@@ -359,103 +349,6 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
         f"reaches at most about {reach:.4g} m)", point, achieved, distance, reach)
 
 
-# -- trials ------------------------------------------------------------------------------------------
-def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POSTURE_TOL
-                   ) -> list[tuple[int, list[tuple[int, np.ndarray]]]]:
-    """Group starts that are the same posture: equal up to multiples of 2 pi on revolute joints whose
-    range is wider than 2 pi (they make the same motion), within ``tol`` [rad or m] elsewhere.
-
-    Returns:
-        ``(representative, [(index, shift), ...])`` per group, in the order of ``starts``; the shift
-        (exact multiples of 2 pi) takes the representative to that start, 0 for the representative.
-    """
-    wide = np.array([j.angular and not j.continuous and j.upper - j.lower > 2 * np.pi for j in robot.joints])
-    groups: list[tuple[int, list[tuple[int, np.ndarray]]]] = []
-    for i, x in enumerate(np.asarray(s, dtype=float) for s in starts):
-        for rep, members in groups:
-            d = x - np.asarray(starts[rep], dtype=float)
-            turns = np.where(wide, np.round(d / (2 * np.pi)), 0.0)
-            if np.max(np.abs(d - 2 * np.pi * turns)) <= tol:
-                members.append((i, 2 * np.pi * turns))
-                break
-        else:
-            groups.append((i, [(i, np.zeros(robot.nv))]))
-    return groups
-
-
-def _track_chunk(robot: Robot, path: Path, task: Task | tuple[str, str], options: TrackOptions,
-                 chunk: list[tuple[np.ndarray, np.ndarray]]) -> list[list[TrackResult]]:
-    """The runs of a chunk of posture groups (representative start, shifts of its members), batched."""
-    if not isinstance(task, Task):
-        task = make_task(robot, path, *task)
-    return track_batch(robot, path, [start for start, _ in chunk], [shifts for _, shifts in chunk], task,
-                       options)
-
-
-def default_jobs(batches: int) -> int:
-    """Worker processes worth starting for ``batches`` independent batched runs: the cores when there are
-    at least :data:`PARALLEL_MIN_BATCHES` per core, else 1 (a process costs more than a short run)."""
-    cores = os.cpu_count() or 1
-    return min(cores, batches) if batches >= PARALLEL_MIN_BATCHES * cores else 1
-
-
-def check_jobs(jobs: int) -> None:
-    """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
-    if jobs < 1:
-        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
-
-
-def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
-               step: float | None = None, z_correction: bool | None = None, jobs: int | None = 1,
-               progress: Progress | None = None, *, options: TrackOptions | None = None,
-               **track_options) -> list[TrackResult]:
-    """Track ``path`` from every start, each posture once (:func:`posture_groups`: a start 2 pi away on a
-    wide revolute joint is derived exactly from its representative's run), :data:`BATCH_LANES` postures at a
-    time as the lanes of one batched run (:func:`kinsmooth.tracker.track_batch`); ``jobs`` > 1 spreads the
-    batches over that many worker processes, ``None`` picks :func:`default_jobs`. The runs do not depend
-    on ``jobs``.
-
-    ``step``, ``z_correction`` and ``track_options`` (e.g. ``singular_tol``) override ``options``.
-
-    Returns:
-        The runs, in the order of ``starts``.
-
-    Raises:
-        OptionError: ``jobs`` < 1.
-    """
-    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
-    if not isinstance(task, Task):
-        task = make_task(robot, path, task)
-    groups = posture_groups(robot, starts)
-    jobs = default_jobs(-(-len(groups) // BATCH_LANES)) if jobs is None else jobs
-    check_jobs(jobs)
-    work = [(np.asarray(starts[rep], dtype=float), np.array([shift for _, shift in members]))
-            for rep, members in groups]
-    runs: list[TrackResult | None] = [None] * len(starts)
-    counts = {"done": 0, "reached": 0}
-
-    def store(k: int, chunk_runs: list[list[TrackResult]]) -> None:
-        for g, group_runs in enumerate(chunk_runs, start=k * BATCH_LANES):
-            for (i, _), run in zip(groups[g][1], group_runs, strict=True):
-                runs[i] = run
-                counts["done"] += 1
-                counts["reached"] += run.reached
-        if progress:
-            progress(counts["done"], len(starts), counts["reached"])
-
-    chunks = [work[k:k + BATCH_LANES] for k in range(0, len(work), BATCH_LANES)]
-    if jobs == 1 or len(chunks) < 2:
-        for k, chunk in enumerate(chunks):
-            store(k, _track_chunk(robot, path, task, options, chunk))
-        return runs
-    job = partial(_track_chunk, robot, path, (task.kind, getattr(task, "tool_axis", "z")), options)
-    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(chunks))) as pool:
-        futures = {pool.submit(job, chunk): k for k, chunk in enumerate(chunks)}
-        for fut in cf.as_completed(futures):
-            store(futures[fut], fut.result())
-    return runs
-
-
 # -- refinement --------------------------------------------------------------------------------------
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,
            z_correction: bool | None = None, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
@@ -547,7 +440,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         candidates: number of IK candidates (fewer if the IK has fewer distinct solutions).
         seed: seed of the random IK seeds (the search is deterministic for a given seed).
         extra_starts: more starts to try (joint coordinates [rad or m]), tracked after the candidates.
-        jobs: worker processes for the trials (``None``: :func:`default_jobs`).
+        jobs: worker processes for the trials (``None``: :func:`kinsmooth.trials.default_jobs`).
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
         step, z_correction: override the fields of ``options`` (as in :func:`track`).
         intersections: path-barrier intersections (:func:`kinsmooth.barriers.path_intersections`) at

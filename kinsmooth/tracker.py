@@ -21,9 +21,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import barriers
-from .dae import BatchLobattoIIIA, LobattoIIIA, StepInterpolant, StepStatus
+from .dae import LobattoIIIA, StepInterpolant, StepStatus
 from .errors import OptionError, StartConfigurationError
-from .flow import BatchTrackingDAE, Trace, TrackingDAE
+from .flow import Trace, TrackingDAE
 from .options import DEFAULT_STEP, START_TOLERANCE, BarrierKind, TrackOptions
 from .path import Path
 from .records import Event, TrackResult, TrackStatus
@@ -31,7 +31,7 @@ from .robot import Robot
 from .tasks import Task, make_task
 
 __all__ = ["DEFAULT_STEP", "START_TOLERANCE", "TrackStatus", "Event", "TrackResult", "TrackingDAE",
-           "check_start", "track", "track_shifted", "track_batch", "step_grid"]
+           "check_start", "track", "track_shifted", "step_grid"]
 
 #: A Newton failure is reported as near a singularity when sigma_min fell below this fraction of its start.
 NEAR_SINGULAR = 0.2
@@ -155,134 +155,6 @@ def track_shifted(robot: Robot, path: Path, start: Sequence[float], shifts: np.n
             progress(path.fraction(solver.t))
     shared = trace.arrays(task)
     return [lane.result(shared, solver, path) for lane in lanes]
-
-
-def track_batch(robot: Robot, path: Path, starts: Sequence[Sequence[float]], shifts: Sequence[np.ndarray],
-                task: Task | str | None = None, options: TrackOptions | None = None
-                ) -> list[list[TrackResult]]:
-    """Track ``path`` from many starts at once, as lanes of one batched solve (K x n arrays per step).
-
-    ``shifts[i]`` are the 2 pi shifts of start ``i`` as in :func:`track_shifted`. Lane by lane the runs
-    are those of :func:`track_shifted` (to rounding); a lane whose Newton iteration fails is tracked again
-    alone, where a failed step is halved.
-
-    Returns:
-        Per start, its runs (one per shift).
-    """
-    options = options or TrackOptions()
-    if not isinstance(task, Task):
-        task = make_task(robot, path, task)
-    grid = step_grid(path, options.step)
-    tol, extra = options.start_tolerance, options.barriers
-    q0s = [check_start(robot, task, path.t_start, s, tol, extra) for s in starts]
-    lanes = [[_Lane(robot, task, options, s) for s in np.atleast_2d(shift)] for shift in shifts]
-    for q0, group in zip(q0s, lanes, strict=True):
-        for lane in group[1:]:
-            check_start(robot, task, path.t_start, robot.coordinates(q0) + lane.shift, tol, extra)
-    task.prepare(grid)
-    problem = BatchTrackingDAE(TrackingDAE(task, options.self_motion, path.direction))
-    solver = BatchLobattoIIIA(problem, path.t_start, np.array(q0s), path.t_end, options.step * path.direction,
-                              z_correction=options.z_correction, newton_tol=options.newton_tol)
-    views = [_RowView(solver, row) for row in range(len(q0s))]
-    traces = [Trace(view) for view in views]
-    counts: list[np.ndarray | None] = [None] * len(q0s)
-    failed: set[int] = set()
-    _record_rows(robot, problem, solver, views, lanes, options)
-    while solver.running:
-        solver.step()
-        failed.update(i for i, _ in solver.failed)
-        keep = np.ones(len(solver.lanes), dtype=bool)
-        for row, (i, view) in enumerate(zip(solver.lanes, _record_rows(robot, problem, solver, views, lanes,
-                                                                       options), strict=True)):
-            traces[i].append(view)
-            for lane in lanes[i]:
-                if lane.stop is None:
-                    lane.crossing(view, traces[i].rows)
-            if all(lane.stop is not None for lane in lanes[i]):
-                keep[row], counts[i] = False, solver.counts[row].copy()
-        if not keep.all():
-            solver.drop(keep)
-    for row, i in enumerate(solver.lanes):
-        counts[i] = solver.counts[row].copy()
-    return [track_shifted(robot, path, starts[i], shifts[i], task, options) if i in failed else
-            [lane.result(traces[i].arrays(task), _Counts(counts[i]), path) for lane in lanes[i]]
-            for i in range(len(q0s))]
-
-
-def _record_rows(robot: Robot, problem: BatchTrackingDAE, solver: BatchLobattoIIIA, views: list,
-                 lanes: list[list[_Lane]], options: TrackOptions) -> list[_RowView]:
-    """Record the monitors of every row's accepted step; returns the rows' views."""
-    G = problem.jacobian_rows(solver.t, solver.y)
-    sigma = _sigma_rows(G) if options.monitors else [None] * len(G)
-    out = []
-    for row, i in enumerate(solver.lanes):
-        view = views[i]
-        view.row = row
-        x = robot.coordinates(solver.y[row])
-        for lane in lanes[i]:
-            if lane.stop is None:
-                lane.record(G[row], x, sigma[row], solver.y[row])
-        out.append(view)
-    return out
-
-
-def _sigma_rows(G: np.ndarray) -> list[float]:
-    """:func:`barriers.sigma_min` of each Jacobian of a stack (K, m, nv), batched where it is LAPACK's."""
-    K, m, k = G.shape
-    if m <= 2 or k < m:
-        return [barriers.sigma_min(g) for g in G]
-    lam = np.linalg.eigvalsh(G @ np.swapaxes(G, 1, 2))[:, 0]
-    return np.sqrt(np.maximum(lam, 0.0)).tolist()
-
-
-class _RowView:
-    """One row of a batched solver, seen by a lane as a single-lane solver."""
-
-    def __init__(self, solver: BatchLobattoIIIA, row: int):
-        self.solver, self.row, self.message = solver, row, ""
-
-    @property
-    def t(self) -> float:
-        return self.solver.t
-
-    @property
-    def n_steps(self) -> int:
-        return self.solver.n_steps
-
-    @property
-    def y(self) -> np.ndarray:
-        return self.solver.y[self.row]
-
-    @property
-    def z(self) -> np.ndarray:
-        return self.solver.z[self.row]
-
-    @property
-    def stage_z(self) -> np.ndarray:
-        return self.solver.stage_z[self.row]
-
-    @property
-    def residual(self) -> float:
-        return float(self.solver.residual[self.row])
-
-    @property
-    def newton_iterations(self) -> int:
-        return int(self.solver.newton_iterations[self.row])
-
-    @property
-    def problem(self):
-        return self.solver.problem
-
-    def dense_output(self) -> StepInterpolant:
-        return self.solver.dense_output(self.row)
-
-
-class _Counts:
-    """A lane's solver work, as the single-lane solver reports it."""
-
-    def __init__(self, counts: np.ndarray):
-        self.nfev, self.njev, self.nlu = (int(c) for c in counts)
-        self.n_halvings = 0
 
 
 def _sigma(dae: TrackingDAE, solver: LobattoIIIA, options: TrackOptions) -> float | None:

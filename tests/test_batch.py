@@ -11,10 +11,11 @@ import pytest
 from conftest import PAPER_PATH, PLANAR3R, ROOT
 
 from kinsmooth import Path, Robot, TrackStatus, load_robot, track
+from kinsmooth.batch_tracker import track_batch
 from kinsmooth.cli import main
 from kinsmooth.options import TrackOptions
-from kinsmooth.search import posture_groups, run_trials, sample_starts
-from kinsmooth.tracker import track_batch
+from kinsmooth.search import run_trials, sample_starts
+from kinsmooth.trials import posture_groups
 
 TABLE1_START = [0.8030, 0.7816, -0.5946]   # stops at joint 2's limit (paper Table 1)
 CHOSEN = [0.7615, 0.5989, 0.2234]          # reaches the end (paper Table 6)

@@ -1,0 +1,116 @@
+"""Wall time of the whole default planning job against a naive multi-start CLIK script, in one run.
+
+For the paper's example, the UR5 weld seam (pose) and the Panda circle (pose): the full default search
+through :func:`kinsmooth.plan` (64 candidates, refinement; imports and robot loading excluded), and the
+naive peer a user would write instead: from 16 / 8 / 16 starts (IK at the first point by the same damped
+Newton from random configurations), warm-started Pinocchio CLIK at every step of the same step grid,
+damped Newton to 1e-10 (pinocchio's inverse-kinematics example). Prints both wall times and the ratio
+kinsmooth / peer, then the wall time of ``kinsmooth --help`` (a fresh process).
+
+Run: ``python benchmarks/plan.py [--cases paper,ur5,panda] [--jobs N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path as FilePath
+
+import numpy as np
+import pinocchio as pin
+
+from kinsmooth import Path, Robot, load_robot, plan
+from kinsmooth.options import DEFAULT_STEP
+from kinsmooth.tracker import step_grid
+
+ROOT = FilePath(__file__).resolve().parents[1]
+#: name: (robot, path file, peer starts)
+CASES = {"paper": ("planar3r", "paths/paper_line.csv", 16), "ur5": ("ur5", "paths/ur5_weld_seam.csv", 8),
+         "panda": ("panda", "paths/panda_circle.csv", 16)}
+PEER_TOL, PEER_DAMPING, PEER_MAXITER = 1e-10, 1e-12, 50
+
+
+def load(name: str) -> Robot:
+    if name == "planar3r":
+        return Robot.from_urdf(ROOT / "robots" / "planar3r.urdf")
+    return load_robot(name)
+
+
+def peer_error(robot: Robot, q: np.ndarray, p_d: np.ndarray, R_d: np.ndarray | None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The CLIK residual and its Jacobian: position (first len(p_d) axes) and, for a pose, log3(R_d^T R)."""
+    placement, J = robot.placement_and_jacobian(q)
+    k = len(p_d)
+    if R_d is None:
+        return placement.translation[:k] - p_d, J[:k]
+    E = R_d.T @ placement.rotation
+    return (np.concatenate([placement.translation - p_d, pin.log3(E)]),
+            np.vstack([J[:3], pin.Jlog3(E) @ placement.rotation.T @ J[3:]]))
+
+
+def peer_solve(robot: Robot, q: np.ndarray, p_d: np.ndarray, R_d: np.ndarray | None
+               ) -> tuple[np.ndarray, bool]:
+    """Damped Newton from ``q`` to the target, to :data:`PEER_TOL`."""
+    for _ in range(PEER_MAXITER):
+        e, J = peer_error(robot, q, p_d, R_d)
+        if np.linalg.norm(e) < PEER_TOL:
+            return q, True
+        v = -J.T @ np.linalg.solve(J @ J.T + PEER_DAMPING * np.eye(len(e)), e)
+        q = pin.integrate(robot.model, q, v)
+    return q, False
+
+
+def peer(robot: Robot, path: Path, starts: int, seed: int = 0) -> int:
+    """The naive multi-start CLIK over the step grid; returns how many starts tracked the whole path."""
+    grid = step_grid(path, DEFAULT_STEP)
+    cols = path.index(("x", "y", "z")[:3 if "z" in path.columns else 2])
+    points = path.value(grid)[:, cols]
+    rotations = path.rotation(grid) if path.has_rotation else [None] * len(grid)
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.sampling_box()
+    done = 0
+    for _ in range(starts):
+        q, ok = peer_solve(robot, robot.to_q(rng.uniform(lo, hi)), points[0], rotations[0])
+        for p_d, R_d in zip(points[1:], rotations[1:], strict=True):
+            if not ok:
+                break
+            q, ok = peer_solve(robot, q, p_d, R_d)
+        done += ok
+    return done
+
+
+def timed(fn) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", default=",".join(CASES))
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="worker processes of the search (default: auto)")
+    args = parser.parse_args()
+    print(f"{'case':<8} {'kinsmooth [s]':>14} {'peer [s]':>10} {'ratio':>7}  details")
+    for name in args.cases.split(","):
+        robot_name, path_file, starts = CASES[name]
+        robot, path = load(robot_name), Path.from_csv(ROOT / path_file)
+        ours, result = timed(lambda robot=robot, path=path: plan(robot, path, jobs=args.jobs))
+        theirs, tracked = timed(lambda robot=robot, path=path, starts=starts: peer(robot, path, starts))
+        found = result.search
+        spent = found.refinement.evaluations if found.refinement else 0
+        cost = found.chosen.cost if found.chosen else float("nan")
+        print(f"{name:<8} {ours:14.2f} {theirs:10.2f} {ours / theirs:7.2f}  kinsmooth: {len(found.feasible)}"
+              f"/{len(found.trials)} trials reached, refinement {spent} runs, chosen cost {cost:.6f}; peer: "
+              f"{tracked}/{starts} starts tracked the path")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    t_help, _ = timed(lambda: subprocess.run([sys.executable, "-m", "kinsmooth.cli", "--help"], env=env,
+                                             capture_output=True, check=True))
+    print(f"kinsmooth --help: {t_help:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
