@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -82,10 +83,17 @@ def peer(robot: Robot, path: Path, starts: int, seed: int = 0) -> int:
     return done
 
 
-def timed(fn) -> tuple[float, object]:
-    t0 = time.perf_counter()
+def cpu_seconds() -> float:
+    """CPU time of this process and its finished children [s]."""
+    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed(fn) -> tuple[float, float, object]:
+    """Wall time [s], CPU time [s] and the result of ``fn()``."""
+    t0, c0 = time.perf_counter(), cpu_seconds()
     out = fn()
-    return time.perf_counter() - t0, out
+    return time.perf_counter() - t0, cpu_seconds() - c0, out
 
 
 def main() -> None:
@@ -94,20 +102,23 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=None,
                         help="worker processes of the search (default: auto)")
     args = parser.parse_args()
-    print(f"{'case':<8} {'kinsmooth [s]':>14} {'peer [s]':>10} {'ratio':>7}  details")
+    print("wall [s] (CPU [s]); the ratio is of wall times, in parentheses of CPU times")
+    print(f"{'case':<8} {'kinsmooth':>16} {'peer':>14} {'ratio':>13}  details")
     for name in args.cases.split(","):
         robot_name, path_file, starts = CASES[name]
         robot, path = load(robot_name), Path.from_csv(ROOT / path_file)
-        ours, result = timed(lambda robot=robot, path=path: plan(robot, path, jobs=args.jobs))
-        theirs, tracked = timed(lambda robot=robot, path=path, starts=starts: peer(robot, path, starts))
+        ours, ours_cpu, result = timed(lambda robot=robot, path=path: plan(robot, path, jobs=args.jobs))
+        theirs, theirs_cpu, tracked = timed(lambda robot=robot, path=path, starts=starts: peer(robot, path,
+                                                                                              starts))
         found = result.search
         spent = found.refinement.evaluations if found.refinement else 0
         cost = found.chosen.cost if found.chosen else float("nan")
-        print(f"{name:<8} {ours:14.2f} {theirs:10.2f} {ours / theirs:7.2f}  kinsmooth: {len(found.feasible)}"
+        print(f"{name:<8} {ours:7.2f} ({ours_cpu:6.2f}) {theirs:6.2f} ({theirs_cpu:5.2f}) "
+              f"{ours / theirs:5.2f} ({ours_cpu / theirs_cpu:5.2f})  kinsmooth: {len(found.feasible)}"
               f"/{len(found.trials)} trials reached, refinement {spent} runs, chosen cost {cost:.6f}; peer: "
               f"{tracked}/{starts} starts tracked the path")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    t_help, _ = timed(lambda: subprocess.run([sys.executable, "-m", "kinsmooth.cli", "--help"], env=env,
+    t_help, _, _ = timed(lambda: subprocess.run([sys.executable, "-m", "kinsmooth.cli", "--help"], env=env,
                                              capture_output=True, check=True))
     print(f"kinsmooth --help: {t_help:.2f} s")
 

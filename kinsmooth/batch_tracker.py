@@ -37,14 +37,13 @@ def track_batch(robot: Robot, path: Path, starts: Sequence[Sequence[float]], shi
     options = options or TrackOptions()
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
-    grid = step_grid(path, options.step)
+    task.prepare(step_grid(path, options.step))  # the targets of the grid, the start's too
     tol, extra = options.start_tolerance, options.barriers
     q0s = [check_start(robot, task, path.t_start, s, tol, extra) for s in starts]
     lanes = [[_Lane(robot, task, options, s) for s in np.atleast_2d(shift)] for shift in shifts]
     for q0, group in zip(q0s, lanes, strict=True):
         for lane in group[1:]:
             check_start(robot, task, path.t_start, robot.coordinates(q0) + lane.shift, tol, extra)
-    task.prepare(grid)
     problem = BatchTrackingDAE(TrackingDAE(task, options.self_motion, path.direction))
     solver = BatchLobattoIIIA(problem, path.t_start, np.array(q0s), path.t_end, options.step * path.direction,
                               z_correction=options.z_correction, newton_tol=options.newton_tol)
@@ -70,8 +69,12 @@ def track_batch(robot: Robot, path: Path, starts: Sequence[Sequence[float]], shi
     for row, i in enumerate(solver.lanes):
         counts[i] = solver.counts[row].copy()
     return [track_shifted(robot, path, starts[i], shifts[i], task, options) if i in failed else
-            [lane.result(traces[i].arrays(task), _Counts(counts[i]), path) for lane in lanes[i]]
-            for i in range(len(q0s))]
+            _results(lanes[i], traces[i].arrays(task), _Counts(counts[i]), path) for i in range(len(q0s))]
+
+
+def _results(lanes: list[_Lane], shared: dict, counts: _Counts, path: Path) -> list[TrackResult]:
+    """The runs of one start's lanes from their shared trace (computed once)."""
+    return [lane.result(shared, counts, path) for lane in lanes]
 
 
 def _record_rows(robot: Robot, problem: BatchTrackingDAE, solver: BatchLobattoIIIA, views: list,

@@ -268,6 +268,44 @@ def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
     return x, float(np.sqrt(err))
 
 
+def inverse_kinematics_batch(robot: Robot, task: Task, t: float, seeds: np.ndarray,
+                             maxiter: int = IK_MAXITER, tol: float = IK_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inverse_kinematics` from every row of ``seeds`` at once (the same iteration, seed by seed, with
+    the damped solves of all seeds still iterating batched).
+
+    Returns:
+        The coordinates (rows) [rad or m] and the final residual norms [m].
+    """
+    X = np.clip(np.asarray(seeds, dtype=float), robot.lower, robot.upper)
+
+    def residuals(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rows = [task.evaluate(robot.to_q(x), t) for x in xs]
+        return (np.array([g for g, _ in rows]).reshape(len(xs), task.dim),
+                np.array([G for _, G in rows]).reshape(len(xs), task.dim, robot.nv))
+
+    g, G = residuals(X)
+    err, damping = np.einsum("ij,ij->i", g, g), np.full(len(X), 1e-3)
+    running = np.ones(len(X), dtype=bool)
+    eye = np.eye(task.dim)
+    for _ in range(maxiter):
+        running &= err > tol * tol
+        k = np.flatnonzero(running)
+        if not len(k):
+            break
+        A = G[k] @ np.swapaxes(G[k], 1, 2) + damping[k, None, None] * eye
+        dx = -np.einsum("kmn,km->kn", G[k], np.linalg.solve(A, g[k][:, :, None])[:, :, 0])
+        x_new = np.clip(X[k] + dx, robot.lower, robot.upper)
+        g_new, G_new = residuals(x_new)
+        err_new = np.einsum("ij,ij->i", g_new, g_new)
+        better = err_new < err[k]
+        b, w = k[better], k[~better]
+        X[b], g[b], G[b], err[b] = x_new[better], g_new[better], G_new[better], err_new[better]
+        damping[b] = np.maximum(damping[b] / 3.0, 1e-12)
+        damping[w] *= 5.0
+        running[w[damping[w] > 1e6]] = False
+    return X, np.sqrt(err)
+
+
 def _distances(points: np.ndarray, x: np.ndarray, wrapped: np.ndarray) -> np.ndarray:
     """Max-norm joint distance from each row of ``points`` to ``x``, the ``wrapped`` joints modulo 2 pi."""
     d = points - x
@@ -311,16 +349,12 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     rng = np.random.default_rng(seed)
     continuous = np.array([j.continuous for j in robot.joints])
     lo, hi = robot.sampling_box()
-    solutions, closest = [], (np.inf, None)
-    for s in rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv)):
-        x, residual = inverse_kinematics(robot, task, t0, s)
-        if residual <= IK_ACCEPT:
-            solutions.append(x)
-        elif residual < closest[0]:
-            closest = (residual, x)
-    if not solutions:
-        raise _unreachable(robot, task, t0, closest[1])
-    points = np.array(solutions)
+    seeds = rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv))
+    X, residuals = inverse_kinematics_batch(robot, task, t0, seeds)
+    on_path = residuals <= IK_ACCEPT
+    if not on_path.any():
+        raise _unreachable(robot, task, t0, X[int(np.argmin(residuals))])
+    points = X[on_path]
     angular = np.array([j.angular for j in robot.joints])
     chosen = [int(np.argmin(_distances(points, robot.neutral_coordinates(), continuous)))]
     chosen = _farthest_points(points, chosen, count, angular)

@@ -67,8 +67,8 @@ class Task(ABC):
         """What the path asks at ``t``: the task coordinates (comparable with :meth:`achieved`), their
         rate with respect to ``t``, then whatever else the task needs (rotation, axis basis, ...)."""
         hit = self._targets.get(t)
-        if hit is None:
-            hit = tuple(a[0] for a in self._target_arrays(np.array([t])))
+        if hit is None:  # off the prepared grid (the first point before a run, an event's root finding)
+            hit = self._targets[t] = tuple(a[0] for a in self._target_arrays(np.array([t])))
         return hit
 
     def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:

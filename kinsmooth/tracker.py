@@ -122,13 +122,13 @@ def track_shifted(robot: Robot, path: Path, start: Sequence[float], shifts: np.n
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     grid = step_grid(path, options.step)
+    task.prepare(grid)  # the targets of the grid, the start's too
     q0 = check_start(robot, task, path.t_start, start, options.start_tolerance, options.barriers)
     shifts = np.atleast_2d(np.asarray(shifts, dtype=float))
     x0 = robot.coordinates(q0)
     lanes = [_Lane(robot, task, options, s) for s in shifts]
     for lane in lanes[1:]:
         check_start(robot, task, path.t_start, x0 + lane.shift, options.start_tolerance, options.barriers)
-    task.prepare(grid)
     dae = TrackingDAE(task, options.self_motion, path.direction)
     solver = LobattoIIIA(dae, path.t_start, q0, path.t_end, options.step * path.direction,
                          z_correction=options.z_correction, newton_tol=options.newton_tol,

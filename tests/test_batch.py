@@ -101,3 +101,18 @@ def test_jobs_do_not_change_the_report(tmp_path, capsys):
         reports.append(json.loads((out / "report.json").read_text()))
     capsys.readouterr()
     assert reports[0] == reports[1]
+
+
+def test_batched_ik_sampling_is_the_seed_by_seed_solve():
+    from kinsmooth.search import inverse_kinematics, inverse_kinematics_batch
+    from kinsmooth.tasks import make_task
+    robot = load_robot("ur5")
+    path = Path.from_csv(ROOT / "paths" / "ur5_weld_seam.csv")
+    task = make_task(robot, path)
+    seeds = np.random.default_rng(0).uniform(*robot.sampling_box(), size=(12, robot.nv))
+    X, residuals = inverse_kinematics_batch(robot, task, path.t_start, seeds)
+    for seed, x, residual in zip(seeds, X, residuals, strict=True):
+        x1, r1 = inverse_kinematics(robot, task, path.t_start, seed)
+        np.testing.assert_allclose(x, x1, rtol=0, atol=1e-10)
+        assert residual == pytest.approx(r1, abs=1e-12)
+    assert np.sum(residuals <= 1e-11) >= 6  # most seeds converge onto the first point
