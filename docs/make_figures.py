@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from pathlib import Path as FilePath
 
-from kinsmooth import plots
 from kinsmooth.path import Path
 from kinsmooth.robot import Robot
+from kinsmooth.show import plots
+from kinsmooth.show.text import describe
 from kinsmooth.tracker import track
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -28,10 +29,10 @@ def main() -> None:
     path = Path.from_csv(ROOT / "paths" / "paper_line.csv")
     runs = {name: track(robot, path, start, step=0.0005) for name, start in STARTS.items()}
     for name in ("table1", "chosen"):
-        title = f"{TITLES[name]}: {runs[name].message}"
+        title = f"{TITLES[name]}: {describe(runs[name], robot)}"
         plots.save(plots.joints_figure(robot, runs[name], title=title), ROOT / "docs" / f"joints_{name}.png")
     for name, run in runs.items():
-        title = f"{TITLES[name]}: {run.message}"
+        title = f"{TITLES[name]}: {describe(run, robot)}"
         plots.save(plots.snapshots_figure(robot, run, path=path, title=title),
                    ROOT / "docs" / f"snapshots_{name}.png")
 

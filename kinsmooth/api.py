@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import OptionError
+from .options import TrackOptions
 from .path import Path
 from .reachability import require_reachable
 from .redundancy import make_self_motion
@@ -94,7 +95,8 @@ class PlanResult:
         registry's default], the tool at ``tool_speed`` [m/s] where they allow it; see
         :func:`kinsmooth.timing.time_law` (a :class:`kinsmooth.timing.TimedTrajectory`)."""
         from .timing import time_law
-        return time_law(self.trajectory, rate=rate, tool_speed=tool_speed, max_joint_acc=max_joint_acc)
+        return time_law(self.robot, self.path, self.trajectory, rate=rate, tool_speed=tool_speed,
+                        max_joint_acc=max_joint_acc)
 
 
 def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) -> Robot:
@@ -109,9 +111,9 @@ def resolve_robot(robot: Robot | str | os.PathLike, frame: str | None = None) ->
 
 def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task: Task | str | None = None,
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
-         step: float | None = None, z_correction: bool = True, interp: str = "spline",
+         step: float | None = None, z_correction: bool | None = None, interp: str = "spline",
          redundancy: str | Sequence[str] | None = None, reconfigure: bool | str = False,
-         reconfigure_samples: int = 8, **search_options) -> PlanResult:
+         reconfigure_samples: int = 8, options: TrackOptions | None = None, **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:
@@ -125,6 +127,8 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         step: |h| in path-parameter units; ``None``: :meth:`Path.default_step` (0.5 mm and 0.2 degrees of
             end-effector motion per step; the paper's tables use 0.0005).
         z_correction: re-solve ``z`` from paper Eq. 7 after each step.
+        options: the options of every tracked run (:class:`kinsmooth.options.TrackOptions`); ``step`` and
+            ``z_correction`` override its fields of the same names.
         interp: interpolation of the waypoints, ``spline`` or ``linear`` (:meth:`Path.with_interpolation`).
         reconfigure: ``True`` (or ``"auto"``): when no start is smooth, plan the fewest reconfigurations
             covering the path (:func:`kinsmooth.reconfigure.plan_reconfigurations`); ``"always"``: plan
@@ -141,6 +145,7 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         InputError: bad robot, path, task, start or search option.
         UnreachableWaypoint: (a search only) a waypoint has no IK solution inside the joint limits.
     """
+    options = TrackOptions.build(options, step=step, z_correction=z_correction)
     robot = resolve_robot(robot, frame)
     path = path if isinstance(path, Path) else Path.from_csv(path)
     if interp != "spline":
@@ -157,11 +162,12 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         if not (redundancy is None or isinstance(redundancy, str)):
             raise OptionError("with a start, redundancy is a single resolution (a spec string)")
         motion = make_self_motion(redundancy, robot, task.kind, abs(path.t_end - path.t_start))
-        run = track(robot, path, start, task=task, step=step, z_correction=z_correction, self_motion=motion)
+        options = TrackOptions.build(options, step=step, z_correction=z_correction, self_motion=motion)
+        run = track(robot, path, start, task=task, options=options)
         return PlanResult(run.joints[0], run, [run], robot=robot, path=path)
     require_reachable(robot, path, task, seed=search_options.get("seed", 0))
     found = search(robot, path, task=task, step=step, z_correction=z_correction, redundancy=redundancy,
-                   **search_options)
+                   options=options, **search_options)
     pick = found.chosen or found.furthest
     result = PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found,
                         robot, path)

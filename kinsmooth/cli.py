@@ -24,7 +24,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from . import __version__
-from .cli_args import int_at_least, one_of, port, positive_float
+from .cli_args import int_at_least, non_negative_float, one_of, port, positive_float
 from .defaults import (
     COSTS,
     DEFAULT_BLEND,
@@ -34,6 +34,7 @@ from .defaults import (
     DEFAULT_LIMIT_TOL,
     DEFAULT_MAX_DISPLACEMENT,
     DEFAULT_MAX_ROTATION_DEG,
+    DEFAULT_MIN_MARGIN,
     DEFAULT_RATE,
     DEFAULT_REFINE_EVALUATIONS,
     DEFAULT_SINGULAR_TOL,
@@ -121,6 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--singular-tol", type=positive_float, default=DEFAULT_SINGULAR_TOL,
                    help="stop where the smallest singular value of the task Jacobian (or of the joints not "
                    f"held at a limit) drops below this (default {DEFAULT_SINGULAR_TOL:g})")
+    p.add_argument("--min-margin", type=non_negative_float, default=DEFAULT_MIN_MARGIN, metavar="RAD",
+                   help="clearance the refined start's trajectory keeps from every joint limit along the "
+                   f"whole path [rad; prismatic joints: a tenth of it in m] (default "
+                   f"{DEFAULT_MIN_MARGIN:g}; 0 reproduces the paper's Table 6); the verdict says when a run "
+                   "comes closer")
     p.add_argument("--limit-tol", type=positive_float, default=DEFAULT_LIMIT_TOL,
                    help=f"joints this close to a limit count as held there [rad or m] (default "
                    f"{DEFAULT_LIMIT_TOL:g})")
@@ -162,7 +168,8 @@ def _rounded(values: np.ndarray, digits: int) -> list[float]:
 
 def _tolerances(args: argparse.Namespace) -> dict:
     """The tracker's barrier tolerances from ``--singular-tol`` and ``--limit-tol``."""
-    return {"singular_tol": args.singular_tol, "limit_tol": args.limit_tol}
+    return {"singular_tol": args.singular_tol, "limit_tol": args.limit_tol, "min_margin": args.min_margin,
+            "min_margin_prismatic": args.min_margin / 10}
 
 
 def _load_robot(args: argparse.Namespace) -> Robot:
@@ -186,8 +193,9 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
                    "(default: mid-range of the joint limits)")
-    g.add_argument("--jobs", type=int_at_least(1, "worker processes"), default=1,
-                   help="worker processes for the trials (default 1)")
+    g.add_argument("--jobs", type=int_at_least(1, "worker processes"), default=None,
+                   help="worker processes for the trials (default: the number of cores when there are enough "
+                   "distinct runs to gain, else 1; the results do not depend on it)")
     g.add_argument("--refine-evaluations", type=int_at_least(0, "tracked runs"),
                    default=DEFAULT_REFINE_EVALUATIONS,
                    help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
@@ -333,15 +341,17 @@ def _run(args: argparse.Namespace) -> int:
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
+    from .options import TrackOptions
+
     motion = _self_motion(args, robot, path, task)
-    result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
-                   self_motion=motion, **_tolerances(args))
+    result = track(robot, path, start, task=task, options=TrackOptions(
+        step=args.step, z_correction=not args.no_z_correction, self_motion=motion, **_tolerances(args)))
     if not args.quiet:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every) if args.trace else run_summary(result))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
     print(("OK: " if result.reached else "NOT SMOOTH: ") + describe(result, robot))
-    timed = _time_run(args, result)
+    timed = _time_run(args, robot, path, result)
     if args.out:
         settings = {**_settings(args, path), "redundancy": name_of(motion)}
         _write_run(args, result, run_report(robot, path, result, settings), timed)
@@ -394,6 +404,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     """Search for the start (no ``--start``): reachability, trials, chosen run (and with ``--trace`` the
     trials table, the trace and the Table-6 comparison)."""
     from .costs import make_cost
+    from .options import TrackOptions
     from .reachability import check_reachability
     from .search import search
     from .show.json_report import search_report
@@ -412,8 +423,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
-                    step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
-                    progress=ProgressBar(), redundancy=args.redundancy, **_tolerances(args))
+                    intersections=intersections, progress=ProgressBar(), redundancy=args.redundancy,
+                    options=TrackOptions(step=args.step, z_correction=not args.no_z_correction,
+                                         **_tolerances(args)))
     if args.reconfigure and (result.chosen is None or args.reconfigure == "always"):
         return _run_reconfigure(args, robot, path, task, cost, result)
     chosen = result.chosen or result.furthest
@@ -427,7 +439,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     else:
         print(f"OK: start {_rounded(run.joints[0], 6)} (cost {result.chosen.cost:.6g}) "
               f"{describe(run, robot)}")
-    timed = _time_run(args, run if result.chosen is not None else None)
+    timed = _time_run(args, robot, path, run if result.chosen is not None else None)
     if args.out:
         _write_run(args, run, search_report(robot, path, result, _settings(args, path), args.seed), timed)
     _show_timing(args, timed)
@@ -532,7 +544,8 @@ def _check_timing(args: argparse.Namespace, robot: Robot) -> None:
                         else _floats(args.max_joint_acc, "--max-joint-acc"))
 
 
-def _time_run(args: argparse.Namespace, run: TrackResult | None) -> TimedTrajectory | None:
+def _time_run(args: argparse.Namespace, robot: Robot, path: Path,
+              run: TrackResult | None) -> TimedTrajectory | None:
     """The time law of a run that reached the end, when asked for (printed unless ``--quiet``)."""
     if not _timing_asked(args):
         return None
@@ -542,8 +555,8 @@ def _time_run(args: argparse.Namespace, run: TrackResult | None) -> TimedTraject
         return None
     from .timing import time_law
 
-    timed = time_law(run, rate=DEFAULT_RATE if args.rate is None else args.rate, tool_speed=args.tool_speed,
-                     max_joint_acc=None if args.max_joint_acc is None
+    timed = time_law(robot, path, run, rate=DEFAULT_RATE if args.rate is None else args.rate,
+                     tool_speed=args.tool_speed, max_joint_acc=None if args.max_joint_acc is None
                      else _floats(args.max_joint_acc, "--max-joint-acc"))
     if not args.quiet:
         print(timed.describe())
@@ -567,7 +580,7 @@ def _run_reconfigure(args: argparse.Namespace, robot: Robot, path: Path, task: T
     plan = plan_reconfigurations(
         robot, path, task, cost, found, samples=args.reconfigure_samples, seed=args.seed,
         intersections=found.intersections, progress=None if args.quiet else _stderr, step=args.step,
-        z_correction=not args.no_z_correction, **_tolerances(args))
+        z_correction=not args.no_z_correction, singular_tol=args.singular_tol, limit_tol=args.limit_tol)
     run = plan.trajectory or found.furthest.run
     if not args.quiet:
         print(_header(args, robot, path, run))

@@ -35,3 +35,7 @@ DEFAULT_MAX_DISPLACEMENT = 5e-4
 DEFAULT_MAX_ROTATION_DEG = 0.2
 #: Default distance from a waypoint along each segment where its corner blend starts [m] (``linear``).
 DEFAULT_BLEND = 0.002
+#: Default smallest clearance from every joint limit the refined start's trajectory keeps: revolute joints
+#: [rad] and prismatic joints [m] (``--min-margin``; 0 reproduces the paper's Table 6).
+DEFAULT_MIN_MARGIN = 0.02
+DEFAULT_MIN_MARGIN_PRISMATIC = 0.002

@@ -17,7 +17,7 @@ The paper's procedure (sections OPTIMIZATION and EXAMPLE), for any arm:
 
 from __future__ import annotations
 
-import concurrent.futures as cf
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -27,14 +27,16 @@ from scipy.linalg import null_space
 from scipy.optimize import minimize
 
 from .costs import Cost, StartCost, make_cost
-from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS, DEFAULT_STEP
+from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
 from .errors import OptionError, UnreachableStart
 from .intersections import DEFAULT_EPS, Intersection, check_intersections
+from .options import BarrierKind, TrackOptions
 from .path import Path
 from .redundancy import DEFAULT_FALLBACK, MIN_NORM, make_self_motion
 from .robot import Robot
 from .tasks import Task, make_task
 from .tracker import TrackResult, check_start, track
+from .trials import POSTURE_TOL, Progress, check_jobs, run_trials
 
 #: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
 SEEDS_PER_CANDIDATE = 4
@@ -49,8 +51,27 @@ DEDUP_TOL = 1e-4
 #: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
 REFINE_SIMPLEX = 0.05
 
-Progress = Callable[[int, int, int], None]
-"""Called as ``progress(done, total, reached)`` while trials run."""
+
+@dataclass(frozen=True)
+class Interruption:
+    """The paper's Eq. 15 verdict that rejected a trial: it arrived in the singular configuration of a
+    non-crossable path-barrier intersection.
+
+    Attributes:
+        barrier: the barrier's label (e.g. ``q2 = pi/3, q3 = -pi/3``); ``t``: the intersection's path
+            parameter; ``q_s``: the barrier's singular configuration there [rad or m]; ``q_c``: the run's
+            configuration there; ``distance2``: ``||q_c - q_s||^2`` [rad^2].
+    """
+
+    barrier: str
+    t: float
+    q_s: tuple[float, ...]
+    q_c: tuple[float, ...]
+    distance2: float
+
+    def to_dict(self) -> dict:
+        return {"barrier": self.barrier, "t": self.t, "q_s": list(self.q_s), "reached": True,
+                "q_c": list(self.q_c), "distance2": self.distance2, "interrupted": True}
 
 
 @dataclass
@@ -63,9 +84,9 @@ class Trial:
         origin: ``sampled`` (IK candidate), ``given`` (an extra start) or ``refined``.
         run: the tracked run.
         cost: the search's cost of the run (over the part covered if it stopped early).
-        interruption: the paper's Eq. 15 verdict (``ArrivalVerdict.to_dict``) at the first non-crossable
-            path-barrier intersection the run arrived at in the barrier's singular configuration, or
-            ``None``; an interrupted trial is rejected even if its run reached the end.
+        interruption: the paper's Eq. 15 verdict at the first non-crossable path-barrier intersection the
+            run arrived at in the barrier's singular configuration, or ``None``; an interrupted trial is
+            rejected even if its run reached the end.
         redundancy: the redundancy resolution of the run (a ``--redundancy`` spec, e.g. ``min-norm``).
     """
 
@@ -74,12 +95,12 @@ class Trial:
     origin: str
     run: TrackResult
     cost: float
-    interruption: dict | None = None
+    interruption: Interruption | None = None
     redundancy: str = MIN_NORM
 
     @property
-    def status(self) -> str:
-        return "interrupted" if self.interruption else self.run.status.value
+    def status(self) -> BarrierKind:
+        return BarrierKind.INTERRUPTED if self.interruption else self.run.status
 
     @property
     def reached(self) -> bool:
@@ -88,7 +109,7 @@ class Trial:
     @property
     def t_stop(self) -> float:
         """Where the trial stopped: the end of its run, or the intersection that interrupted it."""
-        return self.interruption["t"] if self.interruption else self.run.t_stop
+        return self.interruption.t if self.interruption else self.run.t_stop
 
     @property
     def fraction(self) -> float:
@@ -97,11 +118,13 @@ class Trial:
 
 
 def interruption(robot: Robot, run: TrackResult, intersections: Sequence[Intersection],
-                 eps: float = DEFAULT_EPS) -> dict | None:
+                 eps: float = DEFAULT_EPS) -> Interruption | None:
     """Eq. 15 for one run: the first intersection it arrives at in the singular configuration, or None."""
     for verdict in check_intersections(run, intersections, eps):
         if verdict.interrupted:
-            return verdict.to_dict(robot)
+            inter = verdict.intersection
+            return Interruption(inter.barrier.label(robot), inter.t, tuple(inter.q_s.tolist()),
+                                tuple(verdict.q_c.tolist()), verdict.distance2)
     return None
 
 
@@ -164,6 +187,7 @@ class SearchResult:
         return max(self.trials, key=lambda tr: (round(tr.fraction, 12), -tr.cost))
 
 
+
 # -- inverse kinematics ------------------------------------------------------------------------------
 def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
                        maxiter: int = IK_MAXITER, tol: float = IK_TOL) -> tuple[np.ndarray, float]:
@@ -195,6 +219,44 @@ def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
             if damping > 1e6:
                 break
     return x, float(np.sqrt(err))
+
+
+def inverse_kinematics_batch(robot: Robot, task: Task, t: float, seeds: np.ndarray,
+                             maxiter: int = IK_MAXITER, tol: float = IK_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inverse_kinematics` from every row of ``seeds`` at once (the same iteration, seed by seed, with
+    the damped solves of all seeds still iterating batched).
+
+    Returns:
+        The coordinates (rows) [rad or m] and the final residual norms [m].
+    """
+    X = np.clip(np.asarray(seeds, dtype=float), robot.lower, robot.upper)
+
+    def residuals(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rows = [task.evaluate(robot.to_q(x), t) for x in xs]
+        return (np.array([g for g, _ in rows]).reshape(len(xs), task.dim),
+                np.array([G for _, G in rows]).reshape(len(xs), task.dim, robot.nv))
+
+    g, G = residuals(X)
+    err, damping = np.einsum("ij,ij->i", g, g), np.full(len(X), 1e-3)
+    running = np.ones(len(X), dtype=bool)
+    eye = np.eye(task.dim)
+    for _ in range(maxiter):
+        running &= err > tol * tol
+        k = np.flatnonzero(running)
+        if not len(k):
+            break
+        A = G[k] @ np.swapaxes(G[k], 1, 2) + damping[k, None, None] * eye
+        dx = -np.einsum("kmn,km->kn", G[k], np.linalg.solve(A, g[k][:, :, None])[:, :, 0])
+        x_new = np.clip(X[k] + dx, robot.lower, robot.upper)
+        g_new, G_new = residuals(x_new)
+        err_new = np.einsum("ij,ij->i", g_new, g_new)
+        better = err_new < err[k]
+        b, w = k[better], k[~better]
+        X[b], g[b], G[b], err[b] = x_new[better], g_new[better], G_new[better], err_new[better]
+        damping[b] = np.maximum(damping[b] / 3.0, 1e-12)
+        damping[w] *= 5.0
+        running[w[damping[w] > 1e6]] = False
+    return X, np.sqrt(err)
 
 
 def _distances(points: np.ndarray, x: np.ndarray, wrapped: np.ndarray) -> np.ndarray:
@@ -250,12 +312,12 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     """Distinct IK solutions inside the joint limits at the path's first point, spread out.
 
     ``SEEDS_PER_CANDIDATE * count`` seeds drawn uniformly inside the limits (continuous joints in
-    [-pi, pi]) are solved with :func:`inverse_kinematics`; converged solutions have their continuous
-    joints wrapped to (-pi, pi] (as the output files hold them; a 2 pi copy of a continuous joint is the
-    same configuration, never a new start), are deduplicated and thinned to ``count`` by farthest-point
-    selection, starting from the solution nearest the mid-range: first over postures (angles modulo
-    2 pi, so each IK branch is represented once), then over the joint values themselves (a 2 pi-shifted
-    copy of a bounded joint reaches other joint limits).
+    [-pi, pi]) are solved with :func:`inverse_kinematics_batch`; converged solutions have their
+    continuous joints wrapped to (-pi, pi] (as the output files hold them; a 2 pi copy of a continuous
+    joint is the same configuration, never a new start), are deduplicated and thinned to ``count`` by
+    farthest-point selection, starting from the solution nearest the mid-range: first over postures
+    (angles modulo 2 pi, so each IK branch is represented once), then over the joint values themselves (a
+    2 pi-shifted copy of a bounded joint reaches other joint limits).
 
     Raises:
         OptionError: ``count`` < 1.
@@ -269,22 +331,17 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     rng = np.random.default_rng(seed)
     continuous = np.array([j.continuous for j in robot.joints])
     lo, hi = robot.sampling_box()
-    solutions, closest = [], (np.inf, None)
     seeds = rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv))
-    for s in seeds:
-        x, residual = inverse_kinematics(robot, task, t0, s)
-        if residual <= IK_ACCEPT:
-            solutions.append(robot.coordinates(robot.to_q(x)))
-        elif residual < closest[0]:
-            closest = (residual, x)
-    if not solutions:
-        raise _unreachable(robot, task, t0, closest[1])
-    points = np.array(solutions)
+    X, residuals = inverse_kinematics_batch(robot, task, t0, seeds)
+    on_path = residuals <= IK_ACCEPT
+    if not on_path.any():
+        raise _unreachable(robot, task, t0, X[int(np.argmin(residuals))])
+    points = np.array([robot.coordinates(robot.to_q(x)) for x in X[on_path]])
     angular = np.array([j.angular for j in robot.joints])
     chosen = [int(np.argmin(_distances(points, robot.neutral_coordinates(), continuous)))]
     chosen = _farthest_points(points, chosen, count, angular)
     chosen = _farthest_points(points, chosen, count, continuous)
-    return SampledStarts([points[k] for k in chosen], count, len(seeds), len(solutions))
+    return SampledStarts([points[k] for k in chosen], count, len(seeds), int(on_path.sum()))
 
 
 def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> UnreachableStart:
@@ -305,93 +362,25 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
         f"reaches at most about {reach:.4g} m)", point, achieved, distance, reach)
 
 
-# -- trials ------------------------------------------------------------------------------------------
-_WORKER: dict = {}
-
-
-def _init_worker(robot: Robot, path: Path, task_kind: str, tool_axis: str, options: dict) -> None:
-    _WORKER.update(robot=robot, path=path, task=make_task(robot, path, task_kind, tool_axis), options=options)
-
-
-def _track_in_worker(start: np.ndarray) -> TrackResult:
-    w = _WORKER
-    run = track(w["robot"], w["path"], start, task=w["task"], **w["options"])
-    run.robot = run.path = None  # the parent has them: do not pickle them back
-    return run
-
-
-def check_jobs(jobs: int) -> None:
-    """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
-    if jobs < 1:
-        raise OptionError(f"jobs must be a positive integer (number of worker processes), got {jobs}")
-
-
-def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
-               step: float = DEFAULT_STEP, z_correction: bool = True, jobs: int = 1,
-               progress: Progress | None = None, **track_options) -> list[TrackResult]:
-    """Track ``path`` from every start; ``jobs`` > 1 uses that many worker processes.
-
-    ``track_options`` (e.g. ``singular_tol``, ``limit_tol``) go to :func:`kinsmooth.tracker.track`.
-
-    Returns:
-        The runs, in the order of ``starts``.
-
-    Raises:
-        OptionError: ``jobs`` < 1.
-    """
-    check_jobs(jobs)
-    if not isinstance(task, Task):
-        task = make_task(robot, path, task)
-    options = {"step": step, "z_correction": z_correction, **track_options}
-    runs: list[TrackResult | None] = [None] * len(starts)
-    reached = 0
-    if jobs == 1 or len(starts) < 2:
-        for i, s in enumerate(starts):
-            runs[i] = track(robot, path, s, task=task, **options)
-            reached += runs[i].reached
-            if progress:
-                progress(i + 1, len(starts), reached)
-        return runs
-    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(starts)), initializer=_init_worker,
-                                initargs=(robot, path, task.kind, getattr(task, "tool_axis", "z"),
-                                          options)) as pool:
-        futures = {pool.submit(_track_in_worker, s): i for i, s in enumerate(starts)}
-        for done, fut in enumerate(cf.as_completed(futures), start=1):
-            runs[futures[fut]] = fut.result()
-            runs[futures[fut]].robot, runs[futures[fut]].path = robot, path
-            reached += runs[futures[fut]].reached
-            if progress:
-                progress(done, len(starts), reached)
-    return runs
-
-
-def _trials(robot: Robot, path: Path, task: Task, cost: Cost, sampled: list, given: list, spec: str,
-            self_motion, first: int, intersections: Sequence[Intersection], **options) -> list[Trial]:
-    """The trials of every start tracked with one redundancy resolution, numbered from ``first``."""
-    starts = sampled + given
-    if self_motion is not None:
-        options["self_motion"] = self_motion
-    runs = run_trials(robot, path, starts, task, **options)
-    return [Trial(first + i, np.asarray(s, dtype=float), "sampled" if i < len(sampled) else "given", run,
-                  cost(run), interruption(robot, run, intersections), spec)
-            for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
-
-
 # -- refinement --------------------------------------------------------------------------------------
-def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float = DEFAULT_STEP,
-           z_correction: bool = True, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
-           intersections: Sequence[Intersection] = (), **track_options) -> tuple[Trial | None, Refinement]:
+def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,
+           z_correction: bool | None = None, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+           intersections: Sequence[Intersection] = (), *, options: TrackOptions | None = None,
+           **track_options) -> tuple[Trial | None, Refinement]:
     """Nelder-Mead over the self-motion manifold at the first point, from a feasible trial.
 
     A point ``u`` of the null space of the task Jacobian at ``start.q0`` maps to the start found by
     :func:`inverse_kinematics` from ``start.q0 + N u``; its cost is that of its tracked run, or a penalty
-    above ``start.cost`` if the run does not reach the end or is interrupted at one of ``intersections``.
-    For a cost that depends on the start only, a start no cheaper than the best so far is not tracked
-    (it cannot be chosen). ``track_options`` go to :func:`kinsmooth.tracker.track`.
+    above ``start.cost`` if the run does not reach the end, is interrupted at one of ``intersections``, or
+    comes closer to a joint limit than ``options.min_margin`` (the clearance kept along the whole
+    trajectory). For a cost that depends on the start only, a start no cheaper than the best so far is not
+    tracked (it cannot be chosen). ``step``, ``z_correction`` and ``track_options`` override ``options``.
 
     Returns:
         The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
     """
+    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
+    options = options.for_path(path)
     t0 = path.t_start
     N = null_space(task.evaluate(robot.to_q(start.q0), t0)[1])
     summary = Refinement(N.shape[1], 0, start.cost, start.cost, False)
@@ -400,6 +389,7 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     best: list = [start.cost, None]
     penalty_base = start.cost + abs(start.cost) + 1.0
     start_only = isinstance(cost, StartCost)
+    wanted = np.array(options.margins([j.angular for j in robot.joints]))
 
     def objective(u: np.ndarray) -> float:
         x, residual = inverse_kinematics(robot, task, t0, start.q0 + N @ u)
@@ -410,9 +400,12 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
             if c >= best[0]:
                 return c
         summary.evaluations += 1
-        run = track(robot, path, x, task=task, step=step, z_correction=z_correction, **track_options)
+        run = track(robot, path, x, task=task, options=options)
         if not run.reached or interruption(robot, run, intersections):
             return penalty_base + (1.0 - run.fraction)
+        shortfall = _margin_shortfall(run, wanted)
+        if shortfall > 0:
+            return penalty_base + shortfall
         c = cost(run)
         if c < best[0]:
             best[:] = [c, Trial(-1, x, "refined", run, c, redundancy=start.redundancy)]
@@ -428,6 +421,13 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     return best[1], summary
 
 
+def _margin_shortfall(run: TrackResult, wanted: np.ndarray) -> float:
+    """How far the run comes closer to a joint limit than ``wanted`` (per joint) [rad or m]; 0 if never."""
+    if run.limit_distance is None or not np.any(wanted > 0):
+        return 0.0
+    return float(max(0.0, np.max(wanted - run.limit_distance)))
+
+
 def _budget(summary: Refinement, evaluations: int) -> Callable:
     def stop(*_args) -> None:
         if summary.evaluations >= evaluations:
@@ -438,11 +438,11 @@ def _budget(summary: Refinement, evaluations: int) -> Callable:
 # -- the whole search --------------------------------------------------------------------------------
 def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost | str | None = None,
            candidates: int = DEFAULT_CANDIDATES, seed: int = 0, extra_starts: Sequence[Sequence[float]] = (),
-           jobs: int = 1, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
-           step: float = DEFAULT_STEP, z_correction: bool = True,
+           jobs: int | None = None, refine_evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+           step: float | None = None, z_correction: bool | None = None,
            intersections: Sequence[Intersection] | Callable[[], Sequence[Intersection]] = (),
-           progress: Progress | None = None, redundancy: str | Sequence[str] | None = None,
-           **track_options) -> SearchResult:
+           progress: Progress | None = None, redundancy: str | Sequence[str] | None = None, *,
+           options: TrackOptions | None = None, **track_options) -> SearchResult:
     """Find starts that track the whole path, and pick and refine the cheapest.
 
     Args:
@@ -454,10 +454,10 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         candidates: number of IK candidates (fewer if the IK has fewer distinct solutions).
         seed: seed of the random IK seeds (the search is deterministic for a given seed).
         extra_starts: more starts to try (joint coordinates [rad or m]), tracked after the candidates.
-        jobs: worker processes for the trials.
+        jobs: worker processes for the trials (``None``: :func:`kinsmooth.trials.default_jobs`).
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
-        step: |h| of the tracker; ``z_correction``: as in :func:`track`.
-        intersections: path-barrier intersections (:func:`kinsmooth.barrier_map.path_intersections`) at
+        step, z_correction: override the fields of ``options`` (as in :func:`track`).
+        intersections: path-barrier intersections (:func:`kinsmooth.intersections.path_intersections`) at
             which the paper's Eq. 15 rejects a trial that arrives in the barrier's singular configuration;
             or a function computing them, called once the candidates are found (so that bad input fails
             before the costly barrier map).
@@ -466,7 +466,9 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
             every start is tracked with, a trial per (start, resolution); ``None``: ``min-norm``, then,
             on a redundant task where no minimum-norm trial reached the end,
             :data:`kinsmooth.redundancy.DEFAULT_FALLBACK` from the same starts.
-        **track_options: more options of :func:`kinsmooth.tracker.track` (``singular_tol``, ...).
+        options: the options of every tracked run (:class:`kinsmooth.options.TrackOptions`); its
+            ``min_margin`` is the clearance the refinement keeps from every joint limit.
+        **track_options: more overrides of ``options`` (``singular_tol``, ...).
 
     Raises:
         UnreachableStart: the first point is out of reach.
@@ -477,7 +479,10 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         task = make_task(robot, path, task)
     if not isinstance(cost, Cost):
         cost = make_cost(cost or DEFAULT_COST, robot)
-    check_jobs(jobs)
+    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
+    options = options.for_path(path)
+    if jobs is not None:
+        check_jobs(jobs)
     if refine_evaluations < 0:
         raise OptionError(f"refine_evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
     specs = [MIN_NORM] if redundancy is None else [redundancy] if isinstance(redundancy, str) else redundancy
@@ -485,29 +490,51 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         raise OptionError("redundancy: give at least one resolution (e.g. 'min-norm')")
     span = abs(path.t_end - path.t_start)
     resolutions = {spec: make_self_motion(spec, robot, task.kind, span) for spec in specs}
-    given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
+    given = [robot.coordinates(check_start(robot, task, path.t_start, s, options.start_tolerance,
+                                           options.barriers)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
     if callable(intersections):
         intersections = intersections()
     trials: list[Trial] = []
-    for spec, self_motion in resolutions.items():
-        trials += _trials(robot, path, task, cost, sampled, given, spec, self_motion, len(trials),
-                          intersections, step=step, z_correction=z_correction, jobs=jobs, progress=progress,
-                          **track_options)
+
+    def add(spec: str) -> None:
+        trials.extend(_trials(robot, path, task, cost, sampled, given, spec, len(trials), intersections,
+                              dataclasses.replace(options, self_motion=resolutions[spec]), jobs, progress))
+
+    for spec in specs:
+        add(spec)
     if redundancy is None and task.dim < robot.nv and not any(tr.reached for tr in trials):
         resolutions[DEFAULT_FALLBACK] = make_self_motion(DEFAULT_FALLBACK, robot, task.kind, span)
-        trials += _trials(robot, path, task, cost, sampled, given, DEFAULT_FALLBACK,
-                          resolutions[DEFAULT_FALLBACK], len(trials), intersections, step=step,
-                          z_correction=z_correction, jobs=jobs, progress=progress, **track_options)
+        add(DEFAULT_FALLBACK)
     feasible = [tr for tr in trials if tr.reached]
     best = min(feasible, key=lambda tr: tr.cost) if feasible else None
     chosen, refinement = best, None
     if best is not None and refine_evaluations > 0:
-        refined, refinement = refine(robot, path, task, cost, best, step=step, z_correction=z_correction,
-                                     evaluations=refine_evaluations, intersections=intersections,
-                                     self_motion=resolutions[best.redundancy], **track_options)
+        refined, refinement = refine(robot, path, task, cost, best, evaluations=refine_evaluations,
+                                     intersections=intersections,
+                                     options=dataclasses.replace(options,
+                                                                 self_motion=resolutions[best.redundancy]))
         if refined is not None and refined.cost <= best.cost:
             refined.index = len(trials)
             chosen = refined
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
                         intersections, sampled)
+
+
+def _trials(robot: Robot, path: Path, task: Task, cost: Cost, sampled: list, given: list, spec: str,
+            first: int, intersections: Sequence[Intersection], options: TrackOptions, jobs: int | None,
+            progress: Progress | None) -> list[Trial]:
+    """The trials of every start tracked with one redundancy resolution, numbered from ``first``."""
+    starts = sampled + given
+    runs = run_trials(robot, path, starts, task, jobs=jobs, progress=progress, options=options)
+    return [Trial(first + i, _start_of(s, run), "sampled" if i < len(sampled) else "given", run, cost(run),
+                  interruption(robot, run, intersections), spec)
+            for i, (s, run) in enumerate(zip(starts, runs, strict=True))]
+
+
+def _start_of(start: np.ndarray, run: TrackResult) -> np.ndarray:
+    """The start a trial reports: the given one, or its run's when the run was derived from another
+    posture's by an exact 2 pi shift (they differ by the IK tolerance)."""
+    start = np.asarray(start, dtype=float)
+    gap = np.max(np.abs(run.joints[0] - start))
+    return run.joints[0].copy() if 0 < gap <= POSTURE_TOL else start

@@ -68,8 +68,8 @@ class Task(ABC):
         """What the path asks at ``t``: the task coordinates (comparable with :meth:`achieved`), their
         rate with respect to ``t``, then whatever else the task needs (rotation, axis basis, ...)."""
         hit = self._targets.get(t)
-        if hit is None:
-            hit = tuple(a[0] for a in self._target_arrays(np.array([t])))
+        if hit is None:  # off the prepared grid (the first point before a run, an event's root finding)
+            hit = self._targets[t] = tuple(a[0] for a in self._target_arrays(np.array([t])))
         return hit
 
     def _target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -92,6 +92,11 @@ class Task(ABC):
     @abstractmethod
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
         """Partial derivative of the residual with respect to ``t`` (m,)."""
+
+    def evaluate_with_rate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``g``, ``G`` and ``g_t`` at ``(q, t)`` from one kinematics evaluation."""
+        g, G = self.evaluate(q, t)
+        return g, G, self.g_t(q, t)
 
     @abstractmethod
     def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:

@@ -22,6 +22,7 @@ import numpy as np
 
 from .defaults import DEFAULT_RATE
 from .errors import OptionError, TimingError
+from .path import Path
 from .registry import registry, urdf_file
 from .robot import Robot
 from .tracker import TrackResult
@@ -205,11 +206,13 @@ def check_tool_speed(tool_speed: float | None) -> float | None:
     return None if tool_speed is None else float(tool_speed)
 
 
-def time_law(run: TrackResult, rate: float = DEFAULT_RATE, tool_speed: float | None = None,
+def time_law(robot: Robot, path: Path, run: TrackResult, rate: float = DEFAULT_RATE,
+             tool_speed: float | None = None,
              max_joint_acc: float | Sequence[float] | None = None) -> TimedTrajectory:
     """The fastest rest-to-rest time law of a tracked run within the joint limits (and the tool speed).
 
     Args:
+        robot, path: the arm and the path of the run.
         run: a tracked run (its rows, from the start to where it stopped, are timed).
         rate: samples per second of the output [Hz].
         tool_speed: upper bound on the speed of the end-effector frame origin [m/s]; ``None`` for the
@@ -222,7 +225,6 @@ def time_law(run: TrackResult, rate: float = DEFAULT_RATE, tool_speed: float | N
             acceleration limits, a joint without a velocity limit, a run without a step.
         TimingError: toppra found no law.
     """
-    robot = run.robot
     rate, tool_speed = check_rate(rate), check_tool_speed(tool_speed)
     vmax, amax = velocity_limits(robot), acceleration_limits(robot, max_joint_acc)
     if run.steps < 1:
@@ -244,7 +246,7 @@ def time_law(run: TrackResult, rate: float = DEFAULT_RATE, tool_speed: float | N
         placement, J = robot.placement_and_jacobian(robot.to_q(x))  # views of the robot's data: copy
         tips[k], speed[k] = placement.translation, np.linalg.norm(J[:3] @ v)
     timed = TimedTrajectory(list(robot.joint_names), rate, duration, time, t, q, qd, qdd, vmax, amax,
-                            tool_speed, speed, _position_residual(run, tips, t))
+                            tool_speed, speed, _position_residual(path, tips, t))
     if tool_speed is not None:
         timed.reductions = _reductions(timed, np.interp(pos, s, arc))
     return timed
@@ -317,10 +319,10 @@ def _sample(spline, s: np.ndarray, sd: np.ndarray, rate: float):
             duration)
 
 
-def _position_residual(run: TrackResult, tips: np.ndarray, t: np.ndarray) -> np.ndarray:
+def _position_residual(path: Path, tips: np.ndarray, t: np.ndarray) -> np.ndarray:
     """|frame origin ``tips`` - the path's position at ``t``| [m] per sample (the path's x, y, z columns)."""
-    axes = [k for k, c in enumerate("xyz") if run.path.has(c)]
-    wanted = run.path.value(t)[:, run.path.index(["xyz"[k] for k in axes])]
+    axes = [k for k, c in enumerate("xyz") if path.has(c)]
+    wanted = path.value(t)[:, path.index(["xyz"[k] for k in axes])]
     return np.linalg.norm(tips[:, axes] - wanted, axis=1)
 
 

@@ -11,7 +11,16 @@ from kinsmooth import Path, Robot
 from kinsmooth.cli import main
 from kinsmooth.dae import LOBATTO_IIIA_2, IndexTwoDAE, LobattoIIIA, StepStatus
 from kinsmooth.errors import OptionError
-from kinsmooth.redundancy import JointLimits, Manipulability, WeightedSum, make_self_motion, name_of, project
+from kinsmooth.options import TrackOptions
+from kinsmooth.redundancy import (
+    LIMITS_GAIN,
+    JointLimits,
+    Manipulability,
+    WeightedSum,
+    make_self_motion,
+    name_of,
+    project,
+)
 from kinsmooth.search import sample_starts, search
 from kinsmooth.show.json_report import search_summary
 from kinsmooth.tasks import make_task
@@ -22,9 +31,9 @@ SWEEP = ROOT / "paths" / "planar4r_sweep.csv"
 PATHS = ROOT / "paths"
 
 
-def track_with(robot, path, start, self_motion, **kw):
-    """The one place the tests pass a resolution to the tracker (core's ``TrackOptions.self_motion``)."""
-    return track(robot, path, start, self_motion=self_motion, **kw)
+def track_with(robot, path, start, self_motion, task=None, **kw):
+    """The one place the tests pass a resolution to the tracker (``TrackOptions.self_motion``)."""
+    return track(robot, path, start, task=task, options=TrackOptions(self_motion=self_motion, **kw))
 
 
 def test_projection_is_in_the_null_space(robots):
@@ -122,9 +131,10 @@ def test_not_redundant_ur5_seam_is_unchanged(robots):
 
 
 def test_joint_limit_event_is_located_with_self_motion(planar3r, paper_path):
-    """With w != 0 a run still stops at a joint limit, located within the step to the step's accuracy."""
+    """With w != 0 a run still stops at a joint limit, located within the step to the step's accuracy
+    (w here ascends the limit potential, driving the joints towards their limits)."""
     starts = sample_starts(planar3r, paper_path, "xy", count=4)
-    motion = make_self_motion("limits", planar3r, "xy", span=0.4)
+    motion = JointLimits(planar3r, gain=-LIMITS_GAIN / 0.4)
     coarse = [track_with(planar3r, paper_path, s, motion, step=0.001) for s in starts]
     run, start = next((r, s) for r, s in zip(coarse, starts, strict=True) if r.status.value == "joint_limit")
     fine = track_with(planar3r, paper_path, start, motion, step=0.0005)

@@ -47,8 +47,8 @@ POINT_A = np.array([3.3, 3.3 * np.sqrt(3)])
 @pytest.fixture(scope="module")
 def paper_search(planar3r, paper_path):
     cost = make_cost("start", planar3r, [0.0, 0.0, 0.0])
-    return search(planar3r, paper_path, cost=cost, candidates=24, seed=1,
-                  extra_starts=[TABLE1_START, TABLE4_START])
+    return search(planar3r, paper_path, cost=cost, candidates=24, seed=1, step=0.0005,
+                  extra_starts=[TABLE1_START, TABLE4_START], min_margin=0)  # the paper's Table 6
 
 
 def test_candidates_are_distinct_ik_solutions_inside_the_limits(planar3r, paper_path):
@@ -212,7 +212,7 @@ def test_cli_search_on_the_paper_example(tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH), "--cost", "start", "--neutral", "0,0,0",
                  "--candidates", "12", "--compare-at", "3.1225", "--step", "0.0005", "--trace",
-                 "--out", str(out)])
+                 "--min-margin", "0", "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 0
     assert "comparison (paper Table 6)" in text and "At t = 3.1225 (with optimisation)" in text
@@ -302,13 +302,13 @@ def test_eq15_rejects_a_trial_arriving_at_c_in_the_singular_configuration(planar
     task = make_task(planar3r, paper_path)
     intersections = path_intersections(task, barrier_map(task))
     arriving, table2 = [0.87731, 0.70618, -0.88921], [0.8516, 0.2157, 0.8078]
-    result = search(planar3r, paper_path, task=task, candidates=2, refine_evaluations=0,
+    result = search(planar3r, paper_path, task=task, candidates=2, refine_evaluations=0, step=0.0005,
                     extra_starts=[arriving, table2], intersections=intersections)
     rejected, accepted = result.trials[-2], result.trials[-1]
     assert rejected.status == "interrupted" and not rejected.reached
-    assert rejected.interruption["barrier"] == "q2 = pi/3, q3 = -pi/3"
-    assert rejected.interruption["t"] == pytest.approx(3.1225, abs=1e-4)
-    assert rejected.interruption["distance2"] < 1e-3
+    assert rejected.interruption.barrier == "q2 = pi/3, q3 = -pi/3"
+    assert rejected.interruption.t == pytest.approx(3.1225, abs=1e-4)
+    assert rejected.interruption.distance2 < 1e-3
     assert accepted.interruption is None and accepted.status == "joint_limit"
     assert trial_summary(rejected, planar3r)["interruption"]["interrupted"] is True
 

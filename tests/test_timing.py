@@ -75,7 +75,7 @@ def tool_positions(robot, q: np.ndarray) -> np.ndarray:
 
 
 def test_weld_seam_at_10_mm_per_s(seam, welding):
-    robot = seam.trajectory.robot
+    robot = seam.robot
     time, q, qd, qdd = read_timed(welding.csv(), robot.joint_names)
     assert time[1] - time[0] == pytest.approx(1 / 250)
     np.testing.assert_allclose(q[0], seam.joints[0], atol=1e-12)
@@ -108,7 +108,7 @@ def test_no_spikes_at_the_tracker_steps(seam, welding):
     """While cruising, the accelerations are smooth across the tracker's steps (2000 steps, 7500 samples):
     consecutive samples differ by a tiny fraction of the limit, and the file's accelerations equal the
     second differences of its positions."""
-    time, q, qd, qdd = read_timed(welding.csv(), seam.trajectory.robot.joint_names)
+    time, q, qd, qdd = read_timed(welding.csv(), seam.robot.joint_names)
     start, end = welding.reductions[0].time[1], welding.reductions[1].time[0]
     cruise = (time > start + 0.1) & (time < end - 0.1)
     jump = np.abs(np.diff(qdd[cruise], axis=0)).max()
@@ -123,7 +123,7 @@ def test_high_tool_speed_slows_down_where_a_velocity_limit_binds(seam):
     the seam: the tool slows down there, the report names the joint and the interval, no limit exceeded."""
     speed, run = 1.5, seam.trajectory
     timed = seam.timed(tool_speed=speed, max_joint_acc=50)
-    robot = run.robot
+    robot = seam.robot
     time, q, qd, qdd = read_timed(timed.csv(), robot.joint_names)
     assert_within_limits(time, q, qd, qdd, timed.velocity_limit, 50.0)
     # independently, from the tracked rows: the speed each joint's velocity limit allows
@@ -158,8 +158,8 @@ def test_time_optimal_law(seam, max_acc):
     limit is active within 1 %; with a large acceleration limit the duration approaches the bound."""
     run = seam.trajectory
     timed = seam.timed(max_joint_acc=max_acc)
-    time, q, qd, qdd = read_timed(timed.csv(), run.robot.joint_names)
-    amax = acceleration_limits(run.robot, max_acc)
+    time, q, qd, qdd = read_timed(timed.csv(), seam.robot.joint_names)
+    amax = acceleration_limits(seam.robot, max_acc)
     assert_within_limits(time, q, qd, qdd, timed.velocity_limit, amax)
     rate = np.abs(np.gradient(run.joints, run.t, axis=0)) / timed.velocity_limit
     bound = float(np.sum(0.5 * (rate.max(axis=1)[1:] + rate.max(axis=1)[:-1]) * np.diff(run.t)))

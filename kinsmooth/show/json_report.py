@@ -41,8 +41,11 @@ def monitor_summary(run: TrackResult) -> dict | None:
     if run.sigma_min is None:
         return None
     k, j = int(np.argmin(run.sigma_min)), int(np.argmin(run.limit_margin))
-    return {"sigma_min": float(run.sigma_min[k]), "sigma_min_t": float(run.t[k]),
-            "limit_margin": float(run.limit_margin[j]), "limit_margin_t": float(run.t[j])}
+    summary = {"sigma_min": float(run.sigma_min[k]), "sigma_min_t": float(run.t[k]),
+               "limit_margin": float(run.limit_margin[j]), "limit_margin_t": float(run.t[j])}
+    for column, gaps in run.barrier_gaps.items():
+        summary[column] = float(np.min(gaps))
+    return summary
 
 
 def run_summary(run: TrackResult, robot: Robot) -> dict:
@@ -55,8 +58,13 @@ def trial_summary(trial: Trial, robot: Robot) -> dict:
     return {"q0": trial.q0.tolist(), "status": trial.status, "t_stop": trial.t_stop,
             "fraction": trial.fraction, "cost": trial.cost, "origin": trial.origin,
             "event": trial.run.event.to_dict() if trial.run.event else None,
-            "message": trial_message(trial, robot), "interruption": trial.interruption,
-            "redundancy": trial.redundancy}
+            "message": trial_message(trial, robot),
+            "interruption": trial.interruption.to_dict() if trial.interruption else None,
+            "redundancy": trial.redundancy, "limit_margin": _finite(trial.run.smallest_margin)}
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
 
 
 def search_summary(found: SearchResult, robot: Robot) -> dict:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from ..robot import Robot
 from ..search import Trial
 from ..tracker import TrackResult, TrackStatus
@@ -17,7 +19,7 @@ def describe(result: TrackResult, robot: Robot) -> str:
     e = result.event
     if result.status is TrackStatus.REACHED:
         return (f"reached the end of the path (t = {result.t_stop:.4f}) in {result.steps} steps, "
-                f"every joint inside its limits")
+                f"every joint inside its limits{margin_note(result, robot)}")
     covered = f"{100 * result.fraction:.1f}% of the path"
     if result.status is TrackStatus.JOINT_LIMIT:
         j = robot.joints[e.joint_index]
@@ -41,6 +43,17 @@ def describe(result: TrackResult, robot: Robot) -> str:
     return f"stopped at step {e.step}, t = {e.t:.4f}: {result.solver_message} after {covered}{near}"
 
 
+def margin_note(result: TrackResult, robot: Robot) -> str:
+    """The run's smallest joint-limit margin, and whether it is below the minimum margin of its options."""
+    if result.limit_distance is None or not result.limit_distance.size:
+        return ""
+    wanted = np.array(result.options.margins([j.angular for j in robot.joints]))
+    below = np.min(result.limit_distance - wanted) < 0
+    note = f"; smallest limit margin {result.smallest_margin:.4g}"
+    return note + (", below the minimum margin " + "/".join(f"{w:g}" for w in sorted(set(wanted)))
+                   if below else "")
+
+
 def format_point(values: Sequence[float], sep: str = ",") -> str:
     """``(x,y,...)`` with four decimals, as the paper prints points."""
     return "(" + sep.join(f"{v:.4f}" for v in values) + ")"
@@ -50,7 +63,6 @@ def trial_message(trial: Trial, robot: Robot) -> str:
     """How a search trial ended, in words: its run's sentence, or the Eq. 15 interruption."""
     if trial.interruption:
         i = trial.interruption
-        return (f"interrupted at t = {i['t']:.4f}: it arrives in the singular configuration of the "
-                f"non-crossable barrier {i['barrier']} (paper Eq. 15, ||q_c - q_s||^2 = "
-                f"{i['distance2']:.3g})")
+        return (f"interrupted at t = {i.t:.4f}: it arrives in the singular configuration of the "
+                f"non-crossable barrier {i.barrier} (paper Eq. 15, ||q_c - q_s||^2 = {i.distance2:.3g})")
     return describe(trial.run, robot)
