@@ -67,3 +67,11 @@ class OptionError(InputError):
 
 class MissingDependency(InputError):
     """An optional package a command needs is not installed; the message says how to install it."""
+
+
+class SceneFileError(InputError):
+    """A scene file (``--scene``) is missing or malformed; the message names the file, obstacle and key."""
+
+
+class CollisionModelError(InputError):
+    """The robot's collision geometry or its SRDF cannot be loaded."""

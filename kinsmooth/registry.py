@@ -30,19 +30,23 @@ class RobotEntry:
         urdf: URDF path relative to example-robot-data's ``robots`` folder.
         frame: default end-effector frame.
         description: one line for listings.
+        srdf: SRDF path relative to the ``robots`` folder (its ``disable_collisions`` pairs are not
+            checked for self-collision), or ``None``.
     """
 
     name: str
     urdf: str
     frame: str
     description: str
+    srdf: str | None = None
 
 
 @cache
 def registry() -> dict[str, RobotEntry]:
     """The registry entries by name, in file order."""
     raw = json.loads(REGISTRY_FILE.read_text())
-    return {name: RobotEntry(name, e["urdf"], e["frame"], e["description"]) for name, e in raw.items()}
+    return {name: RobotEntry(name, e["urdf"], e["frame"], e["description"], e.get("srdf"))
+            for name, e in raw.items()}
 
 
 def share_dir() -> FilePath:
@@ -69,6 +73,19 @@ def urdf_file(name: str) -> FilePath:
         URDFError: unknown name (the message lists the known ones) or package missing.
     """
     return share_dir() / "example-robot-data" / "robots" / _entry(name).urdf
+
+
+def registry_srdf(urdf: str | FilePath) -> str | None:
+    """The SRDF of the registry arm whose URDF is ``urdf`` (``None``: not a registry arm, or no SRDF)."""
+    try:
+        robots = share_dir() / "example-robot-data" / "robots"
+    except URDFError:
+        return None
+    urdf = FilePath(urdf).resolve()
+    for entry in registry().values():
+        if entry.srdf and (robots / entry.urdf).resolve() == urdf:
+            return str(robots / entry.srdf)
+    return None
 
 
 def load_robot(name: str, frame: str | None = None, locked: Mapping[str, float] | None = None) -> Robot:

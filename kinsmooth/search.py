@@ -321,6 +321,21 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
         f"reaches at most about {reach:.4g} m)", point, achieved, distance, reach)
 
 
+def free_starts(robot: Robot, starts: Sequence[np.ndarray], barriers: Sequence) -> list[np.ndarray]:
+    """The starts where every extra barrier's gap is positive (e.g. not in collision).
+
+    Raises:
+        InputError: there were starts and every one is rejected (the message names what the first meets).
+    """
+    free = [s for s in starts if all(b.gap(robot.to_q(s)) > 0 for b in barriers)]
+    if starts and not free:
+        b = next(b for b in barriers if b.gap(robot.to_q(starts[0])) <= 0)
+        a, c = b.bodies(robot.to_q(starts[0]))
+        raise InputError(f"all {len(starts)} IK starts at the path's first point are in {b.kind} (the first: "
+                         f"'{a}' and '{c}')")
+    return free
+
+
 # -- trials ------------------------------------------------------------------------------------------
 _WORKER: dict = {}
 
@@ -407,7 +422,8 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
 
     def objective(u: np.ndarray) -> float:
         x, residual = inverse_kinematics(robot, task, t0, start.q0 + N @ u)
-        if residual > IK_ACCEPT:
+        extra = track_options.get("barriers", ())  # TEMP hook, core's options
+        if residual > IK_ACCEPT or any(b.gap(robot.to_q(x)) <= 0 for b in extra):
             return penalty_base + 1.0
         if start_only:
             c = cost.evaluate(np.array([t0]), x[None, :], t0, path.t_end)
@@ -481,6 +497,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
     given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
+    sampled = free_starts(robot, sampled, track_options.get("barriers", ()))  # TEMP hook, core's options
     starts = sampled + given
     if callable(intersections):
         intersections = intersections()

@@ -9,6 +9,7 @@ returns a :class:`TrackResult` holding the whole trace.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import barriers
-from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
+from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL, limit_distances
 from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
 from .errors import OptionError, StartConfigurationError
 from .path import Path
@@ -39,6 +40,7 @@ class TrackStatus(str, enum.Enum):
     SINGULARITY = "singularity"
     COUPLED_SINGULARITY = "coupled_singularity"
     NEWTON_FAILURE = "newton_failure"
+    COLLISION = "collision"  # TEMP hook, replaced by core's BarrierKind
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,8 @@ class Event:
             located, e.g. a Newton failure).
         q_star: joint coordinates at ``t_star`` [rad or m].
         point: task coordinates the arm realises at ``t_star``.
+        bodies: what an extra barrier met at ``t_star`` (e.g. the closest pair of a collision), else
+            ``None``.
     """
 
     kind: str
@@ -69,12 +73,14 @@ class Event:
     t_star: float | None = None
     q_star: tuple[float, ...] | None = None
     point: tuple[float, ...] | None = None
+    bodies: tuple[str, ...] | None = None
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "joint": self.joint, "joint_index": self.joint_index,
                 "step": self.step, "t": self.t, "q": list(self.q), "joints": list(self.joints),
                 "t_star": self.t_star, "q_star": None if self.q_star is None else list(self.q_star),
-                "point": None if self.point is None else list(self.point)}
+                "point": None if self.point is None else list(self.point),
+                "bodies": None if self.bodies is None else list(self.bodies)}
 
 
 @dataclass
@@ -125,6 +131,7 @@ class TrackResult:
     sigma_min: np.ndarray | None = None
     limit_distance: np.ndarray | None = None
     coupled_sigma_min: np.ndarray | None = None
+    extra_columns: dict = field(default_factory=dict)  # TEMP hook: trajectory.csv column -> gap per step
 
     @property
     def limit_margin(self) -> np.ndarray | None:
@@ -253,7 +260,8 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
           step: float = DEFAULT_STEP, z_correction: bool = True, newton_tol: float = NEWTON_TOL,
           start_tolerance: float = START_TOLERANCE,
           progress: Callable[[float], None] | None = None, monitors: bool = True,
-          singular_tol: float = DEFAULT_SINGULAR_TOL, limit_tol: float = DEFAULT_LIMIT_TOL) -> TrackResult:
+          singular_tol: float = DEFAULT_SINGULAR_TOL, limit_tol: float = DEFAULT_LIMIT_TOL,
+          barriers: Sequence = ()) -> TrackResult:
     """Track ``path`` from the joint coordinates ``start`` until its end or the first barrier.
 
     Args:
@@ -273,6 +281,8 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         singular_tol: stop when the smallest singular value of the task Jacobian, or of the Jacobian of
             the joints held at a limit removed, drops below this [task units per rad or m].
         limit_tol: joints this close to a limit count as held there [rad or m].
+        barriers: extra barriers (``kind``, ``column``, ``gap(q)``, ``bodies(q)``, e.g. a
+            :class:`kinsmooth.collision.CollisionBarrier`); TEMP hook, replaced by core's ``TrackOptions``.
 
     Raises:
         StartConfigurationError: wrong length, not finite, outside the limits, or not on the path.
@@ -283,6 +293,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     q0 = check_start(robot, task, path.t_start, start, start_tolerance)
+    extra = _ExtraBarriers(robot, barriers, q0)  # TEMP hook, replaced by core's
     h = step * path.direction
     n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
     grid = path.t_start + h * np.arange(n + 1)
@@ -293,7 +304,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
                          newton_tol=newton_tol)
     watch = _Watch(robot, task, singular_tol, limit_tol) if monitors else None
     if watch:
-        watch.record(dae.jacobian(solver.t, solver.y), barriers.limit_distances(robot, robot.coordinates(q0)))
+        watch.record(dae.jacobian(solver.t, solver.y), limit_distances(robot, robot.coordinates(q0)))
     rows_q, rows_z, rows_Z = [solver.y], [solver.z], [np.full(task.dim, np.nan)]
     rows_t, rows_res, rows_it = [solver.t], [solver.residual], [0]
     status, event = TrackStatus.REACHED, None
@@ -311,10 +322,10 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         rows_t.append(solver.t)
         rows_res.append(solver.residual)
         rows_it.append(solver.newton_iterations)
-        distance = barriers.limit_distances(robot, robot.coordinates(solver.y))
+        distance = limit_distances(robot, robot.coordinates(solver.y))
         if watch:
             watch.record(dae.jacobian(solver.t, solver.y), distance)
-        event = _crossing(robot, task, solver, watch, distance)
+        event = _crossing(robot, task, solver, watch, distance, extra.record(solver.y))
         if event is not None:
             status = TrackStatus(event.kind)
             break
@@ -333,7 +344,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         tolerances={"newton_tol": newton_tol, "start_tolerance": start_tolerance,
                     "singular_tol": singular_tol if monitors else None,
                     "limit_tol": limit_tol if monitors else None},
-        robot=robot, path=path, **(watch.arrays() if watch else {}))
+        robot=robot, path=path, extra_columns=extra.columns(), **(watch.arrays() if watch else {}))
     result.message = describe(result, robot, solver.message)
     return result
 
@@ -382,8 +393,31 @@ class _Watch:
         return max(float(distance.max()) - self.limit_tol, sigma - self.singular_tol)
 
 
+class _ExtraBarriers:
+    """TEMP hook, replaced by core's: the extra barriers' gaps per step; a start with a gap <= 0 is
+    rejected."""
+
+    def __init__(self, robot: Robot, barriers: Sequence, q0: np.ndarray):
+        self.barriers = tuple(barriers)
+        self.rows: list[list[float]] = [[float(b.gap(q0)) for b in self.barriers]]
+        for b, value in zip(self.barriers, self.rows[0], strict=True):
+            if value <= 0:
+                a, c = b.bodies(q0)
+                raise StartConfigurationError(
+                    f"start {np.round(robot.coordinates(q0), 6).tolist()} is in {b.kind}: '{a}' and '{c}' "
+                    f"({b.column} - clearance = {value:.4g} m)")
+
+    def record(self, q: np.ndarray) -> list:
+        """Store the gaps at ``q``; the barriers met there."""
+        self.rows.append([float(b.gap(q)) for b in self.barriers])
+        return [b for b, value in zip(self.barriers, self.rows[-1], strict=True) if value <= 0]
+
+    def columns(self) -> dict:
+        return {b.column: np.array([r[i] for r in self.rows]) for i, b in enumerate(self.barriers)}
+
+
 def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | None,
-              distance: np.ndarray) -> Event | None:
+              distance: np.ndarray, met: Sequence = ()) -> Event | None:
     """The first barrier crossed in the solver's last step, located on its interpolant, or ``None``.
 
     ``distance``: the joints' distances to their limits at the step's end [rad or m].
@@ -397,6 +431,8 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
         gaps.append(("singularity", [], watch.sigma_gap))
     if watch and watch.coupled_entered() and not _crossable_here(task, solver):
         gaps.append(("coupled_singularity", watch.held[-1].tolist(), watch.coupled_gap))
+    for b in met:  # TEMP hook, replaced by core's
+        gaps.append((b.kind, [], lambda q, t, b=b: b.gap(q)))
     if not gaps:
         return None
     interp = solver.dense_output()
@@ -404,8 +440,12 @@ def _crossing(robot: Robot, task: Task, solver: LobattoIIIA, watch: _Watch | Non
     for kind, joints, gap in gaps:
         t_star = barriers.locate(lambda t, gap=gap: gap(interp(t), t), interp.t_old, interp.t_new)
         located.append((abs(t_star - interp.t_old), t_star, kind, joints))
-    _, t_star, kind, joints = min(located)
-    return _event(robot, task, solver, interp, kind, joints, t_star)
+    _, t_star, kind, joints = min(located, key=lambda item: item[:3])
+    event = _event(robot, task, solver, interp, kind, joints, t_star)
+    for b in met:  # TEMP hook, replaced by core's
+        if b.kind == kind:
+            event = dataclasses.replace(event, bodies=tuple(b.bodies(interp(t_star))))
+    return event
 
 
 def _crossable_here(task: Task, solver: LobattoIIIA) -> bool:
@@ -447,6 +487,10 @@ def describe(result: TrackResult, robot: Robot, solver_message: str = "") -> str
         return (f"stopped at step {e.step}: coupled singularity at t* = {e.t_star:.6f}, point "
                 f"{format_point(e.point, ', ')}: with {held} at a limit the other joints cannot follow the "
                 f"path, after {covered}")
+    if result.status is TrackStatus.COLLISION:  # TEMP hook, replaced by core's
+        a, b = e.bodies
+        return (f"stopped at step {e.step}: '{a}' and '{b}' came within the clearance at t* = "
+                f"{e.t_star:.6f}, point {format_point(e.point, ', ')}, after {covered}")
     near = ""
     if result.sigma_min is not None and result.sigma_min[-1] < NEAR_SINGULAR * result.sigma_min[0]:
         near = (f"; the task Jacobian's smallest singular value fell from {result.sigma_min[0]:.3g} to "

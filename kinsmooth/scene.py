@@ -1,0 +1,163 @@
+"""Obstacles of the robot's cell from a YAML scene file (``--scene FILE``).
+
+A scene file is a mapping with one key, ``obstacles``: a list of mappings, each with
+
+- ``type``: ``box``, ``sphere``, ``cylinder`` or ``mesh``;
+- its size [m]: ``size_x, size_y, size_z`` (box, full edge lengths, as in the TORM/CppFlow Panda
+  problems), ``radius`` (sphere), ``radius`` and ``length`` (cylinder, along its z axis), ``file`` (mesh:
+  STL/OBJ/DAE resolved next to the scene file and never outside its folder; optional ``scale``);
+- an optional ``name`` (default ``<type><index>``);
+- its pose in the robot's base frame: ``x, y, z`` [m] and ``roll, pitch, yaw`` [rad] (URDF convention
+  ``R = Rz(yaw) Ry(pitch) Rx(roll)``), each defaulting to 0.
+
+Bad files raise :class:`~kinsmooth.errors.SceneFileError` with one line naming the file, the obstacle and
+the key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+
+import numpy as np
+
+from .errors import SceneFileError
+
+#: Size keys of each obstacle type (all required, except a mesh's ``scale``).
+SIZE_KEYS = {"box": ("size_x", "size_y", "size_z"), "sphere": ("radius",), "cylinder": ("radius", "length"),
+             "mesh": ("file",)}
+POSE_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
+#: Largest scene file read [bytes].
+MAX_SCENE_BYTES = 1 << 20
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One fixed obstacle of the cell.
+
+    Attributes:
+        name: its name (in events and the replay).
+        type: ``box``, ``sphere``, ``cylinder`` or ``mesh``.
+        size: the sizes [m] in the order of :data:`SIZE_KEYS` (empty for a mesh).
+        pose: ``x, y, z`` [m], ``roll, pitch, yaw`` [rad] in the robot's base frame.
+        file: the mesh file (absolute), ``None`` for the primitives; ``scale``: its scale factor.
+    """
+
+    name: str
+    type: str
+    size: tuple[float, ...] = ()
+    pose: tuple[float, ...] = (0.0,) * 6
+    file: str | None = None
+    scale: float = 1.0
+
+    def placement(self):
+        """The obstacle's pose as a ``pinocchio.SE3``."""
+        import pinocchio as pin
+
+        x, y, z, roll, pitch, yaw = self.pose
+        return pin.SE3(pin.rpy.rpyToMatrix(roll, pitch, yaw), np.array([x, y, z]))
+
+    def shape(self):
+        """The obstacle's coal collision shape (a mesh by its convex hull)."""
+        import coal
+
+        if self.type == "box":
+            return coal.Box(*self.size)
+        if self.type == "sphere":
+            return coal.Sphere(self.size[0])
+        if self.type == "cylinder":
+            return coal.Cylinder(*self.size)
+        mesh = coal.MeshLoader().load(self.file, np.full(3, self.scale))
+        mesh.buildConvexHull(True, "Qt")
+        return mesh.convex
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The obstacles of a scene file (``source``: the file)."""
+
+    obstacles: tuple[Obstacle, ...] = ()
+    source: str = "<scene>"
+
+
+def load_scene(file: str | FilePath) -> Scene:
+    """Read and check a scene file.
+
+    Raises:
+        SceneFileError: missing file, not YAML, or an obstacle with a missing, unknown or bad key.
+    """
+    import yaml
+
+    path = FilePath(file)
+    if not path.is_file():
+        raise SceneFileError(f"{path}: no such scene file")
+    if path.stat().st_size > MAX_SCENE_BYTES:
+        raise SceneFileError(f"{path}: scene file larger than {MAX_SCENE_BYTES} bytes")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark is not None else ""
+        raise SceneFileError(f"{path}{where}: not a YAML file ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict) or set(data) != {"obstacles"} or not isinstance(data["obstacles"], list):
+        raise SceneFileError(f"{path}: a scene file is a mapping with one key 'obstacles' (a list of "
+                             "obstacles)")
+    obstacles = [_obstacle(path, i, raw) for i, raw in enumerate(data["obstacles"])]
+    names = [o.name for o in obstacles]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise SceneFileError(f"{path}: obstacle {i} ('{name}'): key 'name': the name is used twice")
+    return Scene(tuple(obstacles), str(path))
+
+
+def _obstacle(path: FilePath, index: int, raw) -> Obstacle:
+    if not isinstance(raw, dict):
+        raise SceneFileError(f"{path}: obstacle {index}: is not a mapping of keys")
+    name = raw.get("name", None)
+    label = f"obstacle {index}" + (f" ('{name}')" if name is not None else "")
+
+    def fail(key: str, why: str) -> SceneFileError:
+        return SceneFileError(f"{path}: {label}: key '{key}': {why}")
+
+    kind = raw.get("type")
+    if kind not in SIZE_KEYS:
+        raise fail("type", f"must be one of {', '.join(SIZE_KEYS)}, got {kind!r}")
+    if name is not None and (not isinstance(name, str) or not name.strip()):
+        raise fail("name", f"must be a non-empty text, got {name!r}")
+    allowed = {"type", "name", *SIZE_KEYS[kind], *POSE_KEYS} | ({"scale"} if kind == "mesh" else set())
+    for key in raw:
+        if key not in allowed:
+            raise fail(str(key), f"unknown for a {kind} (keys: {', '.join(sorted(allowed))})")
+    for key in SIZE_KEYS[kind]:
+        if key not in raw:
+            raise fail(key, f"missing (a {kind} needs {', '.join(SIZE_KEYS[kind])})")
+
+    def number(key: str, default: float | None = None, positive: bool = False) -> float:
+        value = raw.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise fail(key, f"must be a finite number, got {value!r}")
+        if positive and not value > 0:
+            raise fail(key, f"must be a positive number, got {value!r}")
+        return float(value)
+
+    pose = tuple(number(k, 0.0) for k in POSE_KEYS)
+    name = name.strip() if name is not None else f"{kind}{index}"
+    if kind != "mesh":
+        return Obstacle(name, kind, tuple(number(k, positive=True) for k in SIZE_KEYS[kind]), pose)
+    return Obstacle(name, kind, (), pose, _mesh_file(path, raw["file"], fail), number("scale", 1.0, True))
+
+
+def _mesh_file(scene: FilePath, value, fail) -> str:
+    """The mesh file, resolved next to the scene file and required to stay inside its folder."""
+    if not isinstance(value, str) or not value.strip():
+        raise fail("file", f"must be a file name, got {value!r}")
+    folder = scene.resolve().parent
+    mesh = (folder / value).resolve()
+    if not mesh.is_relative_to(folder):
+        raise fail("file", f"'{value}' is outside the scene file's folder {folder}")
+    if not mesh.is_file():
+        raise fail("file", f"no such mesh file {mesh}")
+    if mesh.suffix.lower() not in (".stl", ".obj", ".dae", ".ply"):
+        raise fail("file", f"'{value}' is not a mesh file (.stl, .obj, .dae, .ply)")
+    return str(mesh)
