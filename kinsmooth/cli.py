@@ -93,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=50, help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
+    _add_collision_arguments(p.add_argument_group("collision (on with any of these options)"))
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
@@ -111,6 +112,54 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
     p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
                    "(default: neutral)")
+
+
+# -- collision (issue 14) ---------------------------------------------------------------------------
+def _add_collision_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--scene", metavar="FILE", help="YAML file of obstacles (obstacles: a list of box, "
+                   "sphere, cylinder or mesh with x, y, z [m], roll, pitch, yaw [rad]); stop where the arm "
+                   "meets one")
+    g.add_argument("--srdf", metavar="FILE", help="SRDF whose disable_collisions link pairs are not checked "
+                   "(default: the registry's for a --robot arm)")
+    g.add_argument("--clearance", type=float, metavar="D", help="stop where the smallest distance between "
+                   "checked bodies drops to D [m] (default 0: contact)")
+    g.add_argument("--self-collision", action="store_true",
+                   help="check the arm against itself (also on with --scene, --srdf or --clearance)")
+
+
+def _collision_barriers(args: argparse.Namespace, robot: Robot) -> tuple:
+    """The collision barrier asked for by ``--scene``, ``--srdf``, ``--clearance``, ``--self-collision``
+    (empty when none is given or nothing can collide); its notes go to stderr."""
+    if not (args.scene or args.srdf or args.clearance is not None or args.self_collision):
+        return ()
+    clearance = 0.0 if args.clearance is None else args.clearance
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise OptionError(f"--clearance must be a number >= 0 [m], got {clearance:g}")
+    from .collision import CollisionBarrier
+    from .scene import load_scene
+
+    scene = load_scene(args.scene) if args.scene else None
+    srdf = args.srdf
+    if srdf is None and args.robot:
+        from .registry import srdf_file
+        srdf = srdf_file(args.robot)
+    barrier = CollisionBarrier(robot, scene, srdf=srdf, clearance=clearance)
+    for note in barrier.notes:
+        print(f"kinsmooth: {note}", file=sys.stderr)
+    if not args.quiet and barrier.active:
+        print(f"collision: {len(barrier.pairs)} body pairs checked"
+              + (f" ({len(scene.obstacles)} obstacles from {scene.source})" if scene else "")
+              + (f", SRDF {barrier.srdf}" if barrier.srdf else "") + f", clearance {clearance:g} m")
+    return (barrier,) if barrier.active else ()
+
+
+def _collision_settings(args: argparse.Namespace) -> dict:
+    """``collision`` in report.json: the scene, SRDF, clearance and pairs checked (``None``: off)."""
+    barrier = next((b for b in args.barriers if b.kind == "collision"), None)
+    if barrier is None:
+        return {"collision": None}
+    return {"collision": {"scene": barrier.scene.source if barrier.scene else None, "srdf": barrier.srdf,
+                          "clearance": barrier.clearance, "pairs": [list(p) for p in barrier.pairs]}}
 
 
 def _rounded(values: np.ndarray, digits: int) -> list[float]:
@@ -236,11 +285,12 @@ def _run(args: argparse.Namespace) -> int:
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
+    args.barriers = _collision_barriers(args, robot)
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
     result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
-                   **_tolerances(args))
+                   barriers=args.barriers, **_tolerances(args))
     if not args.quiet:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every))
@@ -262,7 +312,7 @@ def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackRes
     """Write ``trajectory.csv`` (the run) and ``report.json`` (the settings and ``summary``) to ``--out``."""
     report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
               "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
-              **summary}
+              **_collision_settings(args), **summary}
     written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
@@ -277,7 +327,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
-                    progress=ProgressBar(), **_tolerances(args))
+                    progress=ProgressBar(), barriers=args.barriers, **_tolerances(args))
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
@@ -395,17 +445,20 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
         from .plots import plot
-        written = plot(robot, result, args.plots, trials=trials, path=path)
+        obstacles = [o for b in args.barriers if getattr(b, "scene", None) for o in b.scene.obstacles]
+        written = plot(robot, result, args.plots, trials=trials, path=path, obstacles=obstacles)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:
         from .replay import to_html
-        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections)
+        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections,
+                          barriers=args.barriers)
         if not args.quiet:
             print(f"wrote {written}")
     if args.replay:
         from .replay import replay
-        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port)
+        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port,
+                      barriers=args.barriers)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:
             while True:

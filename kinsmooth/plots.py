@@ -30,6 +30,8 @@ from .tracker import TrackResult
 #: Monitor arrays a run may carry (one value per row), with their axis labels.
 MONITORS = {"sigma_min": "smallest singular value of the task Jacobian",
             "limit_margin": "distance to the nearest joint limit [rad or m]"}
+#: Titles of the extra barriers' columns.
+EXTRA_TITLES = {"min_distance": "smallest distance between checked bodies, minus the clearance [m]"}
 #: Number of arm snapshots drawn along a run.
 SNAPSHOTS = 9
 RUN_COLOR, EVENT_COLOR, LIMIT_COLOR = "#1e9e3a", "#d62728", "#d62728"
@@ -103,8 +105,10 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
 
 
 def _monitors(result: TrackResult) -> dict[str, np.ndarray]:
-    return {name: np.asarray(getattr(result, name)) for name in MONITORS
-            if getattr(result, name, None) is not None}
+    """The run's monitors by name, then its extra barriers' columns (e.g. ``min_distance``)."""
+    found = {name: np.asarray(getattr(result, name)) for name in MONITORS
+             if getattr(result, name, None) is not None}
+    return {**found, **{name: np.asarray(v) for name, v in getattr(result, "extra_columns", {}).items()}}
 
 
 def monitors_figure(result: TrackResult, title: str = ""):
@@ -122,12 +126,27 @@ def monitors_figure(result: TrackResult, title: str = ""):
             ax.axvline(e.t, color=EVENT_COLOR, lw=0.8, ls=":")
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_ylabel(name, fontsize=8)
-        ax.set_title(MONITORS[name], fontsize=8)
+        ax.set_title(MONITORS.get(name, EXTRA_TITLES.get(name, name)), fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle(title or "barrier monitors", fontsize=9)
     _along_path(axes[-1, 0], result)
     fig.tight_layout()
     return fig
+
+
+def _draw_obstacles(ax, obstacles: Sequence) -> None:
+    """Scene obstacles (:class:`kinsmooth.scene.Obstacle`) as their outlines in the xy plane."""
+    for k, o in enumerate(obstacles):
+        M = o.placement()
+        if o.type == "box":
+            half = np.array(o.size) / 2
+            corners = np.array([[sx, sy, 0.0] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]) * half
+            xy = (corners @ M.rotation.T + M.translation)[:, :2]
+            ax.fill(xy[:, 0], xy[:, 1], color="tan", alpha=0.6, label="obstacle" if k == 0 else None)
+        elif o.type in ("sphere", "cylinder"):
+            ax.add_patch(pyplot().Circle(M.translation[:2], o.size[0], color="tan", alpha=0.6,
+                                         label="obstacle" if k == 0 else None))
+        ax.annotate(o.name, M.translation[:2], fontsize=7, ha="center")
 
 
 def is_planar(robot: Robot) -> bool:
@@ -146,7 +165,7 @@ def arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (),
                      path: Path | None = None, barriers: Sequence[np.ndarray] = (),
-                     snapshots: int = SNAPSHOTS, title: str = ""):
+                     snapshots: int = SNAPSHOTS, title: str = "", obstacles: Sequence = ()):
     """A planar arm drawn at ``snapshots`` points of the run, over the path and the barrier curves.
 
     Args:
@@ -156,6 +175,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         path: the desired path, drawn whole from A to B; ``None`` draws the run's targets.
         barriers: curves of the barrier map, each an array of (x, y) rows [m].
         snapshots: how many configurations to draw.
+        obstacles: scene obstacles, drawn by their xy outlines (meshes are not drawn).
 
     Raises:
         InputError: the arm is not planar.
@@ -164,6 +184,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         raise InputError(f"robot {robot.name!r} is not a planar arm; snapshots are drawn for planar arms")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 7.0))
+    _draw_obstacles(ax, obstacles)
     for k, curve in enumerate(barriers):
         curve = np.asarray(curve, dtype=float)
         ax.plot(curve[:, 0], curve[:, 1], color="k", lw=1.2, label="barrier" if k == 0 else None)
@@ -209,7 +230,8 @@ def save(fig, file: str | os.PathLike) -> FilePath:
 
 
 def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),
-         path: Path | None = None, barriers: Sequence[np.ndarray] = ()) -> list[FilePath]:
+         path: Path | None = None, barriers: Sequence[np.ndarray] = (), obstacles: Sequence = ()
+         ) -> list[FilePath]:
     """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms).
 
     Returns:
@@ -221,6 +243,6 @@ def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: S
     if monitors is not None:
         written.append(save(monitors, folder / "monitors.png"))
     if is_planar(robot):
-        snapshots = snapshots_figure(robot, result, trials, path, barriers)
+        snapshots = snapshots_figure(robot, result, trials, path, barriers, obstacles=obstacles)
         written.append(save(snapshots, folder / "snapshots.png"))
     return written

@@ -48,6 +48,7 @@ FPS, MAX_FRAMES = 30, 300
 ROBOT_NODE = "robot"
 #: Colours (0xRRGGBB) of the scene.
 PATH_COLOR, TRACE_COLOR, EVENT_COLOR, INTERSECTION_COLOR = 0x555555, 0x1E9E3A, 0xD62728, 0xE6C619
+OBSTACLE_COLOR, CONTACT_COLOR = 0x8C6D46, 0xFF00FF
 TRIAL_COLORS = tuple(int(c[1:], 16) for c in PLOT_TRIAL_COLORS)  # as in the plots
 
 
@@ -145,7 +146,7 @@ def _frame_rows(result: TrackResult, fractions: np.ndarray) -> np.ndarray:
 
 def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
                 trials: Sequence[TrackResult] = (), path: Path | None = None,
-                intersections: Sequence[Sequence[float]] = ()) -> None:
+                intersections: Sequence[Sequence[float]] = (), barriers: Sequence = ()) -> None:
     """Draw the run into a MeshCat visualizer (live or recording) and set its animation.
 
     Args:
@@ -155,6 +156,8 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
         trials: further runs (e.g. failed trials), drawn as end-effector traces in their own colours.
         path: the desired path, drawn whole; ``None`` draws the run's targets only.
         intersections: path-barrier intersection points [m] (x, y[, z]).
+        barriers: extra barriers of the run; a collision barrier's obstacles are drawn, and at a collision
+            event its closest points (two spheres and a line).
     """
     model, geom = _visual_model(robot)
     viz = MeshcatVisualizer(model, None, geom)
@@ -179,8 +182,50 @@ def build_scene(vis: meshcat.Visualizer, robot: Robot, result: TrackResult,
         for i, e in enumerate(run_events(trial)):
             _sphere(vis[f"trials/{k}/event/{i}"], _event_point(robot, e), 1.5 * radius, color)
         _sphere(vis[f"trials/{k}/tip"], _positions(robot, trial.q[:1])[0], radius, color)
+    for barrier in barriers:
+        _draw_collision(vis, robot, barrier, result, radius)
     _set_camera(vis, scene_points)
     _animate(vis, robot, model, geom, result, trials)
+
+
+def _obstacle_geometry(obstacle) -> mg.Geometry:
+    """The MeshCat geometry of a scene obstacle (a cylinder along its z axis, as in coal)."""
+    if obstacle.type == "box":
+        return mg.Box(list(obstacle.size))
+    if obstacle.type == "sphere":
+        return mg.Sphere(obstacle.size[0])
+    if obstacle.type == "cylinder":
+        return mg.Cylinder(obstacle.size[1], obstacle.size[0])
+    loaders = {".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry, ".dae": mg.DaeMeshGeometry}
+    loader = loaders.get(FilePath(obstacle.file).suffix.lower())
+    if loader is None:  # e.g. .ply: shown by its bounding box
+        return mg.Box([1.0, 1.0, 1.0])
+    return loader.from_file(obstacle.file)
+
+
+def _draw_collision(vis: meshcat.Visualizer, robot: Robot, barrier, result: TrackResult,
+                    radius: float) -> None:
+    """A collision barrier's obstacles, and its closest pair at the run's collision event."""
+    scene = getattr(barrier, "scene", None)
+    for k, obstacle in enumerate(scene.obstacles if scene else ()):
+        node = vis[f"obstacles/{k}_{obstacle.name.replace('/', '_')}"]
+        node.set_object(_obstacle_geometry(obstacle),
+                        mg.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.6, transparent=True))
+        T = obstacle.placement().homogeneous
+        if obstacle.type == "cylinder":  # MeshCat's cylinder is along y
+            T = T @ pin.SE3(pin.utils.rotate("x", np.pi / 2), np.zeros(3)).homogeneous
+        elif obstacle.type == "mesh":
+            T = T @ np.diag([obstacle.scale] * 3 + [1.0])
+        node.set_transform(T)
+    e = result.event
+    if e is None or e.kind != barrier.kind or e.q_star is None or not hasattr(barrier, "closest_points"):
+        return
+    points = barrier.closest_points(robot.to_q(e.q_star))
+    for i, point in enumerate(points):
+        _sphere(vis[f"events/contact/{i}"], point, 0.5 * radius, CONTACT_COLOR)
+    segment = np.ascontiguousarray(np.array(points).T, dtype=np.float32)
+    vis["events/contact/line"].set_object(mg.Line(mg.PointsGeometry(segment),
+                                                  mg.LineBasicMaterial(color=CONTACT_COLOR)))
 
 
 def _set_camera(vis: meshcat.Visualizer, points: np.ndarray) -> None:
@@ -246,10 +291,10 @@ def viewer_javascript() -> str:
 
 
 def html(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), path: Path | None = None,
-         intersections: Sequence[Sequence[float]] = ()) -> str:
+         intersections: Sequence[Sequence[float]] = (), barriers: Sequence = ()) -> str:
     """The self-contained HTML text of the replay (see :func:`to_html`)."""
     recorder = _Recorder()
-    build_scene(meshcat.Visualizer(window=recorder), robot, result, trials, path, intersections)
+    build_scene(meshcat.Visualizer(window=recorder), robot, result, trials, path, intersections, barriers)
     commands = json.dumps([base64.b64encode(c).decode("ascii") for c in recorder.commands])
     title = f"kinsmooth replay: {robot.name}, {result.status.value}"
     # "</" cannot occur in base64; the bundle is inlined as the meshcat server does.
@@ -257,7 +302,8 @@ def html(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), 
 
 
 def to_html(robot: Robot, result: TrackResult, file: str | os.PathLike, trials: Sequence[TrackResult] = (),
-            path: Path | None = None, intersections: Sequence[Sequence[float]] = ()) -> FilePath:
+            path: Path | None = None, intersections: Sequence[Sequence[float]] = (),
+            barriers: Sequence = ()) -> FilePath:
     """Write the replay into one HTML file that opens with no server and no network.
 
     The file is written to a temporary name in the same folder, then renamed into place.
@@ -265,7 +311,7 @@ def to_html(robot: Robot, result: TrackResult, file: str | os.PathLike, trials: 
     Returns:
         The file written.
     """
-    return write_file(file, html(robot, result, trials, path, intersections))
+    return write_file(file, html(robot, result, trials, path, intersections, barriers))
 
 
 # -- live: a MeshCat server on 127.0.0.1 -------------------------------------------------------------
@@ -325,7 +371,7 @@ class LiveReplay:
 
 def replay(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), path: Path | None = None,
            intersections: Sequence[Sequence[float]] = (), port: int | None = None,
-           open_browser: bool = False) -> LiveReplay:
+           open_browser: bool = False, barriers: Sequence = ()) -> LiveReplay:
     """Serve the replay live on 127.0.0.1; the caller keeps it alive and calls ``close()``.
 
     Returns:
@@ -333,7 +379,7 @@ def replay(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = ()
     """
     live = LiveReplay(port)
     try:
-        build_scene(live.visualizer, robot, result, trials, path, intersections)
+        build_scene(live.visualizer, robot, result, trials, path, intersections, barriers)
     except BaseException:
         live.close()
         raise

@@ -43,13 +43,17 @@ def trace_table(result: TrackResult, every: int = 50) -> str:
 def trajectory_csv(result: TrackResult) -> str:
     """``trajectory.csv``: step, t, one column per joint, z1..zm, the achieved task coordinates, residual,
     and with monitors the barrier monitors ``sigma_min``, ``limit_margin`` [rad or m] and
-    ``coupled_sigma_min`` (``nan`` where no joint is held at a limit)."""
+    ``coupled_sigma_min`` (``nan`` where no joint is held at a limit); then one column per extra barrier
+    (``min_distance``: smallest distance between checked bodies minus the clearance [m])."""
     header = (["step", "t"] + result.joint_names + [f"z{i + 1}" for i in range(result.z.shape[1])]
               + result.components + ["residual"])
     columns = [np.arange(len(result.t)), result.t, result.joints, result.z, result.achieved, result.residual]
     if result.sigma_min is not None:
         header += ["sigma_min", "limit_margin", "coupled_sigma_min"]
         columns += [result.sigma_min, result.limit_margin, result.coupled_sigma_min]
+    for name, values in getattr(result, "extra_columns", {}).items():  # extra barriers, e.g. min_distance
+        header.append(name)
+        columns.append(values)
     table = np.column_stack(columns)
     out = io.StringIO()
     out.write(",".join(header) + "\n")

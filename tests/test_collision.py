@@ -1,4 +1,4 @@
-"""Collision as a barrier: a closed-form planar case, self-collision of a UR5, the SRDF, the per-pair bound."""
+"""Collision as a barrier: a closed-form planar case, UR5 self-collision, the SRDF, the per-pair bound."""
 
 import pickle
 
