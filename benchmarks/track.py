@@ -5,6 +5,10 @@
 Each case tracks a whole path with the barrier monitors on and off; the per-step time is the best of
 ``--repeat`` interleaved runs divided by the number of steps, and the reference is the best timing of the
 raw Pinocchio call on the same model.
+
+The collision row tracks the UR5 weld seam in the shipped cell (self-collision with the SRDF and four
+obstacles) with and without the collision barrier, monitors on, and compares the per-pair bound with
+computing every pair at every evaluation.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import numpy as np
 import pinocchio as pin
 
 from kinsmooth import Path, Robot, load_robot, track
+from kinsmooth.collision import CollisionBarrier
+from kinsmooth.scene import load_scene
 from kinsmooth.search import inverse_kinematics
 from kinsmooth.tasks import make_task
 
@@ -84,6 +90,44 @@ def cases():
         {"task": "pose"}
 
 
+#: A start of the weld seam that stays clear of the cell's obstacles (joint coordinates [rad]).
+UR5_CELL_START = [3.006536, -1.632246, -1.987381, 5.15436, 1.830156, -1.710556]
+
+
+class _AllPairs(CollisionBarrier):
+    """The collision barrier computing every pair at every evaluation (no bound), for comparison."""
+
+    def _closest(self, q):
+        d = self.distances(q)
+        self.pair_evaluations += len(d)
+        k = int(np.argmin(d))
+        return float(d[k]), k
+
+
+def collision_row(repeat: int) -> None:
+    """Per-step time of the UR5 seam in the weld cell without and with collision checking, as ratios."""
+    robot, seam = load_robot("ur5"), Path.from_csv(ROOT / "paths" / "ur5_weld_seam.csv")
+    scene = load_scene(ROOT / "scenes" / "ur5_weld_cell.yaml")
+    variants = {"off": (), "bound": (CollisionBarrier(robot, scene),),
+                "all pairs": (_AllPairs(robot, scene),)}
+    best = dict.fromkeys(variants, np.inf)
+    steps = 0
+    for _ in range(repeat):
+        for name, barriers in variants.items():
+            t0 = time.perf_counter()
+            result = track(robot, seam, UR5_CELL_START, task="pose", barriers=barriers)
+            best[name] = min(best[name], (time.perf_counter() - t0) / result.steps)
+            steps = result.steps
+    barrier = variants["bound"][0]
+    evaluations = barrier.pair_evaluations / (repeat * (steps + 1))
+    print(f"\ncollision: UR5 weld seam in scenes/ur5_weld_cell.yaml, {len(barrier.pairs)} pairs, "
+          f"{steps} steps")
+    print(f"{'collision':<12} {'us/step':>9} {'ratio to off':>13}")
+    for name in variants:
+        print(f"{name:<12} {best[name] * 1e6:>9.1f} {best[name] / best['off']:>13.2f}")
+    print(f"pairs computed per step with the bound: {evaluations:.2f} of {len(barrier.pairs)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -95,6 +139,7 @@ def main() -> None:
         ref = raw_jacobian_time(robot, robot.to_q(start))
         print(f"{name:<32} {steps:>6} {ref * 1e6:>12.2f} {off * 1e6:>12.1f} {off / ref:>10.1f} "
               f"{on * 1e6:>11.1f} {on / ref:>9.1f} {on / off:>7.2f}")
+    collision_row(args.repeat)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,9 @@ every obstacle (:mod:`kinsmooth.scene`).
 was last computed, and a Lipschitz bound ``|d(q) - d(q_ref)| <= sum_i L_i |q_i - q_ref,i|`` (``L_i``: how
 far a point of either body can be from joint ``i``'s axis [m/rad]) gives a lower bound of its distance
 now; pairs are computed in order of their lower bounds until the next bound exceeds the smallest distance
-found, so the minimum is exact while most pairs are skipped.
+found, so the minimum is exact while most pairs are skipped. ``|q - q_ref|`` is bounded by the joint
+travel summed over the configurations evaluated since (the triangle inequality), so the bound of every pair
+is one matrix-vector product.
 """
 
 from __future__ import annotations
@@ -133,8 +135,10 @@ class CollisionBarrier:
         self.pairs = [(names[a], names[b]) for a, b in pairs]
         self._lipschitz = _lipschitz(model, geom, pairs, robot)
         self._wrap = np.array([j.continuous for j in robot.joints], dtype=bool)
-        self._ref_x = np.zeros((len(pairs), robot.nv))
-        self._ref_d = np.full(len(pairs), -np.inf)  # never computed: the bound forces a computation
+        self._wrapped = bool(self._wrap.any())
+        self._travel = np.zeros(robot.nv)      # joint travel summed over the evaluated configurations
+        self._x_prev: np.ndarray | None = None
+        self._offset = np.full(len(pairs), -np.inf)  # d_k + L_k . travel_k; never computed: -inf
         self._last: tuple[bytes, float, int] | None = None
         self.pair_evaluations = 0
 
@@ -174,20 +178,25 @@ class CollisionBarrier:
         if not self.pairs:
             return np.inf, -1
         x = self.robot.coordinates(q)
-        dx = np.abs(x - self._ref_x)
-        if self._wrap.any():
-            dx[:, self._wrap] = np.abs((dx[:, self._wrap] + np.pi) % (2 * np.pi) - np.pi)
-        lower = self._ref_d - np.einsum("ij,ij->i", dx, self._lipschitz)
+        if self._x_prev is not None:
+            step = x - self._x_prev
+            if self._wrapped:
+                step[self._wrap] = (step[self._wrap] + np.pi) % (2 * np.pi) - np.pi
+            self._travel += np.abs(step)
+        self._x_prev = x
+        lower = self._offset - self._lipschitz @ self._travel
         best, k_best = np.inf, -1
         pin.updateGeometryPlacements(self.model, self.data, self.geom, self.gdata, q)
-        for k in np.argsort(lower):
+        while True:  # pairs in order of their lower bounds, until the next bound exceeds the best
+            k = int(lower.argmin())
             if lower[k] >= best:
                 break
-            d = pin.computeDistance(self.geom, self.gdata, int(k)).min_distance
-            self._ref_d[k], self._ref_x[k] = d, x
+            d = pin.computeDistance(self.geom, self.gdata, k).min_distance
+            self._offset[k] = d + self._lipschitz[k] @ self._travel
+            lower[k] = np.inf
             self.pair_evaluations += 1
             if d < best:
-                best, k_best = d, int(k)
+                best, k_best = d, k
         self._last = (key, best, k_best)
         return best, k_best
 
