@@ -147,10 +147,14 @@ def _collision_barriers(args: argparse.Namespace, robot: Robot) -> tuple:
     for note in barrier.notes:
         print(f"kinsmooth: {note}", file=sys.stderr)
     if not args.quiet and barrier.active:
-        print(f"collision: {len(barrier.pairs)} body pairs checked"
-              + (f" ({len(scene.obstacles)} obstacles from {scene.source})" if scene else "")
+        print(f"collision: {_count(len(barrier.pairs), 'body pair')} checked"
+              + (f" ({_count(len(scene.obstacles), 'obstacle')} from {scene.source})" if scene else "")
               + (f", SRDF {barrier.srdf}" if barrier.srdf else "") + f", clearance {clearance:g} m")
     return (barrier,) if barrier.active else ()
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _collision_settings(args: argparse.Namespace) -> dict:
@@ -322,6 +326,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
+    if args.cost == "clearance" and not args.barriers:
+        raise OptionError("--cost clearance ranks runs by their distance to collisions: give --scene or "
+                          "--self-collision (for an arm with collision geometry)")
     extra = [_floats(q, "--also-try") for q in args.also_try]
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,

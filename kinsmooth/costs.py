@@ -4,7 +4,8 @@ A cost looks at the joint trajectory of a run: the path parameter ``t`` of each 
 coordinates there. The paper's Eq. 16 is the squared distance from a neutral posture,
 ``||q - q_N||^2`` [rad^2]; it can be evaluated at the start only (the paper's choice), at K checkpoints
 spread evenly over the path's parameter range (the default, as the paper's discussion recommends), or
-integrated along the whole run. The margin cost prefers runs that stay far from the joint limits.
+integrated along the whole run. The margin cost prefers runs that stay far from the joint limits, the
+clearance cost runs that stay far from collisions (with a collision barrier).
 
 For a run that stopped early every cost only sees the part of the path it covered, so costs are
 comparable between runs that reached the end (the search only ranks those).
@@ -142,7 +143,26 @@ class MarginCost(Cost):
         return "minus the smallest distance to a joint limit along the run"
 
 
-COSTS = ("start", "checkpoints", "path", "margin")
+class ClearanceCost(Cost):
+    """Minus the smallest distance between checked bodies over the whole run [m] (the ``min_distance``
+    column of a run with a collision barrier; the clearance already subtracted): prefers the runs that
+    keep farthest from collisions. A run without that column costs 0."""
+
+    name = "clearance"
+    column = "min_distance"
+
+    def __call__(self, result: TrackResult) -> float:
+        values = getattr(result, "extra_columns", {}).get(self.column)
+        return 0.0 if values is None or len(values) == 0 else float(-np.min(values))
+
+    def evaluate(self, t, joints, t_start, t_end):
+        return 0.0  # the joints alone do not tell the distances: see __call__
+
+    def describe(self):
+        return "minus the smallest distance between checked bodies along the run"
+
+
+COSTS = ("start", "checkpoints", "path", "margin", "clearance")
 DEFAULT_COST = "checkpoints"
 
 
@@ -174,4 +194,6 @@ def make_cost(name: str, robot: Robot, neutral: Sequence[float] | None = None,
         return CheckpointCost(neutral, checkpoints)
     if name == "path":
         return PathCost(neutral)
+    if name == "clearance":
+        return ClearanceCost()
     return MarginCost(robot.lower, robot.upper)

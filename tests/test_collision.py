@@ -169,3 +169,40 @@ def test_panda_registry_srdf_and_locked_fingers(robots):
     assert barrier.srdf.endswith("panda.srdf")
     assert all("finger" not in a or "finger" not in b for a, b in barrier.pairs)  # same locked joint
     assert barrier.gap(robot.to_q(robot.neutral_coordinates())) > 0
+
+
+def test_clearance_cost_ranks_runs_by_their_smallest_distance(planar):
+    robot, barrier = planar
+    result = search(robot, line_path(), cost="clearance", candidates=4, refine_evaluations=0,
+                    barriers=(barrier,))
+    run = result.chosen.run
+    assert result.chosen.cost == pytest.approx(-run.extra_columns["min_distance"].min())
+    assert result.chosen.cost < 0
+
+
+def test_mesh_obstacle_is_checked_by_its_convex_hull(tmp_path, robots):
+    import shutil
+
+    from kinsmooth.registry import share_dir
+    stl = share_dir() / "example-robot-data/robots/ur_description/meshes/ur5/collision/base.stl"
+    shutil.copy(stl, tmp_path / "part.stl")
+    (tmp_path / "scene.yaml").write_text("obstacles:\n  - {name: part, type: mesh, file: part.stl, "
+                                         "scale: 2, x: 0.6, yaw: 0.3}\n")
+    scene = load_scene(tmp_path / "scene.yaml")
+    assert scene.obstacles[0].file == str(tmp_path / "part.stl")
+    robot = robots("ur5")
+    barrier = CollisionBarrier(robot, scene, self_collision=False)
+    assert {b for _, b in barrier.pairs} == {"part"}
+    q = robot.to_q([0.0, -1.57, 0.0, -1.57, 0.0, 0.0])
+    assert np.isfinite(barrier.gap(q)) and barrier.bodies(q)[1] == "part"
+
+
+def test_plots_show_min_distance_and_the_obstacles(planar, tmp_path):
+    from kinsmooth.plots import monitors_figure, plot
+
+    robot, barrier = planar
+    run = track_with(robot, line_path(), ik(0.0, -1), barrier)
+    fig = monitors_figure(run)
+    assert any(ax.get_ylabel() == "min_distance" for ax in fig.axes)
+    written = plot(robot, run, tmp_path, obstacles=barrier.scene.obstacles)
+    assert {w.name for w in written} == {"joints.png", "monitors.png", "snapshots.png"}
