@@ -340,7 +340,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     if not args.quiet:
         print(_header(args, robot, path, run))
         print(f"search: {len(result.trials)} candidate starts at the first point "
-              f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}")
+              f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}"
+              + (f" ({_count(result.rejected, 'IK start')} in collision left out)"
+                 if result.rejected else ""))
         print(trials_table(result))
         print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path")
     if result.chosen is None:

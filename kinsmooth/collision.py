@@ -49,10 +49,15 @@ def collision_geometry(robot: Robot, srdf: str | None = None) -> tuple[pin.Model
     Raises:
         CollisionModelError: the meshes or the SRDF cannot be read.
     """
-    from .replay import _example_robot_data_dirs
+    from .errors import URDFError
+    from .registry import share_dir
 
     full = pin.buildModelFromUrdf(robot.source)
-    dirs = list(robot.package_dirs) + _example_robot_data_dirs()
+    dirs = list(robot.package_dirs)
+    try:
+        dirs.append(str(share_dir()))  # package://example-robot-data/... meshes
+    except URDFError:
+        pass
     try:
         geom = pin.buildGeomFromUrdf(full, robot.source, pin.GeometryType.COLLISION, package_dirs=dirs)
     except (RuntimeError, ValueError) as exc:

@@ -173,6 +173,7 @@ class SearchResult:
         refinement: what the refinement did (``None`` if it did not run).
         t0: path parameter of the first point; ``point``: the first point (task coordinates).
         intersections: the path-barrier intersections Eq. 15 was applied at.
+        rejected: IK starts dropped before tracking because an extra barrier is met there (in collision).
     """
 
     trials: list[Trial]
@@ -183,6 +184,7 @@ class SearchResult:
     t0: float
     point: np.ndarray
     intersections: Sequence[Intersection] = ()
+    rejected: int = 0
 
     @property
     def feasible(self) -> list[Trial]:
@@ -204,7 +206,7 @@ class SearchResult:
                 "refinement": self.refinement.to_dict() if self.refinement else None,
                 "cost_function": self.cost.name, "cost_description": self.cost.describe(),
                 "neutral": getattr(self.cost, "neutral", np.array([])).tolist(),
-                "reached": len(self.feasible), "candidates": len(self.trials)}
+                "reached": len(self.feasible), "candidates": len(self.trials), "rejected": self.rejected}
 
 
 # -- inverse kinematics ------------------------------------------------------------------------------
@@ -497,7 +499,8 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
     given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
-    sampled = free_starts(robot, sampled, track_options.get("barriers", ()))  # TEMP hook, core's options
+    free = free_starts(robot, sampled, track_options.get("barriers", ()))  # TEMP hook, core's options
+    rejected, sampled = len(sampled) - len(free), free
     starts = sampled + given
     if callable(intersections):
         intersections = intersections()
@@ -517,4 +520,4 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
             refined.index = len(trials)
             chosen = refined
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
-                        intersections)
+                        intersections, rejected)

@@ -206,3 +206,12 @@ def test_plots_show_min_distance_and_the_obstacles(planar, tmp_path):
     assert any(ax.get_ylabel() == "min_distance" for ax in fig.axes)
     written = plot(robot, run, tmp_path, obstacles=barrier.scene.obstacles)
     assert {w.name for w in written} == {"joints.png", "monitors.png", "snapshots.png"}
+
+
+def test_search_leaves_out_ik_starts_in_collision(planar):
+    robot, _ = planar
+    post = Scene((Obstacle("post", "sphere", (0.05,), (*elbow(0.0, -1), 0.0, 0, 0, 0)),))
+    result = search(robot, line_path(), candidates=4, refine_evaluations=0,
+                    barriers=(CollisionBarrier(robot, post),))
+    assert result.rejected == 1 and len(result.trials) == 1
+    assert result.chosen.q0[1] < 0 and result.to_dict()["rejected"] == 1
