@@ -196,8 +196,12 @@ class TrackResult:
         if self.sigma_min is None:
             return None
         k, j = int(np.argmin(self.sigma_min)), int(np.argmin(self.limit_margin))
-        return {"sigma_min": float(self.sigma_min[k]), "sigma_min_t": float(self.t[k]),
-                "limit_margin": float(self.limit_margin[j]), "limit_margin_t": float(self.t[j])}
+        summary = {"sigma_min": float(self.sigma_min[k]), "sigma_min_t": float(self.t[k]),
+                   "limit_margin": float(self.limit_margin[j]), "limit_margin_t": float(self.t[j])}
+        for name, values in self.extra_columns.items():  # TEMP hook, replaced by core's
+            i = int(np.argmin(values))
+            summary.update({name: float(values[i]), f"{name}_t": float(self.t[i])})
+        return summary
 
 
 class TrackingDAE(IndexTwoDAE):

@@ -43,6 +43,7 @@ def test_weld_cell_is_planned_with_the_obstacles_in_the_replay(tmp_path, capsys)
     assert ["wrist_1_link", "clamp"] in report["collision"]["pairs"]
     rows = list(csv.DictReader((out / "trajectory.csv").open()))
     assert all(float(r["min_distance"]) > 0 for r in rows)
+    assert report["monitors"]["min_distance"] == pytest.approx(min(float(r["min_distance"]) for r in rows))
     names = {o.name for o in load_scene(CELL).obstacles}
     drawn = [c["path"] for c in _commands(html) if c["type"] == "set_object" and "/obstacles/" in c["path"]]
     assert {p.split("/obstacles/")[1].split("_", 1)[1] for p in drawn} == names
