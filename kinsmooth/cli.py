@@ -455,7 +455,11 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
     if args.plots:
         from .plots import plot
         obstacles = [o for b in args.barriers if getattr(b, "scene", None) for o in b.scene.obstacles]
-        written = plot(robot, result, args.plots, trials=trials, path=path, obstacles=obstacles)
+        e = result.event
+        met = [b for b in args.barriers if e is not None and e.kind == b.kind and e.q_star is not None]
+        contact = met[0].closest_points(robot.to_q(e.q_star)) if met else ()
+        written = plot(robot, result, args.plots, trials=trials, path=path, obstacles=obstacles,
+                       contact=contact)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:

@@ -165,7 +165,8 @@ def arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (),
                      path: Path | None = None, barriers: Sequence[np.ndarray] = (),
-                     snapshots: int = SNAPSHOTS, title: str = "", obstacles: Sequence = ()):
+                     snapshots: int = SNAPSHOTS, title: str = "", obstacles: Sequence = (),
+                     contact: Sequence[np.ndarray] = ()):
     """A planar arm drawn at ``snapshots`` points of the run, over the path and the barrier curves.
 
     Args:
@@ -176,6 +177,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         barriers: curves of the barrier map, each an array of (x, y) rows [m].
         snapshots: how many configurations to draw.
         obstacles: scene obstacles, drawn by their xy outlines (meshes are not drawn).
+        contact: the two closest points [m] of the pair met at a collision event, joined by a line.
 
     Raises:
         InputError: the arm is not planar.
@@ -208,6 +210,9 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         pts = arm_points(robot, robot.to_q(e.q))
         ax.plot(pts[:, 0], pts[:, 1], "-o", color=EVENT_COLOR, lw=2.0, ms=3.5,
                 label=f"{e.kind.replace('_', ' ')} at t = {e.t:.4f}")
+    if len(contact):
+        pts = np.asarray(contact, dtype=float)
+        ax.plot(pts[:, 0], pts[:, 1], "-o", color="m", ms=4, zorder=7, label="closest points")
     ax.plot([0], [0], "ks", ms=8)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
@@ -230,8 +235,8 @@ def save(fig, file: str | os.PathLike) -> FilePath:
 
 
 def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),
-         path: Path | None = None, barriers: Sequence[np.ndarray] = (), obstacles: Sequence = ()
-         ) -> list[FilePath]:
+         path: Path | None = None, barriers: Sequence[np.ndarray] = (), obstacles: Sequence = (),
+         contact: Sequence[np.ndarray] = ()) -> list[FilePath]:
     """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms).
 
     Returns:
@@ -243,6 +248,7 @@ def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: S
     if monitors is not None:
         written.append(save(monitors, folder / "monitors.png"))
     if is_planar(robot):
-        snapshots = snapshots_figure(robot, result, trials, path, barriers, obstacles=obstacles)
+        snapshots = snapshots_figure(robot, result, trials, path, barriers, obstacles=obstacles,
+                                     contact=contact)
         written.append(save(snapshots, folder / "snapshots.png"))
     return written

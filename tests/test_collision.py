@@ -204,7 +204,10 @@ def test_plots_show_min_distance_and_the_obstacles(planar, tmp_path):
     run = track_with(robot, line_path(), ik(0.0, -1), barrier)
     fig = monitors_figure(run)
     assert any(ax.get_ylabel() == "min_distance" for ax in fig.axes)
-    written = plot(robot, run, tmp_path, obstacles=barrier.scene.obstacles)
+    contact = barrier.closest_points(robot.to_q(run.event.q_star))
+    assert np.linalg.norm(contact[0] - contact[1]) < 1e-6  # touching at t*
+    assert contact[1][:2] == pytest.approx(EDGE, abs=1e-6) and contact[1][2] == pytest.approx(0, abs=1e-6)
+    written = plot(robot, run, tmp_path, obstacles=barrier.scene.obstacles, contact=contact)
     assert {w.name for w in written} == {"joints.png", "monitors.png", "snapshots.png"}
 
 
