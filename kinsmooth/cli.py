@@ -139,11 +139,7 @@ def _collision_barriers(args: argparse.Namespace, robot: Robot) -> tuple:
     from .scene import load_scene
 
     scene = load_scene(args.scene) if args.scene else None
-    srdf = args.srdf
-    if srdf is None and args.robot:
-        from .registry import srdf_file
-        srdf = srdf_file(args.robot)
-    barrier = CollisionBarrier(robot, scene, srdf=srdf, clearance=clearance)
+    barrier = CollisionBarrier(robot, scene, srdf=args.srdf, clearance=clearance)  # default: registry's
     for note in barrier.notes:
         print(f"kinsmooth: {note}", file=sys.stderr)
     if not args.quiet and barrier.active:

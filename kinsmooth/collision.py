@@ -118,6 +118,10 @@ class CollisionBarrier:
             model, geom = collision_geometry(robot, self.srdf)
         else:
             model, geom = robot.model, pin.GeometryModel()
+        unknown = _srdf_unknown_links(srdf, model) if srdf and self_collision else []  # a user's SRDF
+        if unknown:
+            self.notes.append(f"SRDF {self.srdf} names links the robot does not have: {', '.join(unknown)}"
+                              " (their pairs are ignored)")
         if len(geom.geometryObjects) == 0 and self_collision:
             self.notes.append(f"robot {robot.name}: the URDF has no <collision> geometry: self-collision is "
                               "off" + (", obstacles are not checked" if scene and scene.obstacles else ""))
@@ -204,6 +208,16 @@ class CollisionBarrier:
                 best, k_best = d, k
         self._last = (key, best, k_best)
         return best, k_best
+
+
+def _srdf_unknown_links(srdf: str, model: pin.Model) -> list[str]:
+    """Links named by the SRDF's ``disable_collisions`` that are not frames of ``model`` (sorted)."""
+    import xml.etree.ElementTree as ET
+
+    names = {f.name for f in model.frames}
+    root = ET.parse(srdf).getroot()  # well-formed: Pinocchio read it
+    links = {e.get(k) for e in root.iter("disable_collisions") for k in ("link1", "link2")}
+    return sorted(n for n in links if n and n not in names)
 
 
 def _adjacent(model: pin.Model, geom: pin.GeometryModel, a: int, b: int) -> bool:

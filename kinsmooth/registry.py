@@ -75,12 +75,6 @@ def urdf_file(name: str) -> FilePath:
     return share_dir() / "example-robot-data" / "robots" / _entry(name).urdf
 
 
-def srdf_file(name: str) -> str | None:
-    """Absolute SRDF path of the registry arm ``name`` (``None`` if the registry names none)."""
-    entry = _entry(name)
-    return str(share_dir() / "example-robot-data" / "robots" / entry.srdf) if entry.srdf else None
-
-
 def registry_srdf(urdf: str | FilePath) -> str | None:
     """The SRDF of the registry arm whose URDF is ``urdf`` (``None``: not a registry arm, or no SRDF)."""
     try:

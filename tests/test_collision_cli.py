@@ -110,3 +110,11 @@ def test_bad_clearance_and_srdf(tmp_path, capsys):
     assert "--clearance must be a number >= 0" in capsys.readouterr().err
     assert main([*base, "--srdf", str(tmp_path / "none.srdf")]) == 2
     assert "no such SRDF file" in capsys.readouterr().err
+
+
+def test_an_srdf_for_another_robot_is_named(tmp_path, capsys):
+    srdf = tmp_path / "other.srdf"
+    srdf.write_text('<robot name="x"><disable_collisions link1="nolink" link2="base_link"/></robot>')
+    assert main(["--robot", "ur5", "--path", SEAM, "--task", "pose", "--start", CHOSEN, "--srdf", str(srdf),
+                 "--quiet", "--step", "0.01"]) == 0
+    assert f"SRDF {srdf} names links the robot does not have: nolink" in capsys.readouterr().err
