@@ -22,13 +22,15 @@ _EXPORTS = {
     **{name: "errors" for name in (
         "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
         "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-        "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint")},
+        "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "SceneFileError",
+        "CollisionModelError")},
 }
 
 __all__ = ["Robot", "Path", "track", "TrackResult", "TrackStatus", "plan", "PlanResult", "load_robot",
            "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
            "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-           "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "__version__"]
+           "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "SceneFileError",
+           "CollisionModelError", "__version__"]
 
 
 def __getattr__(name: str):
@@ -46,6 +48,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:
     from .api import PlanResult, plan
     from .errors import (
+        CollisionModelError,
         FrameNotFound,
         InputError,
         KinsmoothError,
@@ -54,6 +57,7 @@ if TYPE_CHECKING:
         OptionError,
         PathFileError,
         ReplayError,
+        SceneFileError,
         StartConfigurationError,
         TimingError,
         UnreachableStart,

@@ -136,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
     p.add_argument("--trace", action="store_true", help="also print the full trace table of the run (the "
                    "paper's Tables 1-2) and, in a search, the trials and the Table-6 comparison")
+    _add_collision_arguments(p.add_argument_group("collision (on with any of these options)"))
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
     _add_redundancy_arguments(p.add_argument_group("redundancy resolution (redundant tasks)"))
     _add_timing_arguments(p.add_argument_group("time law (timed.csv; any of these flags asks for it)"))
@@ -157,6 +158,53 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
     p.add_argument("--lock", help="fix joints at values, e.g. right_s0=0.5,head_pan=0 [rad or m]: joints off "
                    "the chain (default: neutral), or on it (then fixed, like a URDF edit)")
+
+
+# -- collision (issue 14) ---------------------------------------------------------------------------
+def _add_collision_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--scene", metavar="FILE", help="YAML file of obstacles (obstacles: a list of box, "
+                   "sphere, cylinder or mesh with x, y, z [m], roll, pitch, yaw [rad]); stop where the arm "
+                   "meets one")
+    g.add_argument("--srdf", metavar="FILE", help="SRDF whose disable_collisions link pairs are not checked "
+                   "(default: the registry's for a --robot arm)")
+    g.add_argument("--clearance", type=non_negative_float, metavar="D",
+                   help="stop where the smallest distance between checked bodies drops to D [m] (default 0: "
+                   "contact)")
+    g.add_argument("--self-collision", action="store_true",
+                   help="check the arm against itself (also on with --scene, --srdf or --clearance)")
+
+
+def _collision_barriers(args: argparse.Namespace, robot: Robot) -> tuple:
+    """The collision barrier asked for by ``--scene``, ``--srdf``, ``--clearance``, ``--self-collision``
+    (empty when none is given or nothing can collide); its notes go to stderr."""
+    if not (args.scene or args.srdf or args.clearance is not None or args.self_collision):
+        return ()
+    clearance = 0.0 if args.clearance is None else args.clearance
+    from .collision import CollisionBarrier
+    from .scene import load_scene
+
+    scene = load_scene(args.scene) if args.scene else None
+    barrier = CollisionBarrier(robot, scene, srdf=args.srdf, clearance=clearance)  # default: registry's
+    for note in barrier.notes:
+        print(f"kinsmooth: {note}", file=sys.stderr)
+    if not args.quiet and barrier.active:
+        print(f"collision: {_count(len(barrier.pairs), 'body pair')} checked"
+              + (f" ({_count(len(scene.obstacles), 'obstacle')} from {scene.source})" if scene else "")
+              + (f", SRDF {barrier.srdf}" if barrier.srdf else "") + f", clearance {clearance:g} m")
+    return (barrier,) if barrier.active else ()
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
+def _collision_settings(args: argparse.Namespace) -> dict:
+    """``collision`` in report.json: the scene, SRDF, clearance and pairs checked (``None``: off)."""
+    barrier = next((b for b in args.barriers if b.kind == "collision"), None)
+    if barrier is None:
+        return {"collision": None}
+    return {"collision": {"scene": barrier.scene.source if barrier.scene else None, "srdf": barrier.srdf,
+                          "clearance": barrier.clearance, "pairs": [list(p) for p in barrier.pairs]}}
 
 
 def _rounded(values: np.ndarray, digits: int) -> list[float]:
@@ -336,6 +384,7 @@ def _run(args: argparse.Namespace) -> int:
         path = path.with_interpolation(args.interp, args.blend)
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     _check_timing(args, robot)
+    args.barriers = _collision_barriers(args, robot)
     args.step_given = args.step is not None
     args.step = args.step if args.step_given else path.default_step()
     if args.start is None:
@@ -345,7 +394,8 @@ def _run(args: argparse.Namespace) -> int:
 
     motion = _self_motion(args, robot, path, task)
     result = track(robot, path, start, task=task, options=TrackOptions(
-        step=args.step, z_correction=not args.no_z_correction, self_motion=motion, **_tolerances(args)))
+        step=args.step, z_correction=not args.no_z_correction, self_motion=motion, barriers=args.barriers,
+        **_tolerances(args)))
     if not args.quiet:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every) if args.trace else run_summary(result))
@@ -380,7 +430,8 @@ def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult
 
 def _settings(args: argparse.Namespace, path: Path) -> dict:
     """The run settings ``report.json`` records."""
-    return {"step": args.step, "interp": path.interp, "z_correction": not args.no_z_correction}
+    return {"step": args.step, "interp": path.interp, "z_correction": not args.no_z_correction,
+            **_collision_settings(args)}
 
 
 def _write_run(args: argparse.Namespace, run: TrackResult, report: dict,
@@ -416,6 +467,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
         raise OptionError(f"--neutral takes {robot.nv} numbers, one per joint "
                           f"({', '.join(robot.joint_names)}), got {len(neutral)}")
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
+    if args.cost == "clearance" and not args.barriers:
+        raise OptionError("--cost clearance ranks runs by their distance to collisions: give --scene or "
+                          "--self-collision (for an arm with collision geometry)")
     extra = [_floats(q, "--also-try") for q in args.also_try]
     waypoint = check_reachability(robot, path, task, seed=args.seed)
     if waypoint is not None and waypoint.index > 0:  # the first point: the search's UnreachableStart
@@ -425,7 +479,7 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     intersections=intersections, progress=ProgressBar(), redundancy=args.redundancy,
                     options=TrackOptions(step=args.step, z_correction=not args.no_z_correction,
-                                         **_tolerances(args)))
+                                         barriers=args.barriers, **_tolerances(args)))
     if args.reconfigure and (result.chosen is None or args.reconfigure == "always"):
         return _run_reconfigure(args, robot, path, task, cost, result)
     chosen = result.chosen or result.furthest
@@ -474,7 +528,8 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
     run = chosen.run
     print(_header(args, robot, path, run))
     print(f"search: {_starts(result)} candidate starts at the first point "
-          f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {result.cost.describe()}")
+          f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {result.cost.describe()}"
+          + (f" ({_count(result.rejected, 'IK start')} in collision left out)" if result.rejected else ""))
     if result.sampling is not None:
         print(result.sampling.describe())
     if args.trace:
@@ -680,19 +735,24 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
         from .show.plots import plot
-        written = plot(robot, result, args.plots, trials=trials, path=path, segments=segments)
+        obstacles = [o for b in args.barriers if getattr(b, "scene", None) for o in b.scene.obstacles]
+        e = result.event
+        met = [b for b in args.barriers if e is not None and e.kind == b.kind and e.q_star is not None]
+        contact = met[0].closest_points(robot.to_q(e.q_star)) if met else ()
+        written = plot(robot, result, args.plots, trials=trials, path=path, segments=segments,
+                       obstacles=obstacles, contact=contact)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:
         from .show.replay import to_html
         written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections,
-                          segments=segments)
+                          segments=segments, barriers=args.barriers)
         if not args.quiet:
             print(f"wrote {written}")
     if args.replay:
         from .show.replay import replay
         live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port,
-                      segments=segments)
+                      segments=segments, barriers=args.barriers)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:
             while True:

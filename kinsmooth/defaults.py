@@ -16,7 +16,7 @@ TASK_KINDS = ("xy", "xyz", "pose", "axis")
 #: Axes of the end-effector frame that the ``axis`` task can hold.
 TOOL_AXES = ("x", "y", "z")
 #: Costs of a run the start search can minimise, and the default one.
-COSTS = ("start", "checkpoints", "path", "margin")
+COSTS = ("start", "checkpoints", "path", "margin", "clearance")
 DEFAULT_COST = "checkpoints"
 #: Default number of checkpoints of the ``checkpoints`` cost (both ends of the path included).
 DEFAULT_CHECKPOINTS = 5

@@ -107,3 +107,11 @@ class UnreachableWaypoint(KinsmoothError):
     def __init__(self, waypoint):
         self.waypoint = waypoint
         super().__init__(waypoint.message)
+
+
+class SceneFileError(InputError):
+    """A scene file (``--scene``) is missing or malformed; the message names the file, obstacle and key."""
+
+
+class CollisionModelError(InputError):
+    """The robot's collision geometry or its SRDF cannot be loaded."""

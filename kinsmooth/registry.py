@@ -56,6 +56,8 @@ class RobotEntry:
         description: one line for listings.
         max_joint_acc: default joint acceleration limits of the time law [rad/s^2] (one value for every
             joint or one per joint), or ``None``.
+        srdf: SRDF path relative to the ``robots`` folder (its ``disable_collisions`` pairs are not
+            checked for self-collision), or ``None``.
     """
 
     name: str
@@ -64,6 +66,7 @@ class RobotEntry:
     dof: int
     description: str
     max_joint_acc: float | tuple[float, ...] | None = None
+    srdf: str | None = None
 
 
 @cache
@@ -75,7 +78,8 @@ def registry() -> dict[str, RobotEntry]:
     except OSError as exc:
         raise URDFError(f"cannot read kinsmooth's robot registry {file}: {exc.strerror or exc}; the "
                         "installation is incomplete (reinstall kinsmooth)") from None
-    return {name: RobotEntry(name, e["urdf"], e["frame"], e["dof"], e["description"], _accelerations(e))
+    return {name: RobotEntry(name, e["urdf"], e["frame"], e["dof"], e["description"], _accelerations(e),
+                              e.get("srdf"))
             for name, e in raw.items()}
 
 
@@ -110,6 +114,19 @@ def urdf_file(name: str) -> FilePath:
         URDFError: unknown name (the message lists the known ones) or package missing.
     """
     return share_dir() / "example-robot-data" / "robots" / _entry(name).urdf
+
+
+def registry_srdf(urdf: str | FilePath) -> str | None:
+    """The SRDF of the registry arm whose URDF is ``urdf`` (``None``: not a registry arm, or no SRDF)."""
+    try:
+        robots = share_dir() / "example-robot-data" / "robots"
+    except URDFError:
+        return None
+    urdf = FilePath(urdf).resolve()
+    for entry in registry().values():
+        if entry.srdf and (robots / entry.urdf).resolve() == urdf:
+            return str(robots / entry.srdf)
+    return None
 
 
 def load_robot(name: str, frame: str | None = None, locked: Mapping[str, float] | None = None) -> Robot:

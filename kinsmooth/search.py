@@ -28,7 +28,7 @@ from scipy.optimize import minimize
 
 from .costs import Cost, StartCost, make_cost
 from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
-from .errors import OptionError, UnreachableStart
+from .errors import OptionError, StartConfigurationError, UnreachableStart
 from .intersections import DEFAULT_EPS, Intersection, check_intersections
 from .options import BarrierKind, TrackOptions
 from .path import Path
@@ -164,6 +164,7 @@ class SearchResult:
         t0: path parameter of the first point; ``point``: the first point (task coordinates).
         intersections: the path-barrier intersections Eq. 15 was applied at.
         sampling: the sampled starts, with how many were asked and found (:class:`SampledStarts`).
+        rejected: IK starts dropped before tracking because an extra barrier is met there (in collision).
     """
 
     trials: list[Trial]
@@ -175,6 +176,7 @@ class SearchResult:
     point: np.ndarray
     intersections: Sequence[Intersection] = ()
     sampling: SampledStarts | None = None
+    rejected: int = 0
 
     @property
     def feasible(self) -> list[Trial]:
@@ -362,6 +364,22 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
         f"reaches at most about {reach:.4g} m)", point, achieved, distance, reach)
 
 
+def free_starts(robot: Robot, starts: Sequence[np.ndarray], barriers: Sequence) -> list[np.ndarray]:
+    """The starts where every extra barrier's gap is positive (e.g. not in collision).
+
+    Raises:
+        StartConfigurationError: there were starts and every one is rejected (the message names what the
+            first meets).
+    """
+    free = [s for s in starts if all(b.gap(robot.to_q(s)) > 0 for b in barriers)]
+    if starts and not free:
+        b = next(b for b in barriers if b.gap(robot.to_q(starts[0])) <= 0)
+        a, c = b.bodies(robot.to_q(starts[0]))
+        raise StartConfigurationError(f"all {len(starts)} IK starts at the path's first point are in "
+                                      f"{b.kind} (the first: '{a}' and '{c}')")
+    return free
+
+
 # -- refinement --------------------------------------------------------------------------------------
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,
            z_correction: bool | None = None, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
@@ -393,7 +411,7 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
 
     def objective(u: np.ndarray) -> float:
         x, residual = inverse_kinematics(robot, task, t0, start.q0 + N @ u)
-        if residual > IK_ACCEPT:
+        if residual > IK_ACCEPT or any(b.gap(robot.to_q(x)) <= 0 for b in options.barriers):
             return penalty_base + 1.0
         if start_only:
             c = cost.evaluate(np.array([t0]), x[None, :], t0, path.t_end)
@@ -493,6 +511,9 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     given = [robot.coordinates(check_start(robot, task, path.t_start, s, options.start_tolerance,
                                            options.barriers)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
+    free = free_starts(robot, sampled, options.barriers)
+    rejected = len(sampled) - len(free)
+    sampled = SampledStarts(free, sampled.asked, sampled.seeds, sampled.converged)
     if callable(intersections):
         intersections = intersections()
     trials: list[Trial] = []
@@ -518,7 +539,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
             refined.index = len(trials)
             chosen = refined
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
-                        intersections, sampled)
+                        intersections, sampled, rejected)
 
 
 def _trials(robot: Robot, path: Path, task: Task, cost: Cost, sampled: list, given: list, spec: str,

@@ -54,8 +54,8 @@ def check_start(robot: Robot, task: Task, t0: float, start: Sequence[float],
         gap = float(barrier.gap(q0))
         if not gap > 0:
             raise StartConfigurationError(
-                f"start {np.round(robot.coordinates(q0), 6).tolist()} is on a {barrier.kind} barrier "
-                f"({barrier.column} = {gap:.4g}, {' / '.join(barrier.bodies(q0))})")
+                f"start {np.round(robot.coordinates(q0), 6).tolist()} is in {barrier.kind}: "
+                f"{' and '.join(repr(b) for b in barrier.bodies(q0))} ({barrier.column} = {gap:.4g})")
     return q0
 
 

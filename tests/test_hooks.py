@@ -68,7 +68,7 @@ def test_an_extra_barrier_stops_the_run_where_its_gap_crosses_zero(arm):
 
 def test_a_start_on_the_far_side_of_an_extra_barrier_is_rejected(arm):
     robot, path = arm
-    with pytest.raises(StartConfigurationError, match="collision barrier"):
+    with pytest.raises(StartConfigurationError, match="is in collision"):
         track(robot, path, START, options=TrackOptions(barriers=(Plane(robot, 3.5),)))
 
 

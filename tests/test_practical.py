@@ -195,7 +195,7 @@ def test_help_lists_task_and_cost_choices(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     text = capsys.readouterr().out
-    assert "{xy,xyz,pose,axis}" in text and "{start,checkpoints,path,margin}" in text
+    assert "{xy,xyz,pose,axis}" in text and "{start,checkpoints,path,margin,clearance}" in text
     assert "--trace" in text and "--interp {spline,linear}" in text
 
 

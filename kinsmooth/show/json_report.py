@@ -78,7 +78,7 @@ def search_summary(found: SearchResult, robot: Robot) -> dict:
             "cost_function": found.cost.name, "cost_description": found.cost.describe(),
             "neutral": getattr(found.cost, "neutral", np.array([])).tolist(),
             "reached": len(found.feasible), "candidates": len(found.trials),
-            "sampling": sampling_summary(found.sampling)}
+            "sampling": sampling_summary(found.sampling), "rejected": found.rejected}
 
 
 def sampling_summary(sampling) -> dict | None:

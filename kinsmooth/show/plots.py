@@ -32,6 +32,8 @@ from .text import describe
 #: Monitor arrays a run may carry (one value per row), with their axis labels.
 MONITORS = {"sigma_min": "smallest singular value of the task Jacobian",
             "limit_margin": "distance to the nearest joint limit [rad or m]"}
+#: Titles of the extra barriers' columns.
+EXTRA_TITLES = {"min_distance": "smallest distance between checked bodies, minus the clearance [m]"}
 #: Number of arm snapshots drawn along a run.
 SNAPSHOTS = 9
 RUN_COLOR, EVENT_COLOR, LIMIT_COLOR = "#1e9e3a", "#d62728", "#d62728"
@@ -121,8 +123,10 @@ def _segments(ax, result: TrackResult, segments: np.ndarray, i: int) -> None:
 
 
 def _monitors(result: TrackResult) -> dict[str, np.ndarray]:
-    return {name: np.asarray(getattr(result, name)) for name in MONITORS
-            if getattr(result, name, None) is not None}
+    """The run's monitors by name, then its extra barriers' columns (e.g. ``min_distance``)."""
+    found = {name: np.asarray(getattr(result, name)) for name in MONITORS
+             if getattr(result, name, None) is not None}
+    return {**found, **{name: np.asarray(v) for name, v in result.barrier_gaps.items()}}
 
 
 def monitors_figure(result: TrackResult, title: str = ""):
@@ -140,12 +144,27 @@ def monitors_figure(result: TrackResult, title: str = ""):
             ax.axvline(e.t, color=EVENT_COLOR, lw=0.8, ls=":")
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_ylabel(name, fontsize=8)
-        ax.set_title(MONITORS[name], fontsize=8)
+        ax.set_title(MONITORS.get(name, EXTRA_TITLES.get(name, name)), fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle(title or "barrier monitors", fontsize=9)
     _along_path(axes[-1, 0], result)
     fig.tight_layout()
     return fig
+
+
+def _draw_obstacles(ax, obstacles: Sequence) -> None:
+    """Scene obstacles (:class:`kinsmooth.scene.Obstacle`) as their outlines in the xy plane."""
+    for k, o in enumerate(obstacles):
+        M = o.placement()
+        if o.type == "box":
+            half = np.array(o.size) / 2
+            corners = np.array([[sx, sy, 0.0] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]) * half
+            xy = (corners @ M.rotation.T + M.translation)[:, :2]
+            ax.fill(xy[:, 0], xy[:, 1], color="tan", alpha=0.6, label="obstacle" if k == 0 else None)
+        elif o.type in ("sphere", "cylinder"):
+            ax.add_patch(pyplot().Circle(M.translation[:2], o.size[0], color="tan", alpha=0.6,
+                                         label="obstacle" if k == 0 else None))
+        ax.annotate(o.name, M.translation[:2], fontsize=7, ha="center")
 
 
 def arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -154,8 +173,9 @@ def arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 
 def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (),
-                     path: Path | None = None, snapshots: int = SNAPSHOTS, title: str = ""):
-    """A planar arm drawn at ``snapshots`` points of the run, over the path.
+                     path: Path | None = None, snapshots: int = SNAPSHOTS, title: str = "",
+                     obstacles: Sequence = (), contact: Sequence[np.ndarray] = ()):
+    """A planar arm drawn at ``snapshots`` points of the run, over the path (and the scene's obstacles).
 
     Args:
         robot: a planar arm (see :meth:`Robot.is_planar`).
@@ -163,6 +183,8 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         trials: further runs whose end-effector traces are drawn in their own colours.
         path: the desired path, drawn whole from A to B; ``None`` draws the run's targets.
         snapshots: how many configurations to draw.
+        obstacles: scene obstacles, drawn by their xy outlines (meshes are not drawn).
+        contact: the two closest points [m] of the pair met at a collision event, joined by a line.
 
     Raises:
         InputError: the arm is not planar.
@@ -171,6 +193,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         raise InputError(f"robot {robot.name!r} is not a planar arm; snapshots are drawn for planar arms")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 7.0))
+    _draw_obstacles(ax, obstacles)
     desired = path.value(np.linspace(path.t_start, path.t_end, 200)) if path is not None else result.target
     ax.plot(desired[:, 0], desired[:, 1], color="k", lw=1.3, ls=(0, (4, 2)), zorder=6, label="desired path")
     ax.plot(desired[[0, -1], 0], desired[[0, -1], 1], "ko", ms=4, zorder=6)
@@ -191,6 +214,9 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
         pts = arm_points(robot, robot.to_q(e.q))
         ax.plot(pts[:, 0], pts[:, 1], "-o", color=EVENT_COLOR, lw=2.0, ms=3.5,
                 label=f"{e.kind.replace('_', ' ')} at t = {e.t:.4f}")
+    if len(contact):
+        pts = np.asarray(contact, dtype=float)
+        ax.plot(pts[:, 0], pts[:, 1], "-o", color="m", ms=4, zorder=7, label="closest points")
     ax.plot([0], [0], "ks", ms=8)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
@@ -238,7 +264,8 @@ def save(fig, file: str | os.PathLike) -> FilePath:
 
 
 def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: Sequence[TrackResult] = (),
-         path: Path | None = None, segments: np.ndarray | None = None) -> list[FilePath]:
+         path: Path | None = None, segments: np.ndarray | None = None, obstacles: Sequence = (),
+         contact: Sequence[np.ndarray] = ()) -> list[FilePath]:
     """Write ``joints.png``, ``monitors.png`` (if the run has monitors), ``snapshots.png`` (planar arms);
     ``segments``: the segment number of each row of a reconfiguration plan (see :func:`joints_figure`).
 
@@ -251,6 +278,6 @@ def plot(robot: Robot, result: TrackResult, folder: str | os.PathLike, trials: S
     if monitors is not None:
         written.append(save(monitors, folder / "monitors.png"))
     if robot.is_planar():
-        snapshots = snapshots_figure(robot, result, trials, path)
+        snapshots = snapshots_figure(robot, result, trials, path, obstacles=obstacles, contact=contact)
         written.append(save(snapshots, folder / "snapshots.png"))
     return written

@@ -36,6 +36,10 @@ def describe(result: TrackResult, robot: Robot) -> str:
         return (f"stopped at step {e.step}: coupled singularity at t* = {e.t_star:.6f}, point "
                 f"{format_point(e.point, ', ')}: with {held} at a limit the other joints cannot follow the "
                 f"path, after {covered}")
+    if result.status is TrackStatus.COLLISION:
+        a, b = e.bodies
+        return (f"stopped at step {e.step}: '{a}' and '{b}' came within the clearance at t* = "
+                f"{e.t_star:.6f}, point {format_point(e.point, ', ')}, after {covered}")
     near = ""
     if result.sigma_min is not None and result.sigma_min[-1] < NEAR_SINGULAR * result.sigma_min[0]:
         near = (f"; the task Jacobian's smallest singular value fell from {result.sigma_min[0]:.3g} to "
