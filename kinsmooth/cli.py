@@ -5,7 +5,8 @@ cheapest that reaches the end is refined and reported (:mod:`kinsmooth.search`).
 
 Exit status: 0 when the path is tracked to its end, 1 when the run stops early or, in a search, when no
 candidate reaches the end (the verdict says why), 2 for bad input (one line on stderr, no traceback, no
-output file written).
+output file written), 3 for an internal error (a bug: the traceback with ``--debug`` or
+``KINSMOOTH_DEBUG=1``), 130 when interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -15,12 +16,14 @@ import os
 import re
 import sys
 import time
+import traceback
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from . import __version__
 from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
+from .bounds import check_step_count
 from .costs import COSTS, DEFAULT_CHECKPOINTS, DEFAULT_COST, make_cost
 from .errors import InputError, OptionError
 from .outputs import write_outputs
@@ -33,7 +36,11 @@ from .search_report import ProgressBar, comparison_table, trials_table
 from .tasks import TASK_KINDS, TOOL_AXES, Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, track
 
-EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
+#: The files of --out for a run, of --plots, and of --out for 'kinsmooth barriers'.
+RUN_FILES = ("trajectory.csv", "report.json")
+PLOT_FILES = ("joints.png", "monitors.png", "snapshots.png")
+BARRIER_FILES = ("barriers.png", "barriers.csv", "barriers.json")
+EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
                 "search the best start (without --start).",
                 epilog="Other commands: 'kinsmooth robots' lists the example-robot-data arms; 'kinsmooth "
                 "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end, 1 not, 2 bad "
-                "input.")
+                "input, 3 internal error, 130 interrupted.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
@@ -101,7 +108,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replay-trials", action="store_true",
                    help="also show the failed trials of the start search in the replay and plots")
     p.add_argument("--port", type=int, help="HTTP port of the live replay (default: first free from 7000)")
+    p.add_argument("--host", default="127.0.0.1", help="address the live replay's servers listen on "
+                   "(default 127.0.0.1, this machine only; 0.0.0.0 opens them to the network)")
+    _add_debug_argument(p)
     return p
+
+
+def _add_debug_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--debug", action="store_true", help="print the traceback of an internal error "
+                   "(also with the environment variable KINSMOOTH_DEBUG=1)")
 
 
 def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
@@ -176,7 +191,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("kinsmooth: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug, not a verdict: never exit 1 (NOT SMOOTH) for it
+        debug = "--debug" in argv or os.environ.get("KINSMOOTH_DEBUG", "") not in ("", "0")
+        return _internal_error(exc, debug)
+
+
+def _internal_error(exc: Exception, debug: bool) -> int:
+    """Report an unexpected exception: one line and a hint, the traceback if ``debug``; exit 3."""
+    if debug:
+        traceback.print_exception(exc)
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    hint = "" if debug else " (rerun with --debug or KINSMOOTH_DEBUG=1 for the traceback)"
+    print(f"kinsmooth: internal error: {type(exc).__name__}: {first}\nthis is a bug in kinsmooth; please "
+          f"report it with the command line and the input files{hint}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 #: Options whose value is a list of numbers that may start with a minus sign.
@@ -204,28 +233,23 @@ def _robots(argv: Sequence[str]) -> int:
     return EXIT_OK
 
 
-def _check_destinations(folders: Sequence[tuple[str, str | None]] = (),
+def _check_destinations(folders: Sequence[tuple[str, str | None, Sequence[str]]] = (),
                         files: Sequence[tuple[str, str | None]] = ()) -> None:
-    """Refuse output destinations that cannot be written, before any work is done."""
-    def existing_ancestor(path: str) -> str:
-        path = os.path.abspath(path)
-        while not os.path.exists(path):
-            path = os.path.dirname(path)
-        return path
+    """Refuse output destinations that cannot be written (or would replace a non-regular file), before any
+    work is done; ``folders``: (option, folder, names of the files written there)."""
+    from .outputs import check_file, check_folder
 
-    for option, folder in folders:
-        if folder and not os.path.isdir(existing_ancestor(folder)):
-            raise OptionError(f"{option} {folder}: {existing_ancestor(folder)} exists and is not a folder")
+    for option, folder, names in folders:
+        if folder:
+            check_folder(option, folder, names)
     for option, file in files:
-        if file and os.path.isdir(file):
-            raise OptionError(f"{option} {file}: is a folder; give a file name")
-        if file and not os.path.isdir(existing_ancestor(os.path.dirname(os.path.abspath(file)))):
-            raise OptionError(f"{option} {file}: {existing_ancestor(os.path.dirname(os.path.abspath(file)))} "
-                              "is not a folder")
+        if file:
+            check_file(option, file)
 
 
 def _run(args: argparse.Namespace) -> int:
-    _check_destinations([("--out", args.out), ("--plots", args.plots)], [("--html", args.html)])
+    _check_destinations([("--out", args.out, RUN_FILES), ("--plots", args.plots, PLOT_FILES)],
+                        [("--html", args.html)])
     if args.every < 1:
         raise OptionError(f"--every must be a positive integer, got {args.every}")
     if args.port is not None and not 0 < args.port < 65536:
@@ -235,6 +259,10 @@ def _run(args: argparse.Namespace) -> int:
         pyplot()  # a missing matplotlib is reported before the run, not after
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
+    check_step_count(path.t_start, path.t_end, args.step)
+    if args.html or args.replay:
+        from .replay import check_meshes
+        check_meshes(robot)  # a missing or escaping mesh is reported before the run, not after
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     if args.start is None:
         return _run_search(args, robot, path, task)
@@ -263,7 +291,8 @@ def _write_run(args: argparse.Namespace, robot: Robot, path: Path, run: TrackRes
     report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
               "step": args.step, "z_correction": not args.no_z_correction, "joint_names": robot.joint_names,
               **summary}
-    written = write_outputs(args.out, {"trajectory.csv": trajectory_csv(run), "report.json": to_json(report)})
+    files = dict(zip(RUN_FILES, (trajectory_csv(run), to_json(report)), strict=True))
+    written = write_outputs(args.out, files, option="--out")
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
 
@@ -350,6 +379,7 @@ def build_barriers_parser() -> argparse.ArgumentParser:
                    "up to 3 joints, else 1)")
     p.add_argument("--budget", type=int, default=20000, help="Jacobians evaluated per barrier set")
     p.add_argument("--out", required=True, help="folder for barriers.png, barriers.csv, barriers.json")
+    _add_debug_argument(p)
     return p
 
 
@@ -357,7 +387,7 @@ def _run_barriers(args: argparse.Namespace) -> int:
     from .barrier_plot import render_barrier_map
     from .barriers import barrier_map, path_intersections, stationary_task
 
-    _check_destinations([("--out", args.out)])
+    _check_destinations([("--out", args.out, BARRIER_FILES)])
     if args.budget < 100:
         raise OptionError(f"--budget must be at least 100, got {args.budget}")
     if args.max_held is not None and args.max_held < 0:
@@ -384,8 +414,8 @@ def _run_barriers(args: argparse.Namespace) -> int:
               "intersections": [i.to_dict(robot) for i in intersections]}
     png = render_barrier_map(robot, f"Barriers of {robot.name} ({task.kind} task)", task.components, samples,
                              path_points, intersections)
-    written = write_outputs(args.out, {"barriers.png": png, "barriers.csv": barriers_csv(robot, samples),
-                                       "barriers.json": to_json(report)})
+    files = dict(zip(BARRIER_FILES, (png, barriers_csv(robot, samples), to_json(report)), strict=True))
+    written = write_outputs(args.out, files, option="--out")
     print("wrote " + ", ".join(str(w) for w in written))
     return EXIT_OK
 
@@ -405,7 +435,8 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
             print(f"wrote {written}")
     if args.replay:
         from .replay import replay
-        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port)
+        live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port,
+                      host=args.host)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:
             while True:

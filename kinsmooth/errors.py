@@ -65,5 +65,9 @@ class OptionError(InputError):
     """A command-line or API option has a value that is not accepted."""
 
 
+class OutputError(InputError):
+    """An output destination cannot be written (not a folder, not writable, or not a regular file)."""
+
+
 class MissingDependency(InputError):
     """An optional package a command needs is not installed; the message says how to install it."""

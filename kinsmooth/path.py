@@ -19,6 +19,7 @@ the axis by a cubic spline of the unit vectors, renormalised.
 from __future__ import annotations
 
 import csv
+import warnings
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
@@ -26,6 +27,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
+from .bounds import MAX_PATH_BYTES, check_file_size
 from .errors import PathFileError
 
 QUATERNION = ("qx", "qy", "qz", "qw")
@@ -55,22 +57,18 @@ class Path:
     def __init__(self, t: Sequence[float], values: np.ndarray, columns: Sequence[str],
                  source: str = "<array>", lines: Sequence[int] | None = None):
         t = np.asarray(t, dtype=float).ravel()
-        values = np.asarray(values, dtype=float).reshape(len(t), -1)
         self.source = source
         self.columns = tuple(columns)
-        if len(self.columns) != values.shape[1]:
-            raise PathFileError(f"{source}: {values.shape[1]} value columns but {len(self.columns)} names")
         _check_columns(self.columns, source)
         if len(t) < 2:
             raise PathFileError(f"{source}: a path needs at least two rows, got {len(t)}")
+        values = np.asarray(values, dtype=float).reshape(len(t), -1)
+        if len(self.columns) != values.shape[1]:
+            raise PathFileError(f"{source}: {values.shape[1]} value columns but {len(self.columns)} names")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
             raise PathFileError(f"{source}: path values must be finite numbers")
-        dt = np.diff(t)
-        if not (np.all(dt > 0) or np.all(dt < 0)):
-            k = int(np.flatnonzero(np.sign(dt) != np.sign(dt[0]))[0]) if np.any(dt) else 0
-            raise PathFileError(f"{source}: column t must be strictly monotonic; it is not at rows "
-                                f"{k + 1} and {k + 2} (t = {t[k]:g}, {t[k + 1]:g})")
         self._lines = list(lines) if lines is not None else list(range(1, len(t) + 1))
+        _check_t(t, source, self._lines)
         values = values.copy()
         if self.has(*QUATERNION) and self.has(*EULER):
             raise PathFileError(f"{source}: give the orientation once, as qx,qy,qz,qw or as roll,pitch,yaw")
@@ -85,24 +83,29 @@ class Path:
         self.t = t
         self.values = values
         order = np.argsort(t)
-        self._spline = CubicSpline(t[order], values[order], axis=0)
-        self._dspline = self._spline.derivative()
-        self._rotations: RotationSpline | None = None
-        sorted_values = values[order]
-        if self.has(*QUATERNION):
-            rotations = Rotation.from_quat(sorted_values[:, self.index(QUATERNION)])
-            self._rotations = RotationSpline(t[order], rotations)
-        elif self.has(*EULER):
-            rotations = Rotation.from_euler("xyz", sorted_values[:, self.index(EULER)])
-            self._rotations = RotationSpline(t[order], rotations)
+        with np.errstate(all="ignore"):
+            self._spline = _interpolant(CubicSpline, t[order], values[order], source)
+            self._dspline = self._spline.derivative()
+            self._rotations: RotationSpline | None = None
+            sorted_values = values[order]
+            if self.has(*QUATERNION):
+                rotations = Rotation.from_quat(sorted_values[:, self.index(QUATERNION)])
+                self._rotations = _interpolant(RotationSpline, t[order], rotations, source)
+            elif self.has(*EULER):
+                rotations = Rotation.from_euler("xyz", sorted_values[:, self.index(EULER)])
+                self._rotations = _interpolant(RotationSpline, t[order], rotations, source)
 
     def _unit_rows(self, rows: np.ndarray, names: Sequence[str]) -> np.ndarray:
-        norms = np.linalg.norm(rows, axis=1)
+        # scaled by the largest component first, so that the norm of huge components does not overflow
+        scale = np.max(np.abs(rows), axis=1)
+        with np.errstate(all="ignore"):
+            units = rows / np.where(scale > 0, scale, 1.0)[:, None]
+            norms = scale * np.linalg.norm(units, axis=1)
         bad = np.flatnonzero(~(norms > MIN_NORM))
         if bad.size:
             raise PathFileError(f"{self.source}:{self._lines[bad[0]]}: columns {','.join(names)} have norm "
                                 f"{norms[bad[0]]:g}; expected a nonzero vector (it is normalised)")
-        return rows / norms[:, None]
+        return units / np.linalg.norm(units, axis=1)[:, None]
 
     @classmethod
     def from_csv(cls, file: str | FilePath) -> Path:
@@ -115,13 +118,8 @@ class Path:
         path = FilePath(file)
         if not path.is_file():
             raise PathFileError(f"{path}: no such path file")
-        try:
-            with path.open(newline="", encoding="utf-8-sig") as fh:
-                rows = [(n, row) for n, row in enumerate(csv.reader(fh), start=1)
-                        if row and not row[0].lstrip().startswith("#")]
-        except UnicodeDecodeError as exc:
-            raise PathFileError(f"{path}: not a UTF-8 text file (byte {exc.start}); expected CSV "
-                                "text") from None
+        check_file_size(path, MAX_PATH_BYTES, "path")
+        rows = _csv_rows(path)
         if not rows:
             raise PathFileError(f"{path}: empty path file; expected a header such as 't,x,y'")
         header = [c.strip() for c in rows[0][1]]
@@ -145,7 +143,7 @@ class Path:
                 raise PathFileError(f"{path}:{n}: column '{header[bad]}' is not finite: "
                                     f"'{row[bad].strip()}'")
             data.append(values)
-        array = np.array(data).reshape(len(data), len(header))
+        array = np.array(data, dtype=float).reshape(len(data), len(header))
         return cls(array[:, 0], array[:, 1:], header[1:], source=str(path), lines=[n for n, _ in rows[1:]])
 
     # -- evaluation ------------------------------------------------------------------------------
@@ -215,6 +213,53 @@ class Path:
     def __repr__(self) -> str:
         return (f"Path({self.source!r}, t={self.t_start:g}..{self.t_end:g}, "
                 f"columns={','.join(self.columns)}, rows={len(self.t)})")
+
+
+def _csv_rows(path: FilePath) -> list[tuple[int, list[str]]]:
+    """The file's rows that are not empty or comments, with their line numbers."""
+    rows = []
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            for row in reader:
+                if row and not row[0].lstrip().startswith("#"):
+                    rows.append((reader.line_num, row))
+    except UnicodeDecodeError as exc:
+        raise PathFileError(f"{path}: not a UTF-8 text file (byte {exc.start}); expected CSV "
+                            "text") from None
+    except csv.Error as exc:
+        raise PathFileError(f"{path}:{reader.line_num}: not a CSV row ({exc})") from None
+    return rows
+
+
+def _check_t(t: np.ndarray, source: str, lines: Sequence[int]) -> None:
+    """``t`` strictly monotonic with finite steps; messages name the file lines."""
+    with np.errstate(over="ignore"):
+        dt = np.diff(t)
+        direction = np.sign(t[-1] - t[0])
+    bad = np.flatnonzero(~(dt * direction > 0)) if direction else [0]
+    if len(bad):
+        k = int(bad[0])
+        raise PathFileError(f"{source}: column t must be strictly monotonic; it is not at lines "
+                            f"{lines[k]} and {lines[k + 1]} (t = {t[k]:g}, {t[k + 1]:g})")
+    if not np.all(np.isfinite(dt)):
+        raise PathFileError(f"{source}: the t range {t[0]:g} to {t[-1]:g} is too wide for floating point")
+
+
+def _interpolant(kind, t: np.ndarray, values, source: str):
+    """A spline of ``kind`` through ``values``, refused if its coefficients are not finite numbers (values
+    near the float limit, or ``t`` steps so small that the slopes overflow)."""
+    try:
+        with warnings.catch_warnings():  # e.g. an ill-conditioned spline system
+            warnings.simplefilter("ignore")
+            spline = kind(t, values, **({"axis": 0} if kind is CubicSpline else {}))
+    except ValueError:
+        spline = None
+    poly = spline if kind is CubicSpline or spline is None else spline.interpolator
+    if poly is None or not np.all(np.isfinite(poly.c)):
+        raise PathFileError(f"{source}: the path cannot be interpolated in floating point (values too large "
+                            "for their t steps); scale the values or spread t")
+    return spline
 
 
 def _is_number(cell: str) -> bool:

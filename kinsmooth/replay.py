@@ -19,9 +19,12 @@ import contextlib
 import io
 import json
 import os
+import re
+import sys
 import threading
 import webbrowser
 from collections.abc import Sequence
+from html import escape
 from pathlib import Path as FilePath
 
 import meshcat
@@ -34,13 +37,15 @@ from pinocchio.visualize import MeshcatVisualizer
 from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
 from .errors import InputError, URDFError
+from .meshes import MeshError, safe_visuals
 from .outputs import write_file
 from .path import Path
 from .plots import TRIAL_COLORS as PLOT_TRIAL_COLORS
 from .plots import run_events
 from .registry import share_dir
-from .robot import Robot, chain_lock, frame_id_of
+from .robot import Robot, chain_lock, frame_id_of, load_model
 from .tracker import TrackResult
+from .urdf_check import quiet_stderr
 
 #: Animation frame rate [1/s] and largest number of frames of an animation.
 FPS, MAX_FRAMES = 30, 300
@@ -70,18 +75,41 @@ def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
     """The robot's model and visual geometry, reduced like ``robot.model`` (same locked joints)."""
     if robot.source is None:
         raise ReplayError(f"robot {robot.name!r} was not loaded from a URDF file; its meshes are unknown")
-    dirs = list(robot.package_dirs) + _example_robot_data_dirs()
-    full = pin.buildModelFromUrdf(robot.source)
+    text, warnings = safe_visuals(robot.source, _package_dirs(robot))
+    for warning in warnings:
+        print(f"kinsmooth: warning: {warning}", file=sys.stderr)
+    full = load_model(robot.source)
     try:
-        geom = pin.buildGeomFromUrdf(full, robot.source, pin.GeometryType.VISUAL, package_dirs=dirs)
+        with quiet_stderr():
+            geom = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=[])
     except (RuntimeError, ValueError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ReplayError(f"{robot.source}: cannot load the visual meshes ({reason}); package:// paths "
-                          f"are looked up in: {', '.join(dirs) or 'no folder'}") from None
+        raise ReplayError(f"{robot.source}: cannot load the visual meshes ({reason})") from None
     locked, reference = chain_lock(full, frame_id_of(full, robot.frame_name), robot.locked)
     if locked:
         full, geom = pin.buildReducedModel(full, geom, locked, reference)
+    for k, obj in enumerate(geom.geometryObjects):  # scene node names show as HTML in the viewer's menu
+        obj.name = f"{k}_{re.sub(r'[^A-Za-z0-9_.-]', '_', obj.name)}"
     return full, geom
+
+
+def _package_dirs(robot: Robot) -> list[str]:
+    return list(robot.package_dirs) + _example_robot_data_dirs()
+
+
+def check_meshes(robot: Robot) -> None:
+    """Check, before a run, that the replay can be built: the robot comes from a URDF and every mesh it
+    needs inside its folder exists (meshes outside are left out with a warning when the replay is built).
+
+    Raises:
+        ReplayError: no URDF file, or a mesh is missing.
+    """
+    if robot.source is None:
+        raise ReplayError(f"robot {robot.name!r} was not loaded from a URDF file; its meshes are unknown")
+    try:
+        safe_visuals(robot.source, _package_dirs(robot))
+    except MeshError as exc:
+        raise ReplayError(str(exc)) from None
 
 
 def _example_robot_data_dirs() -> list[str]:
@@ -251,7 +279,7 @@ def html(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), 
     recorder = _Recorder()
     build_scene(meshcat.Visualizer(window=recorder), robot, result, trials, path, intersections)
     commands = json.dumps([base64.b64encode(c).decode("ascii") for c in recorder.commands])
-    title = f"kinsmooth replay: {robot.name}, {result.status.value}"
+    title = escape(f"kinsmooth replay: {robot.name}, {result.status.value}")
     # "</" cannot occur in base64; the bundle is inlined as the meshcat server does.
     return _HTML.format(title=title, viewer_js=viewer_javascript(), commands=commands)
 
@@ -270,25 +298,25 @@ def to_html(robot: Robot, result: TrackResult, file: str | os.PathLike, trials: 
 
 # -- live: a MeshCat server on 127.0.0.1 -------------------------------------------------------------
 class LiveReplay:
-    """A MeshCat server on 127.0.0.1, run in a background thread of this process.
+    """A MeshCat server on ``host`` (127.0.0.1: this machine only), run in a background thread of this
+    process. Both its sockets, the ZeroMQ command socket and the HTTP/websocket server, listen on ``host``.
 
     Args:
         port: HTTP port of the viewer; ``None`` takes the first free port from 7000.
+        host: the address to listen on.
 
     Attributes:
         url: the viewer's address (``http://127.0.0.1:PORT/static/``).
         visualizer: a ``meshcat.Visualizer`` connected to the server.
     """
 
-    def __init__(self, port: int | None = None):
-        from meshcat.servers.zmqserver import ZMQWebSocketBridge
-
+    def __init__(self, port: int | None = None, host: str = "127.0.0.1"):
         started, failure = threading.Event(), []
 
         def serve():
             asyncio.set_event_loop(asyncio.new_event_loop())
             try:
-                self._bridge = ZMQWebSocketBridge(host="127.0.0.1", port=port)
+                self._bridge = _bridge_class()(host=host, port=port)
             except Exception as exc:  # reported in the caller's thread below
                 failure.append(exc)
                 started.set()
@@ -302,7 +330,7 @@ class LiveReplay:
         self._thread.start()
         started.wait()
         if failure:
-            raise ReplayError(f"cannot start the MeshCat server on 127.0.0.1 port {port}: {failure[0]}")
+            raise ReplayError(f"cannot start the MeshCat server on {host} port {port}: {failure[0]}")
         self.url = self._bridge.web_url
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL; the caller decides
             window = meshcat.visualizer.ViewerWindow(zmq_url=self._bridge.zmq_url, start_server=False,
@@ -323,15 +351,31 @@ class LiveReplay:
         self.close()
 
 
+def _bridge_class():
+    """meshcat's server, with its HTTP server listening on its ``host`` only (meshcat 0.3 listens on every
+    interface: ``app.listen(port)`` has no address)."""
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    class Bridge(ZMQWebSocketBridge):
+        def make_app(self):
+            app = super().make_app()
+            listen = app.listen
+            app.listen = lambda port, **kwargs: listen(port, address=self.host, **kwargs)
+            return app
+
+    return Bridge
+
+
 def replay(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), path: Path | None = None,
            intersections: Sequence[Sequence[float]] = (), port: int | None = None,
-           open_browser: bool = False) -> LiveReplay:
-    """Serve the replay live on 127.0.0.1; the caller keeps it alive and calls ``close()``.
+           open_browser: bool = False, host: str = "127.0.0.1") -> LiveReplay:
+    """Serve the replay live on ``host`` (default 127.0.0.1); the caller keeps it alive and calls
+    ``close()``.
 
     Returns:
         The running server; its ``url`` is the viewer's address.
     """
-    live = LiveReplay(port)
+    live = LiveReplay(port, host)
     try:
         build_scene(live.visualizer, robot, result, trials, path, intersections)
     except BaseException:

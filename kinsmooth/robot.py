@@ -9,7 +9,6 @@ move on the manifold.
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path as FilePath
@@ -24,6 +23,7 @@ from .errors import (
     StartConfigurationError,
     URDFError,
 )
+from .urdf_check import parse_urdf, parser_reason, quiet_stderr
 
 #: Pinocchio joint models with one coordinate and one velocity (revolute or prismatic, with limits).
 _BOUNDED = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
@@ -113,24 +113,14 @@ class Robot:
         path = FilePath(urdf)
         if not path.is_file():
             raise URDFError(f"{path}: no such URDF file")
-        try:
-            root = ET.parse(path).getroot()
-        except ET.ParseError as exc:
-            line, col = exc.position
-            raise URDFError(f"{path}:{line}:{col}: malformed URDF (not well-formed XML)") from None
-        if root.tag != "robot":
-            raise URDFError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
+        root = parse_urdf(path)
         mimic = {joint.get("name") for joint in root.iter("joint") if joint.find("mimic") is not None}
         floating = [joint.get("name") for joint in root.iter("joint")
                     if joint.get("type") in ("floating", "planar")]
         if floating:
             raise URDFError(f"{path}: joint '{floating[0]}' is a floating or planar joint; kinsmooth tracks "
                             "fixed-base arms (revolute, continuous, prismatic and fixed joints)")
-        try:
-            model = pin.buildModelFromUrdf(str(path))
-        except (RuntimeError, ValueError) as exc:
-            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise URDFError(f"{path}: malformed URDF: {reason}") from None
+        model = load_model(path)
         if model.nv == 0:
             raise URDFError(f"{path}: the robot has no movable joint")
         robot = cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
@@ -237,6 +227,20 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.nv}, frame={self.frame_name!r})"
+
+
+def load_model(urdf: str | FilePath) -> pin.Model:
+    """Pinocchio's model of a URDF file, urdfdom's own diagnostics silenced.
+
+    Raises:
+        URDFError: urdfdom rejects the file; the message gives its reason in one line.
+    """
+    try:
+        with quiet_stderr() as captured:
+            return pin.buildModelFromUrdf(str(urdf))
+    except (RuntimeError, ValueError) as exc:
+        fallback = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise URDFError(f"{urdf}: malformed URDF: {parser_reason(captured[0], fallback)}") from None
 
 
 def _joint_infos(model: pin.Model) -> list[JointInfo]:

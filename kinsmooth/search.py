@@ -372,12 +372,16 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
                                 initargs=(robot, path, task.kind, getattr(task, "tool_axis", "z"),
                                           options)) as pool:
         futures = {pool.submit(_track_in_worker, s): i for i, s in enumerate(starts)}
-        for done, fut in enumerate(cf.as_completed(futures), start=1):
-            runs[futures[fut]] = fut.result()
-            runs[futures[fut]].robot, runs[futures[fut]].path = robot, path
-            reached += runs[futures[fut]].reached
-            if progress:
-                progress(done, len(starts), reached)
+        try:
+            for done, fut in enumerate(cf.as_completed(futures), start=1):
+                runs[futures[fut]] = fut.result()
+                runs[futures[fut]].robot, runs[futures[fut]].path = robot, path
+                reached += runs[futures[fut]].reached
+                if progress:
+                    progress(done, len(starts), reached)
+        except BaseException:  # Ctrl-C or an error: drop the queued trials instead of running them
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
     return runs
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from . import barriers
 from .barriers import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
+from .bounds import check_step_count
 from .dae import NEWTON_TOL, IndexTwoDAE, LobattoIIIA, StepInterpolant, StepStatus
 from .errors import OptionError, StartConfigurationError
 from .path import Path
@@ -284,7 +285,7 @@ def track(robot: Robot, path: Path, start: Sequence[float], task: Task | str | N
         task = make_task(robot, path, task)
     q0 = check_start(robot, task, path.t_start, start, start_tolerance)
     h = step * path.direction
-    n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
+    n = check_step_count(path.t_start, path.t_end, step)
     grid = path.t_start + h * np.arange(n + 1)
     grid[-1] = path.t_end
     task.prepare(grid)

@@ -1,0 +1,63 @@
+"""Documented bounds on the work and the inputs kinsmooth accepts.
+
+Requests beyond these are refused up front (an :class:`~kinsmooth.errors.InputError`, exit status 2 from
+the command line) with the number asked for, instead of running for hours or exhausting memory.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .errors import OptionError, PathFileError, URDFError
+
+#: Most steps of one tracked run (the paper's path takes 800 steps at its step of 0.0005).
+MAX_STEPS = 200_000
+#: Most movable joints in a URDF file (the largest registry arm, baxter, has 19). Pinocchio's data grows
+#: with the cube of the joint count: a 100-joint chain loads in about 240 MB, 200 joints take 900 MB.
+MAX_JOINTS = 100
+#: Largest path file [bytes] (about a million waypoints of t,x,y,z).
+MAX_PATH_BYTES = 64 * 2**20
+#: Largest URDF file [bytes].
+MAX_URDF_BYTES = 16 * 2**20
+#: Smallest step relative to the float spacing of ``t`` on the path: below this the step grid points
+#: ``t0 + k h`` are not resolved by double precision (e.g. ``t`` near 1e300 with ``h`` = 0.0005).
+MIN_STEP_ULPS = 2**20
+
+
+def check_step_count(t_start: float, t_end: float, step: float) -> int:
+    """The number of steps of size ``step`` from ``t_start`` to ``t_end``.
+
+    Raises:
+        OptionError: ``step`` is not a positive number, the grid would have more than :data:`MAX_STEPS`
+            steps (the message gives the number), or ``step`` is below the resolution of ``t`` there.
+    """
+    if not (np.isfinite(step) and step > 0):
+        raise OptionError(f"step must be a positive number, got {step}")
+    span = abs(float(t_end) - float(t_start))
+    if not np.isfinite(span):
+        raise OptionError(f"the path's t range {t_start:g} to {t_end:g} is too wide for floating point")
+    steps = span / step
+    if not steps <= MAX_STEPS:
+        raise OptionError(f"step {step:g} over t = {t_start:g} to {t_end:g} is {steps:.4g} steps; at most "
+                          f"{MAX_STEPS} steps per run are allowed (use a larger --step or a shorter path)")
+    ulp = float(np.spacing(max(abs(float(t_start)), abs(float(t_end)))))
+    if step < MIN_STEP_ULPS * ulp:
+        raise OptionError(f"step {step:g} is below the floating-point resolution of t near {t_start:g} "
+                          f"(spacing {ulp:.3g}); shift the path's t to start near 0 or use a larger --step")
+    return int(np.ceil(steps - 1e-9))
+
+
+def check_file_size(file: str | os.PathLike, limit: int, kind: str) -> None:
+    """Refuse a file larger than ``limit`` bytes (``kind``: 'path' or 'URDF', for the message)."""
+    size = os.path.getsize(file)
+    if size > limit:
+        error = PathFileError if kind == "path" else URDFError
+        raise error(f"{file}: {kind} file is {size} bytes; at most {limit} bytes are accepted")
+
+
+def check_joint_count(file: str | os.PathLike, count: int) -> None:
+    """Refuse a URDF with more than :data:`MAX_JOINTS` movable joints."""
+    if count > MAX_JOINTS:
+        raise URDFError(f"{file}: the robot has {count} movable joints; at most {MAX_JOINTS} are accepted")
