@@ -184,6 +184,9 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes],
     check_folder(option, folder, files)
     folder.parent.mkdir(parents=True, exist_ok=True)
     _restore_stale(folder, files)
+    for name in files:
+        for entry in _stale(folder, name):
+            entry.unlink(missing_ok=True)
     stage = _hidden_tmp(folder.parent, folder.name, directory=True)
     try:
         for name, data in files.items():

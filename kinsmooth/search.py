@@ -380,7 +380,7 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
                 if progress:
                     progress(done, len(starts), reached)
         except BaseException:  # Ctrl-C or an error: drop the queued trials instead of running them
-            pool.shutdown(wait=False, cancel_futures=True)
+            pool.shutdown(wait=True, cancel_futures=True)  # waits for the few already handed to workers
             raise
     return runs
 

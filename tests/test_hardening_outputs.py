@@ -1,0 +1,189 @@
+"""Issue #11, classes 7-9: outputs (only regular files replaced, all-or-nothing sets, stale temporaries,
+checks before the work), Ctrl-C with --jobs, and the exit status of an internal error."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import PAPER_PATH, PLANAR3R, ROOT
+
+from kinsmooth import cli, search
+from kinsmooth.cli import main
+from kinsmooth.errors import OutputError
+from kinsmooth.outputs import write_file, write_outputs
+
+TABLE1, TABLE5 = "0.8030,0.7816,-0.5946", "0.7615,0.5989,0.2234"
+RUN = ["--urdf", str(PLANAR3R), "--path", str(PAPER_PATH), "--quiet"]
+
+#: Runs the CLI and SIGKILLs itself at the K-th rename, link, exchange or removal inside write_outputs.
+KILLER = r"""
+import os, shutil, signal, sys
+import kinsmooth.outputs as o
+k, calls, writing = int(sys.argv[1]), [0], [False]
+def counted(f):
+    def g(*args, **kwargs):
+        if writing[0]:
+            calls[0] += 1
+            if calls[0] == k:
+                os.kill(os.getpid(), signal.SIGKILL)
+        return f(*args, **kwargs)
+    return g
+os.rename, os.replace, os.link, o._exchange = map(counted, (os.rename, os.replace, os.link, o._exchange))
+shutil.rmtree = counted(shutil.rmtree)
+def write_outputs(*args, _write=o.write_outputs, **kwargs):
+    writing[0] = True
+    return _write(*args, **kwargs)
+o.write_outputs = write_outputs
+from kinsmooth.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def _pair(folder) -> tuple[str, int]:
+    """(status in report.json, rows of trajectory.csv): which run the pair in ``folder`` comes from."""
+    status = json.loads((folder / "report.json").read_text())["status"]
+    return status, len((folder / "trajectory.csv").read_text().splitlines())
+
+
+def test_a_kill_at_any_moment_of_writing_leaves_the_old_pair_or_the_new(tmp_path):
+    out = tmp_path / "out"
+    assert main([*RUN, "--start", TABLE5, "--out", str(out)]) == 0
+    new, new_files = _pair(out), {name: (out / name).read_text() for name in cli.RUN_FILES}
+    assert main([*RUN, "--start", TABLE1, "--out", str(out)]) == 1
+    old, old_files = _pair(out), {name: (out / name).read_text() for name in cli.RUN_FILES}
+    assert old != new
+    (out / "notes.txt").write_text("mine")
+    (out / "plots").mkdir()
+    (out / "plots" / "keep.txt").write_text("mine too")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    seen = set()
+    for k in range(1, 20):
+        write_outputs(out, old_files)
+        command = [sys.executable, "-c", KILLER, str(k), *RUN, "--start", TABLE5, "--out", str(out)]
+        proc = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
+        seen.add(_pair(out))
+        assert _pair(out) in (old, new), (k, proc.stderr)
+        if proc.returncode == 0:  # k is past the last call: the run completed
+            break
+        assert proc.returncode == -9, proc.stderr
+        # the next run cleans up after the killed one and keeps the user's files
+        write_outputs(out, new_files)
+        assert (out / "notes.txt").read_text() == "mine" and (out / "plots" / "keep.txt").is_file()
+        assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no hidden staging folder left
+        assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "plots", *sorted(cli.RUN_FILES)]
+    assert k > 2 and seen == {old, new}  # kills before and after the switch were both exercised
+
+
+@pytest.mark.parametrize("kind", ["fifo", "symlink", "folder"])
+def test_outputs_never_replace_what_is_not_a_regular_file(tmp_path, capsys, kind):
+    target = tmp_path / "replay.html"
+    if kind == "fifo":
+        os.mkfifo(target)  # like /dev/null, a special file
+    elif kind == "symlink":
+        (tmp_path / "elsewhere.html").write_text("keep")
+        target.symlink_to(tmp_path / "elsewhere.html")
+    else:
+        target.mkdir()
+    out = tmp_path / "out"
+    status = main([*RUN, "--start", TABLE5, "--out", str(out), "--html", str(target)])
+    captured = capsys.readouterr()
+    assert status == 2 and captured.out == "" and not out.exists()  # refused before the work
+    assert "--html" in captured.err and captured.err.count("\n") == 1
+    assert os.path.lexists(target) and not target.is_file() or target.is_symlink()
+    with pytest.raises(OutputError):
+        write_file(target, "x")
+
+
+def test_special_file_inside_an_output_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / "report.json")
+    assert main([*RUN, "--start", TABLE5, "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "report.json: is not a regular file" in captured.err
+    assert sorted(p.name for p in out.iterdir()) == ["report.json"]
+
+
+def test_unwritable_destinations_are_reported_before_the_work(tmp_path, capsys):
+    (tmp_path / "file.txt").write_text("x")
+    for option in ("--out", "--plots", "--html"):
+        status = main([*RUN, "--start", TABLE5, option, str(tmp_path / "file.txt" / "sub")])
+        captured = capsys.readouterr()
+        assert status == 2 and captured.out == "" and "is not a folder" in captured.err
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    return proc.pid
+
+
+def test_stale_temporaries_of_killed_runs_are_removed(tmp_path):
+    pid = _dead_pid()
+    out = tmp_path / "out"
+    out.mkdir()
+    stale = [out / f".trajectory.csv.{pid}.abc123.tmp", tmp_path / f".replay.html.{pid}.x_1.tmp"]
+    for f in stale:
+        f.write_text("half")
+    (tmp_path / f".out.{pid}.zz9.tmp").mkdir()  # the staging folder of a killed set
+    running = out / f".report.json.{os.getpid()}.keep.tmp"  # a live writer's file is left alone
+    running.write_text("busy")
+    write_outputs(out, {"trajectory.csv": "a", "report.json": "b"})
+    write_file(tmp_path / "replay.html", "<html>")
+    assert not any(f.exists() for f in stale) and running.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "replay.html"]
+
+
+def test_ctrl_c_with_jobs_cancels_the_queued_trials(planar3r, paper_path, monkeypatch):
+    pools = []
+
+    class Recording(cf.ProcessPoolExecutor):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.futures = []
+            pools.append(self)
+
+        def submit(self, *args, **kwargs):
+            self.futures.append(super().submit(*args, **kwargs))
+            return self.futures[-1]
+
+    def interrupt(done, total, reached):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(search.cf, "ProcessPoolExecutor", Recording)
+    starts = [np.array([0.7615, 0.5989, 0.2234])] * 40
+    with pytest.raises(KeyboardInterrupt):
+        search.run_trials(planar3r, paper_path, starts, jobs=2, progress=interrupt)
+    cancelled = sum(f.cancelled() for f in pools[0].futures)
+    assert cancelled >= len(starts) - 8  # only those already handed to the 2 workers ran
+
+
+def test_ctrl_c_exits_130(monkeypatch, capsys):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "track", interrupted)
+    assert main([*RUN, "--start", TABLE5]) == 130
+    assert capsys.readouterr().err == "kinsmooth: interrupted\n"
+
+
+@pytest.mark.parametrize("debug", ["", "--debug", "env"])
+def test_internal_error_exits_3_not_1(monkeypatch, capsys, debug):
+    def broken(*args, **kwargs):
+        raise RuntimeError("an invariant broke")
+
+    monkeypatch.setattr(cli, "track", broken)
+    if debug == "env":
+        monkeypatch.setenv("KINSMOOTH_DEBUG", "1")
+    else:
+        monkeypatch.delenv("KINSMOOTH_DEBUG", raising=False)
+    assert main([*RUN, "--start", TABLE5, *([debug] if debug == "--debug" else [])]) == 3
+    err = capsys.readouterr().err
+    assert "kinsmooth: internal error: RuntimeError: an invariant broke" in err and "report it" in err
+    assert ("Traceback" in err) == bool(debug)
