@@ -5,6 +5,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 from kinsmooth import Path, Robot
 from kinsmooth.registry import load_robot
@@ -55,3 +56,12 @@ def random_coordinates(robot: Robot, rng: np.random.Generator) -> np.ndarray:
     """Joint coordinates drawn uniformly inside the limits; continuous joints in [-pi, pi) [rad or m]."""
     bounded = np.isfinite(robot.lower) & np.isfinite(robot.upper)
     return rng.uniform(np.where(bounded, robot.lower, -np.pi), np.where(bounded, robot.upper, np.pi))
+
+
+# Hypothesis profiles of the fuzz tests: "ci" (the default) is derandomised (a fixed set of examples) and
+# bounded; "long" (pytest --hypothesis-profile=long) tries thousands of inputs.
+settings.register_profile("ci", max_examples=60, derandomize=True, deadline=None, database=None,
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.register_profile("long", max_examples=3000, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.load_profile("ci")
