@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
     p.add_argument("--replay", action="store_true",
-                   help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")
+                   help="serve a live MeshCat replay until Ctrl-C (on --host, default 127.0.0.1)")
     p.add_argument("--replay-trials", action="store_true",
                    help="also show the failed trials of the start search in the replay and plots")
     p.add_argument("--port", type=int, help="HTTP port of the live replay (default: first free from 7000)")
