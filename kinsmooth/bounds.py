@@ -21,6 +21,9 @@ MAX_JOINTS = 100
 MAX_PATH_BYTES = 64 * 2**20
 #: Largest URDF file [bytes].
 MAX_URDF_BYTES = 16 * 2**20
+#: Largest |value| of a path position [m] or Euler angle [rad]; beyond it a file is taken as corrupt (and
+#: squared distances would overflow). Quaternion and axis components are only directions: any size.
+MAX_PATH_VALUE = 1e9
 #: Smallest step relative to the float spacing of ``t`` on the path: below this the step grid points
 #: ``t0 + k h`` are not resolved by double precision (e.g. ``t`` near 1e300 with ``h`` = 0.0005).
 MIN_STEP_ULPS = 2**20

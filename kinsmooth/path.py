@@ -27,7 +27,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from .bounds import MAX_PATH_BYTES, check_file_size
+from .bounds import MAX_PATH_BYTES, MAX_PATH_VALUE, check_file_size
 from .errors import PathFileError
 
 QUATERNION = ("qx", "qy", "qz", "qw")
@@ -68,6 +68,7 @@ class Path:
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
             raise PathFileError(f"{source}: path values must be finite numbers")
         self._lines = list(lines) if lines is not None else list(range(1, len(t) + 1))
+        self._check_magnitudes(values)
         _check_t(t, source, self._lines)
         values = values.copy()
         if self.has(*QUATERNION) and self.has(*EULER):
@@ -94,6 +95,16 @@ class Path:
             elif self.has(*EULER):
                 rotations = Rotation.from_euler("xyz", sorted_values[:, self.index(EULER)])
                 self._rotations = _interpolant(RotationSpline, t[order], rotations, source)
+
+    def _check_magnitudes(self, values: np.ndarray) -> None:
+        """Positions and Euler angles beyond :data:`~kinsmooth.bounds.MAX_PATH_VALUE` are refused."""
+        cols = [i for i, c in enumerate(self.columns) if c in ("x", "y", "z", *EULER)]
+        big = np.argwhere(np.abs(values[:, cols]) > MAX_PATH_VALUE)
+        if big.size:
+            row, col = big[0][0], cols[big[0][1]]
+            raise PathFileError(f"{self.source}:{self._lines[row]}: column '{self.columns[col]}' is "
+                                f"{values[row, col]:g}; path positions [m] and angles [rad] are at most "
+                                f"{MAX_PATH_VALUE:g} in magnitude")
 
     def _unit_rows(self, rows: np.ndarray, names: Sequence[str]) -> np.ndarray:
         # scaled by the largest component first, so that the norm of huge components does not overflow

@@ -1,7 +1,7 @@
 """Fuzzing (issue #11): generated path files and mutated URDFs through the readers and the command line.
 
 Property: the readers return or raise an :class:`~kinsmooth.errors.InputError`; the command line exits 0,
-1 or 2, never with a traceback (or exit 3), and never leaves an output file behind on exit 2.
+1 or 2, never with a traceback (or exit 3), and on exit 2 prints one line and leaves no output file.
 
 The ``ci`` profile (the default, registered in conftest.py) runs a fixed, derandomised set of examples;
 ``python -m pytest tests/test_fuzz.py --hypothesis-profile=long --hypothesis-show-statistics`` runs
@@ -99,7 +99,7 @@ def _check_cli(args: list[str], folder: FilePath) -> None:
     assert status in (0, 1, 2), err
     assert "Traceback" not in err and "internal error" not in err, err
     if status == 2:
-        assert not out.exists() and err.startswith("kinsmooth: error: "), err
+        assert not out.exists() and err.startswith("kinsmooth: error: ") and err.count("\n") == 1, err
 
 
 @given(path_files())

@@ -25,7 +25,8 @@ def _file(tmp_path, text: str | bytes, name: str = "p.csv"):
 @pytest.mark.parametrize("text, expected", [
     ("t,x,y\n", "at least two rows"),                                           # header, no rows
     ("t,x,y\n0," + "1" * 200_000 + ",1\n1,2,3\n", ":2: not a CSV row"),         # beyond the csv field limit
-    ("t,x,y\n0,1e308,0\n1,-1e308,0\n2,1e308,0\n", "cannot be interpolated"),    # spline overflows
+    ("t,x,y\n0,1e308,0\n1,-1e308,0\n2,1e308,0\n", ":2: column 'x' is 1e\\+308"),  # beyond the bound
+    ("t,x,y\n0,1e9,0\n1e-300,-1e9,0\n2,1e9,0\n", "cannot be interpolated"),  # spline overflows
     ("t,x,y\n0,0,0\n5e-324,1,0\n1e-323,0,0\n", "cannot be interpolated"),       # denormal t steps
     ("t,x,y,z,roll,pitch,yaw\n0,1,0,0,0,0,0\n5e-324,1,0,0,1,0,0\n1,0,0,0,0,1,0\n", "cannot be interpolated"),
     ("t,x,y\n-1e308,1,0\n1e308,1,1\n", "too wide for floating point"),          # t span overflows
