@@ -2,13 +2,13 @@
 
 Requests beyond these are refused up front (an :class:`~kinsmooth.errors.InputError`, exit status 2 from
 the command line) with the number asked for, instead of running for hours or exhausting memory.
+(No NumPy here: the command line checks these before it imports the numerics.)
 """
 
 from __future__ import annotations
 
+import math
 import os
-
-import numpy as np
 
 from .errors import OptionError, PathFileError, URDFError
 
@@ -36,20 +36,20 @@ def check_step_count(t_start: float, t_end: float, step: float) -> int:
         OptionError: ``step`` is not a positive number, the grid would have more than :data:`MAX_STEPS`
             steps (the message gives the number), or ``step`` is below the resolution of ``t`` there.
     """
-    if not (np.isfinite(step) and step > 0):
+    if not (math.isfinite(step) and step > 0):
         raise OptionError(f"step must be a positive number, got {step}")
     span = abs(float(t_end) - float(t_start))
-    if not np.isfinite(span):
+    if not math.isfinite(span):
         raise OptionError(f"the path's t range {t_start:g} to {t_end:g} is too wide for floating point")
     steps = span / step
     if not steps <= MAX_STEPS:
         raise OptionError(f"step {step:g} over t = {t_start:g} to {t_end:g} is {steps:.4g} steps; at most "
                           f"{MAX_STEPS} steps per run are allowed (use a larger --step or a shorter path)")
-    ulp = float(np.spacing(max(abs(float(t_start)), abs(float(t_end)))))
+    ulp = math.ulp(max(abs(float(t_start)), abs(float(t_end))))
     if step < MIN_STEP_ULPS * ulp:
         raise OptionError(f"step {step:g} is below the floating-point resolution of t near {t_start:g} "
                           f"(spacing {ulp:.3g}); shift the path's t to start near 0 or use a larger --step")
-    return int(np.ceil(steps - 1e-9))
+    return math.ceil(steps - 1e-9)
 
 
 def check_file_size(file: str | os.PathLike, limit: int, kind: str) -> None:
