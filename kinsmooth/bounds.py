@@ -44,11 +44,11 @@ def check_step_count(t_start: float, t_end: float, step: float) -> int:
     steps = span / step
     if not steps <= MAX_STEPS:
         raise OptionError(f"step {step:g} over t = {t_start:g} to {t_end:g} is {steps:.4g} steps; at most "
-                          f"{MAX_STEPS} steps per run are allowed (use a larger --step or a shorter path)")
+                          f"{MAX_STEPS} steps per run are allowed (use a larger step or a shorter path)")
     ulp = math.ulp(max(abs(float(t_start)), abs(float(t_end))))
     if step < MIN_STEP_ULPS * ulp:
         raise OptionError(f"step {step:g} is below the floating-point resolution of t near {t_start:g} "
-                          f"(spacing {ulp:.3g}); shift the path's t to start near 0 or use a larger --step")
+                          f"(spacing {ulp:.3g}); shift the path's t to start near 0 or use a larger step")
     return math.ceil(steps - 1e-9)
 
 

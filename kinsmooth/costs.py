@@ -18,12 +18,11 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.integrate import trapezoid
 
+from .defaults import COSTS, DEFAULT_CHECKPOINTS
+from .defaults import DEFAULT_COST as DEFAULT_COST  # re-exported: the default of make_cost and search
 from .errors import OptionError
 from .robot import Robot
 from .tracker import TrackResult
-
-#: Default number of checkpoints of the ``checkpoints`` cost (both ends of the path included).
-DEFAULT_CHECKPOINTS = 5
 
 
 class Cost(ABC):
@@ -86,7 +85,7 @@ class CheckpointCost(_NeutralDistance):
 
     def __init__(self, neutral: Sequence[float], count: int = DEFAULT_CHECKPOINTS):
         if count < 2:
-            raise OptionError(f"--checkpoints must be an integer >= 2 (both path ends count), got {count}")
+            raise OptionError(f"checkpoints must be an integer >= 2 (both path ends count), got {count}")
         super().__init__(neutral)
         self.count = count
 
@@ -142,8 +141,6 @@ class MarginCost(Cost):
         return "minus the smallest distance to a joint limit along the run"
 
 
-COSTS = ("start", "checkpoints", "path", "margin")
-DEFAULT_COST = "checkpoints"
 
 
 def make_cost(name: str, robot: Robot, neutral: Sequence[float] | None = None,
@@ -161,12 +158,12 @@ def make_cost(name: str, robot: Robot, neutral: Sequence[float] | None = None,
         OptionError: unknown name, a neutral posture of the wrong length or not finite, or K < 2.
     """
     if name not in COSTS:
-        raise OptionError(f"unknown --cost '{name}'; choose one of {', '.join(COSTS)}")
+        raise OptionError(f"unknown cost '{name}'; choose one of {', '.join(COSTS)}")
     if neutral is None:
         neutral = robot.neutral_coordinates()
     neutral = np.asarray(neutral, dtype=float).ravel()
     if neutral.size != robot.nv or not np.all(np.isfinite(neutral)):
-        raise OptionError(f"--neutral takes {robot.nv} finite numbers, one per joint "
+        raise OptionError(f"neutral takes {robot.nv} finite numbers, one per joint "
                           f"({', '.join(robot.joint_names)}), got {neutral.size}: {neutral.tolist()}")
     if name == "start":
         return StartCost(neutral)

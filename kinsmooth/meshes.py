@@ -21,11 +21,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path as FilePath
 
-from .errors import InputError
-
-
-class MeshError(InputError):
-    """A mesh the robot's visuals need is missing."""
+from .errors import ReplayError
 
 
 class Refused(Exception):
@@ -50,7 +46,7 @@ def resolve(filename: str, urdf: FilePath, package_dirs: Sequence[str]) -> tuple
 
     Raises:
         Refused: the name is absolute, a ``file://`` URL, or escapes its root (the message says which).
-        MeshError: the file does not exist inside its root.
+        ReplayError: the file does not exist inside its root.
     """
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://"):].partition("/")
@@ -59,8 +55,8 @@ def resolve(filename: str, urdf: FilePath, package_dirs: Sequence[str]) -> tuple
             if (root / rest).exists() or os.path.lexists(FilePath(d) / package / rest):
                 break
         else:
-            raise MeshError(f"{urdf}: cannot load the visual meshes: {filename} not found; package:// paths "
-                            f"are looked up in: {', '.join(package_dirs) or 'no folder'}")
+            raise ReplayError(f"{urdf}: cannot load the visual meshes: {filename} not found; package:// "
+                              f"paths are looked up in: {', '.join(package_dirs) or 'no folder'}")
         target = FilePath(os.path.realpath(root / rest))
     elif filename.startswith("file:") or os.path.isabs(filename):
         raise Refused("an absolute path")
@@ -70,7 +66,7 @@ def resolve(filename: str, urdf: FilePath, package_dirs: Sequence[str]) -> tuple
     if not _inside(target, root):
         raise Refused(f"outside the robot's folder {root}")
     if not target.is_file():
-        raise MeshError(f"{urdf}: cannot load the visual meshes: {filename} not found ({target})")
+        raise ReplayError(f"{urdf}: cannot load the visual meshes: {filename} not found ({target})")
     return target, root
 
 
@@ -98,7 +94,7 @@ def safe_visuals(urdf: str | os.PathLike, package_dirs: Sequence[str]) -> tuple[
         The URDF text (for ``pinocchio.buildGeomFromUrdfString``) and the warnings, one per visual left out.
 
     Raises:
-        MeshError: a mesh inside the robot's folder is missing.
+        ReplayError: a mesh inside the robot's folder is missing.
     """
     urdf = FilePath(urdf)
     root = ET.parse(urdf).getroot()

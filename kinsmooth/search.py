@@ -26,16 +26,15 @@ import pinocchio as pin
 from scipy.linalg import null_space
 from scipy.optimize import minimize
 
-from .barriers import DEFAULT_EPS, Intersection, check_intersections
-from .costs import DEFAULT_COST, Cost, StartCost, make_cost
-from .errors import InputError, OptionError
+from .costs import Cost, StartCost, make_cost
+from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
+from .errors import OptionError, UnreachableStart
+from .intersections import DEFAULT_EPS, Intersection, check_intersections
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
 from .tracker import DEFAULT_STEP, TrackResult, check_start, track
 
-#: Default number of candidate starts.
-DEFAULT_CANDIDATES = 64
 #: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
 SEEDS_PER_CANDIDATE = 4
 #: IK converged when the task residual norm is below this [task units: m, and rad for orientation].
@@ -46,28 +45,11 @@ IK_ACCEPT = 10 * IK_TOL
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
 DEDUP_TOL = 1e-4
-#: Default budget of tracked runs for the refinement.
-DEFAULT_REFINE_EVALUATIONS = 60
 #: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
 REFINE_SIMPLEX = 0.05
 
 Progress = Callable[[int, int, int], None]
 """Called as ``progress(done, total, reached)`` while trials run."""
-
-
-class UnreachableStart(InputError):
-    """No configuration inside the joint limits puts the end-effector on the path's first point.
-
-    Attributes:
-        point: the first point of the path (task coordinates).
-        closest: the closest point the arm reached inside its limits.
-        distance: their distance [m].
-        reach: an upper bound of the distance from the base the end-effector frame can reach [m].
-    """
-
-    def __init__(self, message: str, point: np.ndarray, closest: np.ndarray, distance: float, reach: float):
-        self.point, self.closest, self.distance, self.reach = point, closest, distance, reach
-        super().__init__(message)
 
 
 @dataclass
@@ -108,25 +90,7 @@ class Trial:
     @property
     def fraction(self) -> float:
         """Fraction of the path covered before the trial stopped (0 to 1)."""
-        run = self.run
-        return float((self.t_stop - run.t_start) / (run.t_end_path - run.t_start))
-
-    @property
-    def message(self) -> str:
-        """How the trial ended, in words."""
-        if self.interruption:
-            i = self.interruption
-            return (f"interrupted at t = {i['t']:.4f}: it arrives in the singular configuration of the "
-                    f"non-crossable barrier {i['barrier']} (paper Eq. 15, ||q_c - q_s||^2 = "
-                    f"{i['distance2']:.3g})")
-        return self.run.message
-
-    def to_dict(self) -> dict:
-        """The trial as written to ``report.json``."""
-        return {"q0": self.q0.tolist(), "status": self.status, "t_stop": self.t_stop,
-                "fraction": self.fraction, "cost": self.cost, "origin": self.origin,
-                "event": self.run.event.to_dict() if self.run.event else None, "message": self.message,
-                "interruption": self.interruption}
+        return self.run.fraction_at(self.t_stop)
 
 
 def interruption(robot: Robot, run: TrackResult, intersections: Sequence[Intersection],
@@ -193,18 +157,6 @@ class SearchResult:
     def furthest(self) -> Trial:
         """The trial that covered most of the path (the cheapest of those that tie)."""
         return max(self.trials, key=lambda tr: (round(tr.fraction, 12), -tr.cost))
-
-    def to_dict(self) -> dict:
-        """``trials``, ``chosen`` and the search settings, for ``report.json``."""
-        return {"trials": [tr.to_dict() for tr in self.trials],
-                "chosen": ({"q0": self.chosen.q0.tolist(), "cost": self.chosen.cost,
-                            "origin": self.chosen.origin} if self.chosen else None),
-                "best_sampled": ({"q0": self.best.q0.tolist(), "cost": self.best.cost}
-                                 if self.best else None),
-                "refinement": self.refinement.to_dict() if self.refinement else None,
-                "cost_function": self.cost.name, "cost_description": self.cost.describe(),
-                "neutral": getattr(self.cost, "neutral", np.array([])).tolist(),
-                "reached": len(self.feasible), "candidates": len(self.trials)}
 
 
 # -- inverse kinematics ------------------------------------------------------------------------------
@@ -276,7 +228,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
         UnreachableStart: no seed converged (the message names the point and the reach).
     """
     if count < 1:
-        raise OptionError(f"--candidates must be a positive integer, got {count}")
+        raise OptionError(f"candidates must be a positive integer, got {count}")
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     t0 = path.t_start
@@ -304,11 +256,8 @@ def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> 
     point = task.target(t0)[0]
     achieved = task.achieved(robot.to_q(closest_x))
     axes = ["xyz".index(c) for c in task.components if c in "xyz"]
-    model, data = robot.model, robot.model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    origins = [data.oMi[j].translation for j in range(1, model.njoints)]
-    origins.append(data.oMf[robot.frame_id].translation)
-    reach = float(sum(np.linalg.norm(b - a) for a, b in zip(origins[:-1], origins[1:], strict=True)))
+    origins = robot.joint_origins(pin.neutral(robot.model))
+    reach = float(np.sum(np.linalg.norm(np.diff(origins, axis=0), axis=1)))
     base = origins[0][axes]
     fmt = ", ".join
     point, achieved = point[:len(axes)], achieved[:len(axes)]  # the position components come first
@@ -339,7 +288,7 @@ def _track_in_worker(start: np.ndarray) -> TrackResult:
 def check_jobs(jobs: int) -> None:
     """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
     if jobs < 1:
-        raise OptionError(f"--jobs must be a positive integer (number of worker processes), got {jobs}")
+        raise OptionError(f"jobs must be a positive integer (number of worker processes), got {jobs}")
 
 
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
@@ -464,7 +413,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         jobs: worker processes for the trials.
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
         step: |h| of the tracker; ``z_correction``: as in :func:`track`.
-        intersections: path-barrier intersections (:func:`kinsmooth.barriers.path_intersections`) at
+        intersections: path-barrier intersections (:func:`kinsmooth.barrier_map.path_intersections`) at
             which the paper's Eq. 15 rejects a trial that arrives in the barrier's singular configuration;
             or a function computing them, called once the candidates are found (so that bad input fails
             before the costly barrier map).
@@ -482,7 +431,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         cost = make_cost(cost or DEFAULT_COST, robot)
     check_jobs(jobs)
     if refine_evaluations < 0:
-        raise OptionError(f"--refine-evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
+        raise OptionError(f"refine_evaluations must be >= 0 (tracked runs), got {refine_evaluations}")
     given = [robot.coordinates(check_start(robot, task, path.t_start, s)) for s in extra_starts]
     sampled = sample_starts(robot, path, task, candidates, seed)
     starts = sampled + given

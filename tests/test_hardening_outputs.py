@@ -13,18 +13,19 @@ import numpy as np
 import pytest
 from conftest import PAPER_PATH, PLANAR3R, ROOT
 
-from kinsmooth import cli, search
+from kinsmooth import search, tracker
 from kinsmooth.cli import main
 from kinsmooth.errors import OutputError
-from kinsmooth.outputs import write_file, write_outputs
+from kinsmooth.show.outputs import write_file, write_outputs
 
 TABLE1, TABLE5 = "0.8030,0.7816,-0.5946", "0.7615,0.5989,0.2234"
 RUN = ["--urdf", str(PLANAR3R), "--path", str(PAPER_PATH), "--quiet"]
+PAIR = ("trajectory.csv", "report.json")
 
 #: Runs the CLI and SIGKILLs itself at the K-th rename, link, exchange or removal inside write_outputs.
 KILLER = r"""
 import os, shutil, signal, sys
-import kinsmooth.outputs as o
+import kinsmooth.show.outputs as o
 k, calls, writing = int(sys.argv[1]), [0], [False]
 def counted(f):
     def g(*args, **kwargs):
@@ -54,9 +55,9 @@ def _pair(folder) -> tuple[str, int]:
 def test_a_kill_at_any_moment_of_writing_leaves_the_old_pair_or_the_new(tmp_path):
     out = tmp_path / "out"
     assert main([*RUN, "--start", TABLE5, "--out", str(out)]) == 0
-    new, new_files = _pair(out), {name: (out / name).read_text() for name in cli.RUN_FILES}
+    new, new_files = _pair(out), {name: (out / name).read_text() for name in PAIR}
     assert main([*RUN, "--start", TABLE1, "--out", str(out)]) == 1
-    old, old_files = _pair(out), {name: (out / name).read_text() for name in cli.RUN_FILES}
+    old, old_files = _pair(out), {name: (out / name).read_text() for name in PAIR}
     assert old != new
     (out / "notes.txt").write_text("mine")
     (out / "plots").mkdir()
@@ -76,7 +77,7 @@ def test_a_kill_at_any_moment_of_writing_leaves_the_old_pair_or_the_new(tmp_path
         write_outputs(out, new_files)
         assert (out / "notes.txt").read_text() == "mine" and (out / "plots" / "keep.txt").is_file()
         assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no hidden staging folder left
-        assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "plots", *sorted(cli.RUN_FILES)]
+        assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "plots", *sorted(PAIR)]
     assert k > 2 and seen == {old, new}  # kills before and after the switch were both exercised
 
 
@@ -168,7 +169,7 @@ def test_ctrl_c_exits_130(monkeypatch, capsys):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "track", interrupted)
+    monkeypatch.setattr(tracker, "track", interrupted)
     assert main([*RUN, "--start", TABLE5]) == 130
     assert capsys.readouterr().err == "kinsmooth: interrupted\n"
 
@@ -178,7 +179,7 @@ def test_internal_error_exits_3_not_1(monkeypatch, capsys, debug):
     def broken(*args, **kwargs):
         raise RuntimeError("an invariant broke")
 
-    monkeypatch.setattr(cli, "track", broken)
+    monkeypatch.setattr(tracker, "track", broken)
     if debug == "env":
         monkeypatch.setenv("KINSMOOTH_DEBUG", "1")
     else:

@@ -16,8 +16,8 @@ from conftest import PAPER_PATH, PLANAR3R
 
 from kinsmooth.cli import main
 from kinsmooth.path import Path
-from kinsmooth.replay import LiveReplay, html
 from kinsmooth.robot import Robot
+from kinsmooth.show.replay import LiveReplay, html
 from kinsmooth.tracker import track
 
 TABLE5 = [0.7615, 0.5989, 0.2234]

@@ -25,7 +25,7 @@ import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path as FilePath
 
-from .errors import OutputError
+from ..errors import OutputError
 
 #: Permissions of the files written (owner read/write, everyone read), as an ordinary ``open`` gives.
 FILE_MODE = 0o644
