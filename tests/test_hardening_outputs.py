@@ -188,3 +188,19 @@ def test_internal_error_exits_3_not_1(monkeypatch, capsys, debug):
     err = capsys.readouterr().err
     assert "kinsmooth: internal error: RuntimeError: an invariant broke" in err and "report it" in err
     assert ("Traceback" in err) == bool(debug)
+
+
+def test_own_folders_are_swapped_whole_shared_ones_never(tmp_path):
+    own, shared = tmp_path / "own", tmp_path / "shared"
+    own.mkdir()
+    shared.mkdir()
+    shared.chmod(0o1777)  # sticky, like /tmp
+    (shared / "other.sock").write_text("someone else's")
+    inodes = {f: os.stat(f).st_ino for f in (own, shared)}
+    for folder in (own, shared):
+        write_outputs(folder, {"trajectory.csv": "a", "report.json": "b"})
+        assert (folder / "report.json").read_text() == "b"
+    assert os.stat(own).st_ino != inodes[own]  # the one atomic exchange
+    assert os.stat(shared).st_ino == inodes[shared] and (shared / "other.sock").is_file()
+    assert os.stat(shared).st_mode & 0o7777 == 0o1777
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["own", "shared"]

@@ -5,8 +5,9 @@
   fresh hidden folder next to the destination, which then takes the destination's place in one atomic
   exchange (Linux ``renameat2(RENAME_EXCHANGE)``): a reader, or a kill at any moment, sees the old set or
   the new set, never a mix. Other entries of the destination folder are carried over (files by hard
-  link before the exchange, subfolders moved after it). Where the file system cannot exchange, the files
-  are renamed one by one.
+  link before the exchange, subfolders moved after it). A shared folder (not owned by this user, sticky
+  like /tmp, a mount point, or holding sockets or pipes) is never swapped, nor where the file system
+  cannot exchange: there the files are renamed one by one.
 - Only regular files are ever replaced: a device node, a symlink or a folder where an output goes is
   refused (:class:`OutputError`).
 - Temporary files and folders carry the writer's process id; those of a process that no longer runs
@@ -195,6 +196,10 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes],
             os.chmod(stage, 0o777 & ~_umask())
             os.rename(stage, folder)
             return [folder / name for name in files]
+        if not _exchangeable(folder):  # a shared folder (e.g. /tmp) is never swapped: one rename per file
+            for name in files:
+                os.replace(stage / name, folder / name)
+            return [folder / name for name in files]
         os.chmod(stage, stat.S_IMODE(os.stat(folder).st_mode))
         _carry_over_files(folder, stage, files)
         try:
@@ -209,6 +214,16 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes],
         if os.path.lexists(stage):
             shutil.rmtree(stage, ignore_errors=True)
     return [folder / name for name in files]
+
+
+def _exchangeable(folder: FilePath) -> bool:
+    """Whether ``folder`` may be swapped for a new one: owned by this user, not sticky (shared, like
+    /tmp), not a mount point, and holding only regular files, folders and symbolic links."""
+    st = os.stat(folder)
+    if st.st_uid != os.geteuid() or st.st_mode & stat.S_ISVTX or os.path.ismount(folder):
+        return False
+    return all(stat.S_ISREG(m) or stat.S_ISDIR(m) or stat.S_ISLNK(m)
+               for m in (os.lstat(e).st_mode for e in folder.iterdir()))
 
 
 def _carry_over_files(folder: FilePath, stage: FilePath, names: Iterable[str]) -> None:
