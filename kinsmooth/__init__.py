@@ -22,13 +22,14 @@ _EXPORTS = {
     **{name: "errors" for name in (
         "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
         "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-        "UnreachableStart", "ReplayError", "TimingError", "OutputError")},
+        "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "OutputError")},
 }
 
 __all__ = ["Robot", "Path", "track", "TrackResult", "TrackStatus", "plan", "PlanResult", "load_robot",
            "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
            "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
-           "UnreachableStart", "ReplayError", "TimingError", "OutputError", "__version__"]
+           "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "OutputError",
+           "__version__"]
 
 
 def __getattr__(name: str):
@@ -58,6 +59,7 @@ if TYPE_CHECKING:
         StartConfigurationError,
         TimingError,
         UnreachableStart,
+        UnreachableWaypoint,
         URDFError,
     )
     from .path import Path

@@ -18,6 +18,7 @@ import re
 import sys
 import time
 import traceback
+from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -26,14 +27,17 @@ from .bounds import check_step_count
 from .cli_args import int_at_least, one_of, port, positive_float
 from .defaults import (
     COSTS,
+    DEFAULT_BLEND,
     DEFAULT_CANDIDATES,
     DEFAULT_CHECKPOINTS,
     DEFAULT_COST,
     DEFAULT_LIMIT_TOL,
+    DEFAULT_MAX_DISPLACEMENT,
+    DEFAULT_MAX_ROTATION_DEG,
     DEFAULT_RATE,
     DEFAULT_REFINE_EVALUATIONS,
     DEFAULT_SINGULAR_TOL,
-    DEFAULT_STEP,
+    INTERPOLATIONS,
     TASK_KINDS,
     TOOL_AXES,
 )
@@ -97,13 +101,25 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
                    "roll,pitch,yaw | ax,ay,az]; t strictly monotonic")
-    p.add_argument("--task", help=f"task kind: {', '.join(TASK_KINDS)} (default: from the path's columns)")
+    p.add_argument("--task", metavar="{" + ",".join(TASK_KINDS) + "}",
+                   help="task kind (default: from the path's columns)")
     p.add_argument("--tool-axis", default="z", help=f"axis of the end-effector frame held by the axis task: "
                    f"{', '.join(TOOL_AXES)} (default z)")
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
                    "search for the best start")
-    p.add_argument("--step", type=positive_float, default=DEFAULT_STEP,
-                   help=f"step |h| in path-parameter units (default {DEFAULT_STEP})")
+    p.add_argument("--step", type=positive_float,
+                   help="step |h| in path-parameter units (default: from the path's speed, at most "
+                   f"{DEFAULT_MAX_DISPLACEMENT * 1e3:g} mm and {DEFAULT_MAX_ROTATION_DEG:g} deg of "
+                   "end-effector motion per step; the paper's tables use --step 0.0005)")
+    p.add_argument("--interp", type=one_of(INTERPOLATIONS, "interpolation"), default="spline",
+                   metavar="{" + ",".join(INTERPOLATIONS) + "}",
+                   help="interpolation of the waypoints: spline (C2 cubic) or linear (straight segments with "
+                   "parabolic C1 corner blends, see --blend; the orientation keeps its rotation spline) "
+                   "(default spline)")
+    p.add_argument("--blend", type=positive_float, default=DEFAULT_BLEND,
+                   help="with --interp linear: each corner blend starts this far from the waypoint along "
+                   "either segment (at most half way) [m]; a 90-degree corner passes blend/4 from the "
+                   f"waypoint polyline (default {DEFAULT_BLEND:g})")
     p.add_argument("--no-z-correction", action="store_true",
                    help="keep z = Z2 after each step instead of re-solving it from Eq. 7")
     p.add_argument("--singular-tol", type=positive_float, default=DEFAULT_SINGULAR_TOL,
@@ -116,6 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="show every N-th step in the trace table")
     p.add_argument("--out", help="folder for trajectory.csv and report.json (and timed.csv with a time law)")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
+    p.add_argument("--trace", action="store_true", help="also print the full trace table of the run (the "
+                   "paper's Tables 1-2) and, in a search, the trials and the Table-6 comparison")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
     _add_timing_arguments(p.add_argument_group("time law (timed.csv; any of these flags asks for it)"))
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png (and "
@@ -142,8 +160,8 @@ def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
     arm.add_argument("--urdf", help="URDF file of the arm")
     arm.add_argument("--robot", help="an example-robot-data arm by name (list them: kinsmooth robots)")
     p.add_argument("--frame", help="end-effector frame (default: the registry's, or the tip of the chain)")
-    p.add_argument("--lock", help="values of joints off the chain, e.g. right_s0=0.5,head_pan=0 [rad or m] "
-                   "(default: neutral)")
+    p.add_argument("--lock", help="fix joints at values, e.g. right_s0=0.5,head_pan=0 [rad or m]: joints off "
+                   "the chain (default: neutral), or on it (then fixed, like a URDF edit)")
 
 
 def _rounded(values: np.ndarray, digits: int) -> list[float]:
@@ -160,13 +178,13 @@ def _tolerances(args: argparse.Namespace) -> dict:
 
 def _load_robot(args: argparse.Namespace) -> Robot:
     """The arm named by ``--urdf`` or ``--robot``, with ``--frame`` and ``--lock``."""
-    from .registry import load_robot
+    from .registry import load_robot, resolve_example
     from .robot import Robot
 
     locked = _locks(args.lock) if args.lock else None
     if args.robot:
         return load_robot(args.robot, frame=args.frame, locked=locked)
-    return Robot.from_urdf(args.urdf, frame=args.frame, locked=locked)
+    return Robot.from_urdf(resolve_example(args.urdf), frame=args.frame, locked=locked)
 
 
 def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
@@ -174,7 +192,7 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
     g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
     g.add_argument("--cost", type=one_of(COSTS, "cost"), default=DEFAULT_COST,
-                   help=f"cost of a run: {', '.join(COSTS)} (default {DEFAULT_COST})")
+                   metavar="{" + ",".join(COSTS) + "}", help=f"cost of a run (default {DEFAULT_COST})")
     g.add_argument("--checkpoints", type=int_at_least(2, "both path ends count"), default=DEFAULT_CHECKPOINTS,
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
@@ -273,8 +291,9 @@ def _check_destinations(folders: Sequence[tuple[str, str | None, Sequence[str]]]
 
 def _run(args: argparse.Namespace) -> int:
     from .path import Path
+    from .registry import resolve_example
     from .show.json_report import run_report
-    from .show.report import trace_table
+    from .show.report import run_summary, trace_table
     from .show.text import describe
     from .tasks import make_task
     from .tracker import track
@@ -284,14 +303,19 @@ def _run(args: argparse.Namespace) -> int:
     if args.plots:
         from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
+    args.path = resolve_example(args.path)
     robot = _load_robot(args)
     path = Path.from_csv(args.path)
-    check_step_count(path.t_start, path.t_end, args.step)
+    if args.interp != "spline":
+        path = path.with_interpolation(args.interp, args.blend)
     if args.html or args.replay:
         from .show.replay import check_meshes
         check_meshes(robot)  # a missing or escaping mesh is reported before the run, not after
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     _check_timing(args, robot)
+    args.step_given = args.step is not None
+    args.step = args.step if args.step_given else path.default_step()
+    check_step_count(path.t_start, path.t_end, args.step)
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
@@ -299,26 +323,38 @@ def _run(args: argparse.Namespace) -> int:
                    **_tolerances(args))
     if not args.quiet:
         print(_header(args, robot, path, result))
-        print(trace_table(result, every=args.every))
+        print(trace_table(result, every=args.every) if args.trace else run_summary(result))
         print(f"max constraint residual after a step: {result.max_residual:.3g}")
     print(("OK: " if result.reached else "NOT SMOOTH: ") + describe(result, robot))
     timed = _time_run(args, result)
     if args.out:
-        _write_run(args, result, run_report(robot, path, result, _settings(args)), timed)
+        _write_run(args, result, run_report(robot, path, result, _settings(args, path)), timed)
     _show_timing(args, timed)
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
 
 
 def _header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult) -> str:
-    """The first line of a run's printout: arm, path, task and step."""
+    """The first lines of a run's printout: arm, path, task, step (and how it was chosen), interpolation."""
+    import numpy as np
+
+    steps = int(np.ceil(abs(path.t_end - path.t_start) / args.step - 1e-9))
+    how = "--step"
+    if not args.step_given:
+        linear, angular = path.speeds()
+        how = (f"default: at most {DEFAULT_MAX_DISPLACEMENT * 1e3:g} mm and "
+               f"{DEFAULT_MAX_ROTATION_DEG:g} deg per step at the path's top speeds {linear:.4g} m "
+               f"and {angular:.4g} rad per unit of t")
     return (f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
-            f"(t = {path.t_start:g} to {path.t_end:g}), task {run.task}, h = {args.step * path.direction:g}")
+            f"(t = {path.t_start:g} to {path.t_end:g}, {len(path.t)} waypoints), task {run.task}\n"
+            f"step h = {args.step * path.direction:.6g} ({how}), {steps} steps per run\n"
+            f"interpolation {path.interp}: largest deviation from the waypoint polyline "
+            f"{path.polyline_deviation() * 1e3:.3f} mm")
 
 
-def _settings(args: argparse.Namespace) -> dict:
+def _settings(args: argparse.Namespace, path: Path) -> dict:
     """The run settings ``report.json`` records."""
-    return {"step": args.step, "z_correction": not args.no_z_correction}
+    return {"step": args.step, "interp": path.interp, "z_correction": not args.no_z_correction}
 
 
 def _write_run(args: argparse.Namespace, run: TrackResult, report: dict,
@@ -339,12 +375,13 @@ def _write_run(args: argparse.Namespace, run: TrackResult, report: dict,
 
 
 def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
-    """Search for the start (no ``--start``): trials table, chosen run, Table-6 comparison."""
+    """Search for the start (no ``--start``): reachability, trials, chosen run (and with ``--trace`` the
+    trials table, the trace and the Table-6 comparison)."""
     from .costs import make_cost
+    from .reachability import check_reachability
     from .search import search
     from .show.json_report import search_report
-    from .show.report import trace_table
-    from .show.search_report import ProgressBar, comparison_table, trials_table
+    from .show.search_report import ProgressBar
     from .show.text import describe, trial_message
 
     neutral = _floats(args.neutral, "--neutral") if args.neutral is not None else None
@@ -353,6 +390,9 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
                           f"({', '.join(robot.joint_names)}), got {len(neutral)}")
     cost = make_cost(args.cost, robot, neutral, args.checkpoints)
     extra = [_floats(q, "--also-try") for q in args.also_try]
+    waypoint = check_reachability(robot, path, task, seed=args.seed)
+    if waypoint is not None and waypoint.index > 0:  # the first point: the search's UnreachableStart
+        return _unreachable(args, robot, path, waypoint)
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
@@ -361,18 +401,60 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
-        print(_header(args, robot, path, run))
-        print(f"search: {len(result.trials)} candidate starts at the first point "
-              f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {cost.describe()}")
-        print(trials_table(result))
-        print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path")
+        _print_search(args, robot, path, result)
     if result.chosen is None:
-        if not args.quiet:
-            print(f"furthest trial #{chosen.index}, start {_rounded(chosen.q0, 4)}:")
-            print(trace_table(run, every=args.every))
         print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {_rounded(chosen.q0, 4)}, {trial_message(chosen, robot)}")
-    elif not args.quiet:
+              f"furthest, #{chosen.index} from {_rounded(run.joints[0], 4)}, {trial_message(chosen, robot)}")
+    else:
+        print(f"OK: start {_rounded(run.joints[0], 6)} (cost {result.chosen.cost:.6g}) "
+              f"{describe(run, robot)}")
+    timed = _time_run(args, run if result.chosen is not None else None)
+    if args.out:
+        _write_run(args, run, search_report(robot, path, result, _settings(args, path), args.seed), timed)
+    _show_timing(args, timed)
+    failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
+    _show(args, robot, path, run, failed, [i.point for i in result.intersections])
+    return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
+
+
+def _unreachable(args: argparse.Namespace, robot: Robot, path: Path, waypoint) -> int:
+    """The verdict for a path with a waypoint out of reach (exit 1), and ``report.json`` with ``--out``."""
+    from .show.outputs import write_outputs
+    from .show.report import to_json
+
+    print(f"NOT SMOOTH: {waypoint.message}; closest configuration {_rounded(waypoint.closest, 4)}")
+    if args.out:
+        report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
+                  "step": args.step, "joint_names": robot.joint_names, "status": "unreachable",
+                  "message": waypoint.message, "waypoint": waypoint.to_dict()}
+        written = write_outputs(args.out, {"report.json": to_json(report)})
+        if not args.quiet:
+            print("wrote " + ", ".join(str(w) for w in written))
+    return EXIT_NOT_SMOOTH
+
+
+def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) -> None:
+    """The search's printout before its verdict: compact, or with ``--trace`` every table."""
+
+    from .show.report import run_summary, trace_table
+    from .show.search_report import comparison_table, trials_table
+
+    chosen = result.chosen or result.furthest
+    run = chosen.run
+    print(_header(args, robot, path, run))
+    print(f"search: {len(result.trials)} candidate starts at the first point "
+          f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {result.cost.describe()}")
+    if result.sampling is not None:
+        print(result.sampling.describe())
+    if args.trace:
+        print(trials_table(result))
+    outcomes = Counter(tr.status for tr in result.trials if not tr.reached)
+    others = ", ".join(f"{n} {k}" for k, n in outcomes.most_common())
+    print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path"
+          + (f" (others: {others})" if others else ""))
+    if result.chosen is None:
+        print(f"furthest trial #{chosen.index}, start {_rounded(run.joints[0], 4)}:")
+    else:
         ref = result.refinement
         if ref is not None and ref.dim == 0:
             print("no refinement: the task is not redundant, so the IK branches are isolated points and the "
@@ -381,23 +463,14 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
             print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
-        print(f"chosen start: {_rounded(result.chosen.q0, 6)} ({result.chosen.origin}), "
+        print(f"chosen start: {_rounded(run.joints[0], 6)} ({result.chosen.origin}), "
               f"cost {result.chosen.cost:.6f}")
-        print(trace_table(run, every=args.every))
-        print(f"max constraint residual after a step: {run.max_residual:.3g}")
+    print(trace_table(run, every=args.every) if args.trace else run_summary(run))
+    print(f"max constraint residual after a step: {run.max_residual:.3g}")
+    if args.trace and result.chosen is not None:
         print("comparison (paper Table 6):")
-        print(comparison_table(result, getattr(cost, "neutral", robot.neutral_coordinates()),
+        print(comparison_table(result, getattr(result.cost, "neutral", robot.neutral_coordinates()),
                                at=args.compare_at))
-    if result.chosen is not None:
-        print(f"OK: start {_rounded(result.chosen.q0, 6)} (cost {result.chosen.cost:.6g}) "
-              f"{describe(run, robot)}")
-    timed = _time_run(args, run if result.chosen is not None else None)
-    if args.out:
-        _write_run(args, run, search_report(robot, path, result, _settings(args), args.seed), timed)
-    _show_timing(args, timed)
-    failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
-    _show(args, robot, path, run, failed, [i.point for i in result.intersections])
-    return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
 
 
 def _add_timing_arguments(g: argparse._ArgumentGroup) -> None:

@@ -27,3 +27,11 @@ DEFAULT_REFINE_EVALUATIONS = 60
 
 #: Default sampling rate of a time law [Hz].
 DEFAULT_RATE = 250.0
+#: Interpolations of the waypoints' positions (:meth:`kinsmooth.path.Path.with_interpolation`).
+INTERPOLATIONS = ("spline", "linear")
+#: Default bounds of the end-effector motion per tracker step (:meth:`kinsmooth.path.Path.default_step`):
+#: displacement [m] and rotation [deg].
+DEFAULT_MAX_DISPLACEMENT = 5e-4
+DEFAULT_MAX_ROTATION_DEG = 0.2
+#: Default distance from a waypoint along each segment where its corner blend starts [m] (``linear``).
+DEFAULT_BLEND = 0.002

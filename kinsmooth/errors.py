@@ -98,3 +98,16 @@ class ReplayError(InputError):
 
 class TimingError(KinsmoothError):
     """toppra found no time law for a planned run (an internal failure, not bad input)."""
+
+
+class UnreachableWaypoint(KinsmoothError):
+    """The path has a waypoint the arm cannot reach inside its limits (a verdict, not bad input).
+
+    Attributes:
+        waypoint: the waypoint (:class:`kinsmooth.reachability.Unreachable`: index, t, closest
+            configuration, pose errors).
+    """
+
+    def __init__(self, waypoint):
+        self.waypoint = waypoint
+        super().__init__(waypoint.message)

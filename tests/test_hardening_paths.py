@@ -86,10 +86,10 @@ def test_track_refuses_an_unbounded_grid(planar3r, tmp_path):
     tip = planar3r.placement(planar3r.to_q(TABLE5)).translation
     path = Path([0.0, 1e6], [tip[:2], tip[:2] + 0.1], ("x", "y"))
     with pytest.raises(OptionError, match="2e\\+09 steps"):
-        track(planar3r, path, TABLE5)
+        track(planar3r, path, TABLE5, step=0.0005)
     shifted = Path([1e17, 1e17 + 64], [tip[:2], tip[:2] + 0.1], ("x", "y"))
     with pytest.raises(OptionError, match="resolution"):
-        track(planar3r, shifted, TABLE5)
+        track(planar3r, shifted, TABLE5, step=0.0005)
 
 
 def test_cli_refuses_a_tiny_step_before_any_work(tmp_path, capsys):
