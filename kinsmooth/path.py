@@ -142,10 +142,10 @@ class Path:
             raise PathFileError(f"{path}: empty path file; expected a header such as 't,x,y'")
         header = [c.strip() for c in rows[0][1]]
         if header[0] != "t":
-            raise PathFileError(f"{path}:{rows[0][0]}: first column must be 't', got '{header[0]}'")
+            raise PathFileError(f"{path}:{rows[0][0]}: first column must be 't', got '{_shown(header[0])}'")
         if len(header) < 2 or len(set(header)) != len(header) or "" in header:
             raise PathFileError(f"{path}:{rows[0][0]}: header needs 't' and distinct component names, "
-                                f"got {','.join(header)}")
+                                f"got {_shown(','.join(header))}")
         data = []
         for n, row in rows[1:]:
             if len(row) != len(header):
@@ -155,11 +155,11 @@ class Path:
             except ValueError:
                 bad = next(i for i, c in enumerate(row) if not _is_number(c))
                 raise PathFileError(f"{path}:{n}: column '{header[bad]}' is not a number: "
-                                    f"'{row[bad].strip()}'") from None
+                                    f"'{_shown(row[bad])}'") from None
             if not all(np.isfinite(values)):
                 bad = next(i for i, v in enumerate(values) if not np.isfinite(v))
                 raise PathFileError(f"{path}:{n}: column '{header[bad]}' is not finite: "
-                                    f"'{row[bad].strip()}'")
+                                    f"'{_shown(row[bad])}'")
             data.append(values)
         array = np.array(data, dtype=float).reshape(len(data), len(header))
         return cls(array[:, 0], array[:, 1:], header[1:], source=str(path), lines=[n for n, _ in rows[1:]])
@@ -293,6 +293,13 @@ class Path:
     def __repr__(self) -> str:
         return (f"Path({self.source!r}, t={self.t_start:g}..{self.t_end:g}, "
                 f"columns={','.join(self.columns)}, rows={len(self.t)})")
+
+
+def _shown(cell: str, limit: int = 40) -> str:
+    """A cell for a one-line message: stripped, shortened, line breaks and control characters escaped."""
+    cell = cell.strip()
+    cell = cell if len(cell) <= limit else cell[:limit - 3] + "..."
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in cell)
 
 
 def _csv_rows(path: FilePath) -> list[tuple[int, list[str]]]:

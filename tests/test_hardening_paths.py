@@ -33,6 +33,8 @@ def _file(tmp_path, text: str | bytes, name: str = "p.csv"):
     ("t,x,y\n0,1,0\n1,2\n", ":3: 2 values"),                                    # ragged row
     (b"t,x,y\n0,1,\xff\x00\n1,2,3\n", "not a UTF-8 text file"),                 # binary row
     ("t,x,y\n0,1,0\n1,nan,0\n", "not finite"),
+    # a quoted cell running over lines (found by fuzzing): shown on one line
+    ('t,x,y\n0,1,"2\n1,2,3\n2,3,4\n', r"column 'y' is not a number: '2\\n1,2,3\\n2,3,4'$"),
 ])
 def test_bad_path_files_are_one_line_errors(tmp_path, text, expected):
     with pytest.raises(PathFileError, match=expected):
