@@ -3,10 +3,13 @@
 Without ``--start`` it searches for the start: IK candidates at the first path point are tracked, the
 cheapest that reaches the end is refined and reported (:mod:`kinsmooth.search`).
 
-Exit status: 0 when the path is tracked to its end, 1 when the run stops early or, in a search, when no
-candidate reaches the end (the verdict says why), 2 for bad input (one line on stderr, no traceback, no
-output file written), 3 for an internal error (a bug: the traceback with ``--debug`` or
-``KINSMOOTH_DEBUG=1``), 130 when interrupted (Ctrl-C).
+With ``--reconfigure`` it plans, when no start is smooth, the fewest reconfigurations whose smooth segments
+cover the path (:mod:`kinsmooth.reconfigure`).
+
+Exit status: 0 when the path is tracked to its end (or covered, with ``--reconfigure``), 1 when the run
+stops early or, in a search, when no candidate reaches the end (the verdict says why), 2 for bad input
+(one line on stderr, no traceback, no output file written), 3 for an internal error (a bug: the
+traceback with ``--debug`` or ``KINSMOOTH_DEBUG=1``), 130 when interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -95,8 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
                 "serial arm: track the path from a start configuration without switching IK solution, or "
                 "search the best start (without --start).",
                 epilog="Other commands: 'kinsmooth robots' lists the example-robot-data arms; 'kinsmooth "
-                "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end, 1 not, 2 bad "
-                "input, 3 internal error, 130 interrupted.")
+                "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end (or covered with "
+                "--reconfigure), 1 not, 2 bad input, 3 internal error, 130 "
+                "interrupted.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
@@ -135,6 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trace", action="store_true", help="also print the full trace table of the run (the "
                    "paper's Tables 1-2) and, in a search, the trials and the Table-6 comparison")
     _add_search_arguments(p.add_argument_group("start search (without --start)"))
+    _add_redundancy_arguments(p.add_argument_group("redundancy resolution (redundant tasks)"))
     _add_timing_arguments(p.add_argument_group("time law (timed.csv; any of these flags asks for it)"))
     p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png (and "
                    "timing.png with a time law) into DIR")
@@ -207,10 +212,45 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help="also track this start, comma-separated joint coordinates (repeatable)")
     g.add_argument("--compare-at", type=float, action="append", default=[], metavar="T",
                    help="also compare the configurations at path parameter T (repeatable)")
+    g.add_argument("--reconfigure", nargs="?", const="auto", choices=("auto", "always"),
+                   help="when no start is smooth (auto, the default of the flag) or always: plan the fewest "
+                   "reconfigurations (stops to change posture) whose smooth segments cover the path")
+    g.add_argument("--reconfigure-samples", type=int_at_least(1, "IK samples"), default=8, metavar="N",
+                   help="IK samples per sample point of --reconfigure (default 8)")
     g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
                    "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks, "
                    "whose barrier map is cheap and complete (default auto)")
+
+
+def _add_redundancy_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--redundancy", action="append", metavar="SPEC", type=_redundancy_spec,
+                   help="self-motion added in the task's null space: min-norm (the paper's flow), limits, "
+                        "barrier, manipulability, or a weighted sum such as limits=1,manipulability=0.5 "
+                        "(weights multiply the default gains); repeat it to try every start with each "
+                        "(default: min-norm, and limits from the same starts if no min-norm trial "
+                        "reaches the end of a redundant task)")
+
+
+def _redundancy_spec(text: str) -> str:
+    """A ``--redundancy`` spec, checked (:func:`kinsmooth.redundancy.parse_spec`)."""
+    from .redundancy import parse_spec
+
+    try:
+        parse_spec(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+def _self_motion(args: argparse.Namespace, robot: Robot, path: Path, task: Task):
+    """The one ``--redundancy`` resolution of a run with ``--start`` (``None``: min-norm)."""
+    from .redundancy import make_self_motion
+
+    specs = args.redundancy or [None]
+    if len(specs) > 1:
+        raise OptionError("--redundancy is given more than once; with --start a single resolution is tracked")
+    return make_self_motion(specs[0], robot, task.kind, abs(path.t_end - path.t_start))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -291,6 +331,7 @@ def _check_destinations(folders: Sequence[tuple[str, str | None, Sequence[str]]]
 
 def _run(args: argparse.Namespace) -> int:
     from .path import Path
+    from .redundancy import name_of
     from .registry import resolve_example
     from .show.json_report import run_report
     from .show.report import run_summary, trace_table
@@ -300,6 +341,8 @@ def _run(args: argparse.Namespace) -> int:
 
     _check_destinations([("--out", args.out, RUN_FILES), ("--plots", args.plots, PLOT_FILES)],
                         [("--html", args.html)])
+    if args.reconfigure and args.start is not None:
+        raise OptionError("--reconfigure plans from the start search; it does not apply with --start")
     if args.plots:
         from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
@@ -319,8 +362,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
+    motion = _self_motion(args, robot, path, task)
     result = track(robot, path, start, task=task, step=args.step, z_correction=not args.no_z_correction,
-                   **_tolerances(args))
+                   self_motion=motion, **_tolerances(args))
     if not args.quiet:
         print(_header(args, robot, path, result))
         print(trace_table(result, every=args.every) if args.trace else run_summary(result))
@@ -328,7 +372,8 @@ def _run(args: argparse.Namespace) -> int:
     print(("OK: " if result.reached else "NOT SMOOTH: ") + describe(result, robot))
     timed = _time_run(args, result)
     if args.out:
-        _write_run(args, result, run_report(robot, path, result, _settings(args, path)), timed)
+        settings = {**_settings(args, path), "redundancy": name_of(motion)}
+        _write_run(args, result, run_report(robot, path, result, settings), timed)
     _show_timing(args, timed)
     _show(args, robot, path, result)
     return EXIT_OK if result.reached else EXIT_NOT_SMOOTH
@@ -358,18 +403,19 @@ def _settings(args: argparse.Namespace, path: Path) -> dict:
 
 
 def _write_run(args: argparse.Namespace, run: TrackResult, report: dict,
-               timed: TimedTrajectory | None = None) -> None:
+               timed: TimedTrajectory | None = None, segment: np.ndarray | None = None) -> None:
     """Write ``trajectory.csv`` (the run) and ``report.json`` to ``--out``, and with a time law
     ``timed.csv`` (and the report's ``timing`` block)."""
     from .show.outputs import write_outputs
     from .show.report import to_json, trajectory_csv
 
-    files = {"trajectory.csv": trajectory_csv(run)}
+    files = {"trajectory.csv": trajectory_csv(run, segment)}
     if _timing_asked(args):
         report["timing"] = timed.to_dict() if timed is not None else None
     if timed is not None:
         files["timed.csv"] = timed.csv()
-    written = write_outputs(args.out, {**files, "report.json": to_json(report)}, option="--out")
+    written = write_outputs(args.out, {**files, "report.json": to_json(report)}, option="--out",
+                            replaces=RUN_FILES)
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
 
@@ -397,14 +443,17 @@ def _run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) 
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
                     step=args.step, z_correction=not args.no_z_correction, intersections=intersections,
-                    progress=ProgressBar(), **_tolerances(args))
+                    progress=ProgressBar(), redundancy=args.redundancy, **_tolerances(args))
+    if args.reconfigure and (result.chosen is None or args.reconfigure == "always"):
+        return _run_reconfigure(args, robot, path, task, cost, result)
     chosen = result.chosen or result.furthest
     run = chosen.run
     if not args.quiet:
         _print_search(args, robot, path, result)
     if result.chosen is None:
-        print(f"NOT SMOOTH: none of the {len(result.trials)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {_rounded(run.joints[0], 4)}, {trial_message(chosen, robot)}")
+        print(f"NOT SMOOTH: none of the {_starts(result)} candidate starts tracks the whole path; the "
+              f"furthest, #{chosen.index} from {_rounded(run.joints[0], 4)}, {trial_message(chosen, robot)}"
+              f"{_tried(result)}")
     else:
         print(f"OK: start {_rounded(run.joints[0], 6)} (cost {result.chosen.cost:.6g}) "
               f"{describe(run, robot)}")
@@ -427,7 +476,8 @@ def _unreachable(args: argparse.Namespace, robot: Robot, path: Path, waypoint) -
         report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
                   "step": args.step, "joint_names": robot.joint_names, "status": "unreachable",
                   "message": waypoint.message, "waypoint": waypoint.to_dict()}
-        written = write_outputs(args.out, {"report.json": to_json(report)})
+        written = write_outputs(args.out, {"report.json": to_json(report)}, option="--out",
+                                replaces=RUN_FILES)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     return EXIT_NOT_SMOOTH
@@ -442,7 +492,7 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
     chosen = result.chosen or result.furthest
     run = chosen.run
     print(_header(args, robot, path, run))
-    print(f"search: {len(result.trials)} candidate starts at the first point "
+    print(f"search: {_starts(result)} candidate starts at the first point "
           f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {result.cost.describe()}")
     if result.sampling is not None:
         print(result.sampling.describe())
@@ -463,14 +513,26 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
             print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
-        print(f"chosen start: {_rounded(run.joints[0], 6)} ({result.chosen.origin}), "
-              f"cost {result.chosen.cost:.6f}")
+        print(f"chosen start: {_rounded(run.joints[0], 6)} ({result.chosen.origin}"
+              + (f", redundancy {result.chosen.redundancy}" if result.chosen.redundancy != "min-norm" else "")
+              + f"), cost {result.chosen.cost:.6f}")
     print(trace_table(run, every=args.every) if args.trace else run_summary(run))
     print(f"max constraint residual after a step: {run.max_residual:.3g}")
     if args.trace and result.chosen is not None:
         print("comparison (paper Table 6):")
         print(comparison_table(result, getattr(result.cost, "neutral", robot.neutral_coordinates()),
                                at=args.compare_at))
+
+
+def _starts(result) -> int:
+    """Number of distinct starts of a search (each is tried once per redundancy resolution)."""
+    return len({tuple(tr.q0) for tr in result.trials})
+
+
+def _tried(result) -> str:
+    """`` (starts tried with min-norm, limits)`` when other resolutions than the paper's flow were tried."""
+    names = list(dict.fromkeys(tr.redundancy for tr in result.trials))
+    return "" if names == ["min-norm"] else f" (starts tried with {', '.join(names)})"
 
 
 def _add_timing_arguments(g: argparse._ArgumentGroup) -> None:
@@ -526,6 +588,34 @@ def _show_timing(args: argparse.Namespace, timed: TimedTrajectory | None) -> Non
         written = save(timing_figure(timed), os.path.join(args.plots, "timing.png"))
         if not args.quiet:
             print(f"wrote {written}")
+
+
+def _run_reconfigure(args: argparse.Namespace, robot: Robot, path: Path, task: Task, cost, found) -> int:
+    """``--reconfigure``: the fewest reconfigurations covering the path, after the start search."""
+    from .reconfigure import plan_reconfigurations
+    from .show.json_report import reconfigure_report
+
+    plan = plan_reconfigurations(
+        robot, path, task, cost, found, samples=args.reconfigure_samples, seed=args.seed,
+        intersections=found.intersections, progress=None if args.quiet else _stderr, step=args.step,
+        z_correction=not args.no_z_correction, **_tolerances(args))
+    run = plan.trajectory or found.furthest.run
+    if not args.quiet:
+        print(_header(args, robot, path, run))
+        print(f"{len(found.feasible)} of {len(found.trials)} candidate starts reached the end of the path; "
+              f"reconfigure: {len(plan.intervals)} intervals from {len(plan.points)} sample points "
+              f"({plan.tracked_runs} tracked runs)")
+        print(plan.table())
+    print(("OK: " if plan.covered else "NOT SMOOTH: ") + plan.verdict)
+    if args.out:
+        report = reconfigure_report(robot, path, found, plan, _settings(args, path), args.seed)
+        _write_run(args, run, report, segment=plan.segment_of_row if plan.segments else None)
+    _show(args, robot, path, run, segments=plan.segment_of_row if plan.segments else None)
+    return EXIT_OK if plan.covered else EXIT_NOT_SMOOTH
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
 def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:
@@ -604,22 +694,24 @@ def _run_barriers(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResult,
-          trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = ()) -> None:
+          trials: Sequence[TrackResult] = (), intersections: Sequence[Sequence[float]] = (),
+          segments: np.ndarray | None = None) -> None:
     """Write the plots and the HTML replay, then serve the live replay until Ctrl-C, as asked."""
     if args.plots:
         from .show.plots import plot
-        written = plot(robot, result, args.plots, trials=trials, path=path)
+        written = plot(robot, result, args.plots, trials=trials, path=path, segments=segments)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     if args.html:
         from .show.replay import to_html
-        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections)
+        written = to_html(robot, result, args.html, trials=trials, path=path, intersections=intersections,
+                          segments=segments)
         if not args.quiet:
             print(f"wrote {written}")
     if args.replay:
         from .show.replay import replay
         live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port,
-                      host=args.host)
+                      host=args.host, segments=segments)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:
             while True:

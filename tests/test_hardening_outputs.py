@@ -204,3 +204,15 @@ def test_own_folders_are_swapped_whole_shared_ones_never(tmp_path):
     assert os.stat(shared).st_ino == inodes[shared] and (shared / "other.sock").is_file()
     assert os.stat(shared).st_mode & 0o7777 == 0o1777
     assert sorted(p.name for p in tmp_path.iterdir()) == ["own", "shared"]
+
+
+def test_an_output_set_never_keeps_files_of_an_earlier_set(tmp_path):
+    """A run without a time law after one with it: the old timed.csv goes with the switch."""
+    for folder, mode in ((tmp_path / "own", 0o755), (tmp_path / "shared", 0o1777)):
+        folder.mkdir()
+        folder.chmod(mode)
+        names = ("trajectory.csv", "report.json", "timed.csv")
+        write_outputs(folder, dict.fromkeys(names, "old"), replaces=names)
+        (folder / "notes.txt").write_text("mine")
+        write_outputs(folder, {"report.json": "new"}, replaces=names)
+        assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "report.json"]

@@ -55,15 +55,16 @@ def trial_summary(trial: Trial, robot: Robot) -> dict:
     return {"q0": trial.q0.tolist(), "status": trial.status, "t_stop": trial.t_stop,
             "fraction": trial.fraction, "cost": trial.cost, "origin": trial.origin,
             "event": trial.run.event.to_dict() if trial.run.event else None,
-            "message": trial_message(trial, robot), "interruption": trial.interruption}
+            "message": trial_message(trial, robot), "interruption": trial.interruption,
+            "redundancy": trial.redundancy}
 
 
 def search_summary(found: SearchResult, robot: Robot) -> dict:
     """``trials``, ``chosen`` and the search settings of ``report.json``."""
     chosen, best = found.chosen, found.best
     return {"trials": [trial_summary(tr, robot) for tr in found.trials],
-            "chosen": ({"q0": chosen.q0.tolist(), "cost": chosen.cost, "origin": chosen.origin}
-                       if chosen else None),
+            "chosen": ({"q0": chosen.q0.tolist(), "cost": chosen.cost, "origin": chosen.origin,
+                        "redundancy": chosen.redundancy} if chosen else None),
             "best_sampled": {"q0": best.q0.tolist(), "cost": best.cost} if best else None,
             "refinement": found.refinement.to_dict() if found.refinement else None,
             "cost_function": found.cost.name, "cost_description": found.cost.describe(),
@@ -90,6 +91,17 @@ def search_report(robot: Robot, path: Path, found: SearchResult, settings: Mappi
     trial = found.chosen or found.furthest
     block = _run_block(trial.run, trial.status, trial_message(trial, robot), trial.t_stop, trial.fraction)
     return {**_robot_block(robot, path, settings), "seed": seed, **block, **search_summary(found, robot)}
+
+
+def reconfigure_report(robot: Robot, path: Path, found: SearchResult, plan, settings: Mapping,
+                       seed: int) -> dict:
+    """``report.json`` of ``--reconfigure``: the plan's joined run (``status`` and ``message`` say whether
+    the segments cover the path: ``reached``), the search, then ``segments`` and ``reconfigurations``."""
+    run = plan.trajectory or found.furthest.run
+    block = run_summary(run, robot)
+    block["message"] = plan.verdict
+    return {**_robot_block(robot, path, settings), "seed": seed, **block, **search_summary(found, robot),
+            **plan.to_dict()}
 
 
 def barriers_report(robot: Robot, task: Task, path_file: str | None, samples: Sequence[BarrierSample],

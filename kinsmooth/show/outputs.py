@@ -169,10 +169,11 @@ def _move_back(stage: FilePath, folder: FilePath, names: Iterable[str]) -> None:
                 os.rename(entry, folder / entry.name)
 
 
-def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes],
-                  option: str = "output") -> list[FilePath]:
+def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes], option: str = "output",
+                  replaces: Iterable[str] = ()) -> list[FilePath]:
     """Write ``{name: text or bytes}`` into ``folder`` (created if needed), all or nothing (see the module
-    docstring).
+    docstring). Files named in ``replaces`` but not in ``files`` (e.g. the ``timed.csv`` of an earlier
+    run) are removed with the switch, so the folder never mixes two runs' files.
 
     Returns:
         The files written, in the order given.
@@ -183,6 +184,7 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes],
     """
     folder = FilePath(os.path.realpath(folder))
     check_folder(option, folder, files)
+    managed = set(files) | set(replaces)
     folder.parent.mkdir(parents=True, exist_ok=True)
     _restore_stale(folder, files)
     for name in files:
@@ -197,19 +199,17 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes],
             os.rename(stage, folder)
             return [folder / name for name in files]
         if not _exchangeable(folder):  # a shared folder (e.g. /tmp) is never swapped: one rename per file
-            for name in files:
-                os.replace(stage / name, folder / name)
+            _replace_one_by_one(stage, folder, files, managed)
             return [folder / name for name in files]
         os.chmod(stage, stat.S_IMODE(os.stat(folder).st_mode))
-        _carry_over_files(folder, stage, files)
+        _carry_over_files(folder, stage, managed)
         try:
             _exchange(stage, folder)
         except OSError as exc:
             if exc.errno not in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
                 raise
-            for name in files:  # no atomic exchange on this file system: one rename per file
-                os.replace(stage / name, folder / name)
-        _move_back(stage, folder, files)  # the old folder, now at the staging name: its subfolders
+            _replace_one_by_one(stage, folder, files, managed)  # no atomic exchange on this file system
+        _move_back(stage, folder, managed)  # the old folder, now at the staging name: its subfolders
     finally:
         if os.path.lexists(stage):
             shutil.rmtree(stage, ignore_errors=True)
@@ -224,6 +224,16 @@ def _exchangeable(folder: FilePath) -> bool:
         return False
     return all(stat.S_ISREG(m) or stat.S_ISDIR(m) or stat.S_ISLNK(m)
                for m in (os.lstat(e).st_mode for e in folder.iterdir()))
+
+
+def _replace_one_by_one(stage: FilePath, folder: FilePath, files: Iterable[str],
+                        managed: Iterable[str]) -> None:
+    """The fallback of the exchange: rename the new files in, remove the managed ones not written."""
+    for name in files:
+        os.replace(stage / name, folder / name)
+    for name in set(managed) - set(files):
+        if os.path.isfile(folder / name) and not os.path.islink(folder / name):
+            os.unlink(folder / name)
 
 
 def _carry_over_files(folder: FilePath, stage: FilePath, names: Iterable[str]) -> None:
