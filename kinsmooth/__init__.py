@@ -23,14 +23,14 @@ _EXPORTS = {
         "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
         "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
         "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "SceneFileError",
-        "CollisionModelError")},
+        "CollisionModelError", "OutputError")},
 }
 
 __all__ = ["Robot", "Path", "track", "TrackResult", "TrackStatus", "plan", "PlanResult", "load_robot",
            "KinsmoothError", "InputError", "URDFError", "PathFileError", "FrameNotFound",
            "StartConfigurationError", "NotWithinConfigurationLimits", "OptionError", "MissingDependency",
            "UnreachableStart", "ReplayError", "TimingError", "UnreachableWaypoint", "SceneFileError",
-           "CollisionModelError", "__version__"]
+           "CollisionModelError", "OutputError", "__version__"]
 
 
 def __getattr__(name: str):
@@ -55,6 +55,7 @@ if TYPE_CHECKING:
         MissingDependency,
         NotWithinConfigurationLimits,
         OptionError,
+        OutputError,
         PathFileError,
         ReplayError,
         SceneFileError,

@@ -8,7 +8,8 @@ cover the path (:mod:`kinsmooth.reconfigure`).
 
 Exit status: 0 when the path is tracked to its end (or covered, with ``--reconfigure``), 1 when the run
 stops early or, in a search, when no candidate reaches the end (the verdict says why), 2 for bad input
-(one line on stderr, no traceback, no output file written).
+(one line on stderr, no traceback, no output file written), 3 for an internal error (a bug: the
+traceback with ``--debug`` or ``KINSMOOTH_DEBUG=1``), 130 when interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -19,11 +20,13 @@ import os
 import re
 import sys
 import time
+import traceback
 from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from . import __version__
+from .bounds import check_step_count
 from .cli_args import int_at_least, non_negative_float, one_of, port, positive_float
 from .defaults import (
     COSTS,
@@ -56,7 +59,11 @@ if TYPE_CHECKING:
 # The numerics (NumPy, SciPy, Pinocchio) and the outputs are imported by the commands that use them, so
 # that --help and 'kinsmooth robots' start fast.
 
-EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT = 0, 1, 2
+#: The files of --out for a run, of --plots, and of --out for 'kinsmooth barriers'.
+RUN_FILES = ("trajectory.csv", "report.json", "timed.csv")
+PLOT_FILES = ("joints.png", "monitors.png", "snapshots.png", "timing.png")
+BARRIER_FILES = ("barriers.png", "barriers.csv", "barriers.json")
+EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 class _Parser(argparse.ArgumentParser):
@@ -93,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "search the best start (without --start).",
                 epilog="Other commands: 'kinsmooth robots' lists the example-robot-data arms; 'kinsmooth "
                 "barriers --help' maps an arm's barriers. Exit status: 0 tracked to the end (or covered with "
-                "--reconfigure), 1 not, 2 bad input.")
+                "--reconfigure), 1 not, 2 bad input, 3 internal error, 130 "
+                "interrupted.")
     p.add_argument("--version", action="version", version=f"kinsmooth {__version__}")
     _add_robot_arguments(p)
     p.add_argument("--path", required=True, help="CSV path file: header t,x,y[,z][,qx,qy,qz,qw | "
@@ -144,11 +152,19 @@ def build_parser() -> argparse.ArgumentParser:
                    "timing.png with a time law) into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
     p.add_argument("--replay", action="store_true",
-                   help="serve a live MeshCat replay on 127.0.0.1 until Ctrl-C")
+                   help="serve a live MeshCat replay until Ctrl-C (on --host, default 127.0.0.1)")
     p.add_argument("--replay-trials", action="store_true",
                    help="also show the failed trials of the start search in the replay and plots")
     p.add_argument("--port", type=port, help="HTTP port of the live replay (default: first free from 7000)")
+    p.add_argument("--host", default="127.0.0.1", help="address the live replay's servers listen on "
+                   "(default 127.0.0.1, this machine only; 0.0.0.0 opens them to the network)")
+    _add_debug_argument(p)
     return p
+
+
+def _add_debug_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--debug", action="store_true", help="print the traceback of an internal error "
+                   "(also with the environment variable KINSMOOTH_DEBUG=1)")
 
 
 def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
@@ -311,7 +327,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("kinsmooth: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug, not a verdict: never exit 1 (NOT SMOOTH) for it
+        debug = "--debug" in argv or os.environ.get("KINSMOOTH_DEBUG", "") not in ("", "0")
+        return _internal_error(exc, debug)
+
+
+def _internal_error(exc: Exception, debug: bool) -> int:
+    """Report an unexpected exception: one line and a hint, the traceback if ``debug``; exit 3."""
+    if debug:
+        traceback.print_exception(exc)
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    hint = "" if debug else " (rerun with --debug or KINSMOOTH_DEBUG=1 for the traceback)"
+    print(f"kinsmooth: internal error: {type(exc).__name__}: {first}\nthis is a bug in kinsmooth; please "
+          f"report it with the command line and the input files{hint}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 #: Options whose value is a list of numbers that may start with a minus sign.
@@ -341,24 +371,18 @@ def _robots(argv: Sequence[str]) -> int:
     return EXIT_OK
 
 
-def _check_destinations(folders: Sequence[tuple[str, str | None]] = (),
+def _check_destinations(folders: Sequence[tuple[str, str | None, Sequence[str]]] = (),
                         files: Sequence[tuple[str, str | None]] = ()) -> None:
-    """Refuse output destinations that cannot be written, before any work is done."""
-    def existing_ancestor(path: str) -> str:
-        path = os.path.abspath(path)
-        while not os.path.exists(path):
-            path = os.path.dirname(path)
-        return path
+    """Refuse output destinations that cannot be written (or would replace a non-regular file), before any
+    work is done; ``folders``: (option, folder, names of the files written there)."""
+    from .show.outputs import check_file, check_folder
 
-    for option, folder in folders:
-        if folder and not os.path.isdir(existing_ancestor(folder)):
-            raise OptionError(f"{option} {folder}: {existing_ancestor(folder)} exists and is not a folder")
+    for option, folder, names in folders:
+        if folder:
+            check_folder(option, folder, names)
     for option, file in files:
-        if file and os.path.isdir(file):
-            raise OptionError(f"{option} {file}: is a folder; give a file name")
-        if file and not os.path.isdir(existing_ancestor(os.path.dirname(os.path.abspath(file)))):
-            raise OptionError(f"{option} {file}: {existing_ancestor(os.path.dirname(os.path.abspath(file)))} "
-                              "is not a folder")
+        if file:
+            check_file(option, file)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -371,7 +395,8 @@ def _run(args: argparse.Namespace) -> int:
     from .tasks import make_task
     from .tracker import track
 
-    _check_destinations([("--out", args.out), ("--plots", args.plots)], [("--html", args.html)])
+    _check_destinations([("--out", args.out, RUN_FILES), ("--plots", args.plots, PLOT_FILES)],
+                        [("--html", args.html)])
     if args.reconfigure and args.start is not None:
         raise OptionError("--reconfigure plans from the start search; it does not apply with --start")
     if args.plots:
@@ -382,11 +407,15 @@ def _run(args: argparse.Namespace) -> int:
     path = Path.from_csv(args.path)
     if args.interp != "spline":
         path = path.with_interpolation(args.interp, args.blend)
+    if args.html or args.replay:
+        from .show.replay import check_meshes
+        check_meshes(robot)  # a missing or escaping mesh is reported before the run, not after
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     _check_timing(args, robot)
     args.barriers = _collision_barriers(args, robot)
     args.step_given = args.step is not None
     args.step = args.step if args.step_given else path.default_step()
+    check_step_count(path.t_start, path.t_end, args.step)
     if args.start is None:
         return _run_search(args, robot, path, task)
     start = _floats(args.start, "--start")
@@ -446,7 +475,8 @@ def _write_run(args: argparse.Namespace, run: TrackResult, report: dict,
         report["timing"] = timed.to_dict() if timed is not None else None
     if timed is not None:
         files["timed.csv"] = timed.csv()
-    written = write_outputs(args.out, {**files, "report.json": to_json(report)})
+    written = write_outputs(args.out, {**files, "report.json": to_json(report)}, option="--out",
+                            replaces=RUN_FILES)
     if not args.quiet:
         print("wrote " + ", ".join(str(w) for w in written))
 
@@ -512,7 +542,8 @@ def _unreachable(args: argparse.Namespace, robot: Robot, path: Path, waypoint) -
         report = {"robot": robot.name, "urdf": robot.source, "frame": robot.frame_name, "path": path.source,
                   "step": args.step, "joint_names": robot.joint_names, "status": "unreachable",
                   "message": waypoint.message, "waypoint": waypoint.to_dict()}
-        written = write_outputs(args.out, {"report.json": to_json(report)})
+        written = write_outputs(args.out, {"report.json": to_json(report)}, option="--out",
+                                replaces=RUN_FILES)
         if not args.quiet:
             print("wrote " + ", ".join(str(w) for w in written))
     return EXIT_NOT_SMOOTH
@@ -688,6 +719,7 @@ def build_barriers_parser() -> argparse.ArgumentParser:
     p.add_argument("--budget", type=int_at_least(100), default=20000,
                    help="Jacobians evaluated per barrier set")
     p.add_argument("--out", required=True, help="folder for barriers.png, barriers.csv, barriers.json")
+    _add_debug_argument(p)
     return p
 
 
@@ -703,7 +735,7 @@ def _run_barriers(args: argparse.Namespace) -> int:
     from .show.report import barriers_csv, to_json
     from .tasks import make_task
 
-    _check_destinations([("--out", args.out)])
+    _check_destinations([("--out", args.out, BARRIER_FILES)])
     robot = _load_robot(args)
     if args.path:
         path = Path.from_csv(args.path)
@@ -723,8 +755,8 @@ def _run_barriers(args: argparse.Namespace) -> int:
     report = barriers_report(robot, task, args.path, samples, intersections)
     png = render_barrier_map(robot, f"Barriers of {robot.name} ({task.kind} task)", task.components, samples,
                              path_points, intersections)
-    written = write_outputs(args.out, {"barriers.png": png, "barriers.csv": barriers_csv(robot, samples),
-                                       "barriers.json": to_json(report)})
+    files = dict(zip(BARRIER_FILES, (png, barriers_csv(robot, samples), to_json(report)), strict=True))
+    written = write_outputs(args.out, files, option="--out")
     print("wrote " + ", ".join(str(w) for w in written))
     return EXIT_OK
 
@@ -752,7 +784,7 @@ def _show(args: argparse.Namespace, robot: Robot, path: Path, result: TrackResul
     if args.replay:
         from .show.replay import replay
         live = replay(robot, result, trials=trials, path=path, intersections=intersections, port=args.port,
-                      segments=segments, barriers=args.barriers)
+                      host=args.host, segments=segments, barriers=args.barriers)
         print(f"replay at {live.url} (Ctrl-C to stop)", flush=True)
         try:
             while True:

@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .bounds import check_step_count
 from .dae import LobattoIIIA, StepInterpolant, StepStatus, locate
 from .errors import OptionError, StartConfigurationError
 from .flow import Trace, TrackingDAE
@@ -69,7 +70,7 @@ def step_grid(path: Path, step: float) -> np.ndarray:
     """
     if not (np.isfinite(step) and step > 0):
         raise OptionError(f"step must be a positive number, got {step}")
-    n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
+    n = check_step_count(path.t_start, path.t_end, step)
     grid = path.t_start + step * path.direction * np.arange(n + 1)
     grid[-1] = path.t_end
     return grid

@@ -126,6 +126,10 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     job = partial(_track_chunk, robot, path, (task.kind, getattr(task, "tool_axis", "z")), options)
     with cf.ProcessPoolExecutor(max_workers=min(jobs, len(chunks))) as pool:
         futures = {pool.submit(job, chunk): k for k, chunk in enumerate(chunks)}
-        for fut in cf.as_completed(futures):
-            store(futures[fut], fut.result())
+        try:
+            for fut in cf.as_completed(futures):
+                store(futures[fut], fut.result())
+        except BaseException:  # Ctrl-C or an error: drop the queued batches instead of running them
+            pool.shutdown(wait=True, cancel_futures=True)  # waits for the few already handed to workers
+            raise
     return runs
