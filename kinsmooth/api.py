@@ -157,14 +157,7 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if start is not None and reconfigure:
         raise OptionError("reconfigure plans from the start search; it does not apply with a start")
     if start is not None:
-        if search_options:
-            raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
-        if not (redundancy is None or isinstance(redundancy, str)):
-            raise OptionError("with a start, redundancy is a single resolution (a spec string)")
-        motion = make_self_motion(redundancy, robot, task.kind, abs(path.t_end - path.t_start))
-        options = TrackOptions.build(options, step=step, z_correction=z_correction, self_motion=motion)
-        run = track(robot, path, start, task=task, options=options)
-        return PlanResult(run.joints[0], run, [run], robot=robot, path=path)
+        return _plan_from_start(robot, path, task, start, redundancy, options, search_options)
     require_reachable(robot, path, task, seed=search_options.get("seed", 0))
     found = search(robot, path, task=task, step=step, z_correction=z_correction, redundancy=redundancy,
                    options=options, **search_options)
@@ -172,12 +165,32 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     result = PlanResult(np.asarray(pick.q0), pick.run, [trial.run for trial in found.trials], found,
                         robot, path)
     if reconfigure and (found.chosen is None or reconfigure == "always"):
-        from .reconfigure import plan_reconfigurations
-
-        tolerances = {k: v for k, v in search_options.items() if k in ("singular_tol", "limit_tol")}
-        result.reconfiguration = plan_reconfigurations(
-            robot, path, task, found.cost, found, samples=reconfigure_samples,
-            seed=search_options.get("seed", 0), intersections=found.intersections, step=step,
-            z_correction=z_correction, **tolerances)
-        result.trajectory = result.reconfiguration.trajectory or result.trajectory
+        _add_reconfiguration(result, task, options, reconfigure_samples, search_options)
     return result
+
+
+def _add_reconfiguration(result: PlanResult, task: Task, options: TrackOptions, samples: int,
+                         search_options: dict) -> None:
+    """The fewest reconfigurations covering the path, after the search of ``result``; its joined run
+    becomes the result's trajectory."""
+    from .reconfigure import plan_reconfigurations
+
+    found = result.search
+    tolerances = {k: v for k, v in search_options.items() if k in ("singular_tol", "limit_tol")}
+    result.reconfiguration = plan_reconfigurations(
+        result.robot, result.path, task, found.cost, found, samples=samples,
+        seed=search_options.get("seed", 0), intersections=found.intersections, step=options.step,
+        z_correction=options.z_correction, **tolerances)
+    result.trajectory = result.reconfiguration.trajectory or result.trajectory
+
+
+def _plan_from_start(robot: Robot, path: Path, task: Task, start: Sequence[float], redundancy: str | None,
+                     options: TrackOptions, search_options: dict) -> PlanResult:
+    """:func:`plan` with a given start: one tracked run (one redundancy resolution, no search options)."""
+    if search_options:
+        raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
+    if not (redundancy is None or isinstance(redundancy, str)):
+        raise OptionError("with a start, redundancy is a single resolution (a spec string)")
+    motion = make_self_motion(redundancy, robot, task.kind, abs(path.t_end - path.t_start))
+    run = track(robot, path, start, task=task, options=TrackOptions.build(options, self_motion=motion))
+    return PlanResult(run.joints[0], run, [run], robot=robot, path=path)
