@@ -6,8 +6,10 @@ loses rank (all of them when ``|F| < m``, the task dimension). ``S`` empty gives
 singularities, one held joint the joint-limit singularities, two or more the coupled singularities. Their
 images in the task space are the singular curves of the paper's Fig. 2 for a planar arm.
 
-This module samples barrier sets into maps; :mod:`kinsmooth.intersections` solves where a path meets
-them and applies Eq. 15 to tracked runs. The per-step measures live in :mod:`kinsmooth.monitors`.
+This module samples barrier sets into maps, in closed form for an xy task on a planar arm of revolute
+joints (:mod:`kinsmooth.planar_arcs`: arcs, a few milliseconds for the paper's arm), numerically otherwise;
+:mod:`kinsmooth.intersections` solves where a path meets them and applies Eq. 15 to tracked runs. The
+per-step measures live in :mod:`kinsmooth.monitors`.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from .monitors import (
     UPPER,
 )
 from .path import Path
+from .planar_arcs import revolute_axis_signs, singular_arcs
 from .robot import Robot
 from .tasks import Task, make_task
 
@@ -138,10 +141,13 @@ def _candidates(lo: np.ndarray, up: np.ndarray, budget: int, rng: np.random.Gene
     return lo + (up - lo) * rng.random((budget, len(lo))), None
 
 
-def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: int = 0) -> BarrierSample:
+def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: int = 0,
+                   closed_form: bool = True) -> BarrierSample:
     """Singular configurations of ``barrier`` and their images.
 
-    With fewer free joints than task dimensions every configuration is singular: the free joints are
+    For an xy task on a planar arm of revolute joints the singular set is a few arcs, computed in closed
+    form (:mod:`kinsmooth.planar_arcs`), ``min(budget, 400)`` points each. Otherwise:
+    with fewer free joints than task dimensions every configuration is singular: the free joints are
     sampled on a grid. With as many, the zero set of ``det G_F`` is located by sign changes along the grid
     lines and Brent's method. With more, candidates where ``G_F`` is nearly singular are driven onto the
     singular set by minimising the smallest eigenvalue of ``G_F G_F^T``.
@@ -151,11 +157,15 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
         barrier: which joints are held and which move.
         budget: about how many Jacobians to evaluate for the search.
         seed: seed of the random candidates used when a grid would be too coarse.
+        closed_form: use the closed form where it applies (``False``: always sample, e.g. to check it).
     """
     robot, m = task.robot, task.dim
-    task.prepare(np.array([task.path.t_start]))
     free = list(barrier.free)
     lo, up = free_box(robot, free)
+    arcs = _closed_form(task, barrier, lo, up, max(2, min(budget, 400))) if closed_form else None
+    if arcs is not None:
+        return BarrierSample(barrier, *arcs, ordered=len(free) == 1)
+    task.prepare(np.array([task.path.t_start]))
     rng = np.random.default_rng(seed)
 
     G_free = _FreeJacobian(task, barrier)
@@ -169,6 +179,16 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
     joints = np.array([barrier.configuration(robot, u) for u in found]).reshape(-1, robot.nv)
     points = np.array([task.achieved(robot.to_q(x)) for x in joints]).reshape(-1, m)
     return BarrierSample(barrier, joints, points, ordered=len(free) == 1)
+
+
+def _closed_form(task: Task, barrier: BarrierSet, lo: np.ndarray, up: np.ndarray, n: int
+                 ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The barrier's singular arcs in closed form for an xy task on a planar arm of revolute joints
+    (:mod:`kinsmooth.planar_arcs`), ``n`` points per arc; ``None`` where that does not apply."""
+    if task.kind != "xy" or (signs := revolute_axis_signs(task.robot)) is None:
+        return None
+    held = barrier.configuration(task.robot, lo)
+    return singular_arcs(task.robot, signs, held, barrier.free, lo, up, n)
 
 
 class _FreeJacobian:
