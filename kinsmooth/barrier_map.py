@@ -117,12 +117,15 @@ class BarrierSample:
         joints: joint coordinates (k x nv) [rad or m]; ordered along the curve when ``ordered``.
         points: task coordinates the arm realises there (k x m).
         ordered: the rows follow one free joint (a curve to draw as a line).
+        swept: for arcs in closed form, the free joint that moves along each arc (every other free joint
+            is fixed along it, so each row is exactly singular); ``None`` for numerically sampled sets.
     """
 
     barrier: BarrierSet
     joints: np.ndarray
     points: np.ndarray
     ordered: bool
+    swept: int | None = None
 
 
 def free_box(robot: Robot, free: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +167,7 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
     lo, up = free_box(robot, free)
     arcs = _closed_form(task, barrier, lo, up, max(2, min(budget, 400))) if closed_form else None
     if arcs is not None:
-        return BarrierSample(barrier, *arcs, ordered=len(free) == 1)
+        return BarrierSample(barrier, *arcs, ordered=len(free) == 1, swept=free[0])
     task.prepare(np.array([task.path.t_start]))
     rng = np.random.default_rng(seed)
 

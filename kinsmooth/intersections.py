@@ -33,6 +33,10 @@ from .tracker import TrackResult
 DEFAULT_EPS = 1e-3
 #: Samples tried as seeds of the path-barrier intersection solve, per barrier set.
 MAX_SEEDS = 50
+#: A seed whose solve to SciPy's default tolerances ends with a larger residual norm is given up.
+LOOSE = 1e-6
+#: A seed this close (max norm) to a solution found a few path steps away is not solved again [rad or m].
+SAME_SEED = 0.1
 
 
 @dataclass
@@ -86,9 +90,11 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
     """Where the task's path crosses each sampled barrier, solved exactly from the nearest samples.
 
     For each barrier, the sampled points near the path seed a least-squares solve for ``(t, q_F)`` with
-    the arm on the path (``achieved(q) = target(t)``) and ``q`` on the singular set; each solution is
-    classified by :func:`crossability` with the path's velocity and acceleration there, in the path's
-    direction and against it.
+    the arm on the path (``achieved(q) = target(t)``) and ``q`` on the singular set (for arcs in closed
+    form, ``BarrierSample.swept``, only ``t`` and the swept joint are unknown: the other free joints keep
+    the seed's singular values). Each distinct solution (a barrier set may have several singular
+    configurations at one point of the path) is classified by :func:`crossability` with the path's
+    velocity and acceleration there, in the path's direction and against it.
 
     Args:
         task: the task and its path.
@@ -96,7 +102,7 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
         n_path: path points used to find the seeds.
         limit_tol, singular_tol: passed to :func:`crossability`.
     """
-    robot, path, m = task.robot, task.path, task.dim
+    robot, path = task.robot, task.path
     ts = np.linspace(path.t_start, path.t_end, n_path)
     task.prepare(ts)
     targets = np.array([task.target(t)[0] for t in ts])
@@ -106,37 +112,58 @@ def path_intersections(task: Task, samples: Sequence[BarrierSample], n_path: int
     for sample in samples:
         if not len(sample.points):
             continue
-        b, free = sample.barrier, list(sample.barrier.free)
-        lo, up = free_box(robot, free)
-        d, nearest = path_tree.query(sample.points)
-        near = np.flatnonzero(d <= max(2 * _sample_gap(sample.points), 2 * spacing))
-        tmin, tmax = min(path.t_start, path.t_end), max(path.t_start, path.t_end)
-        found: list[float] = []
-        dt = 3 * abs(ts[1] - ts[0])
-        for j in near[np.argsort(d[near])][:MAX_SEEDS]:
-            t0 = ts[nearest[j]]
-            if any(abs(t0 - f) < dt for f in found):
-                continue
-
-            def residual(u, b=b, free=free):
-                x = b.configuration(robot, u[1:])
-                g, G = task.evaluate(robot.to_q(x), u[0])
-                return np.r_[g, _singular_residual(G[:, free], m)]
-
-            u0 = np.r_[t0, sample.joints[j, free]]
-            res = least_squares(residual, u0, bounds=(np.r_[tmin, lo], np.r_[tmax, up]), xtol=1e-15,
-                                ftol=1e-15, gtol=1e-15)
-            t = float(res.x[0])
-            if np.linalg.norm(res.fun) > 1e-8 or any(abs(t - f) < 1e-6 for f in found):
-                continue
-            found.append(t)
-            x = b.configuration(robot, res.x[1:])
+        reach = max(2 * _sample_gap(sample.points), 2 * spacing)
+        d, nearest = path_tree.query(sample.points, distance_upper_bound=np.nextafter(reach, np.inf))
+        near = np.flatnonzero(d <= reach)  # the bound only spares the search for the far samples
+        seeds = [(ts[nearest[j]], sample.joints[j]) for j in near[np.argsort(d[near])][:MAX_SEEDS]]
+        for t, x in _solutions(task, sample, seeds, 3 * abs(ts[1] - ts[0])):
             velocity, acceleration = path_motion(task, robot.to_q(x), t)
             verdict = crossability(task, x, velocity, acceleration, limit_tol, singular_tol, t)
             reverse = crossability(task, x, -velocity, acceleration, limit_tol, singular_tol, t)
-            out.append(Intersection(b, t, task.target(t)[0].copy(), x, verdict, reverse))
+            out.append(Intersection(sample.barrier, t, task.target(t)[0].copy(), x, verdict, reverse))
     out.sort(key=lambda i: path.fraction(i.t))
     return out
+
+
+def _solutions(task: Task, sample: BarrierSample, seeds: Sequence[tuple[float, np.ndarray]], dt: float
+               ) -> list[tuple[float, np.ndarray]]:
+    """The distinct ``(t, joint coordinates)`` on the path and the barrier reached from ``seeds`` (path
+    parameter, sampled singular configuration); a seed within ``dt`` and :data:`SAME_SEED` of a solution
+    already found is skipped."""
+    robot, path, m = task.robot, task.path, task.dim
+    free = list(sample.barrier.free)
+    unknown = free if sample.swept is None else [sample.swept]
+    lo, up = free_box(robot, unknown)
+    tmin, tmax = min(path.t_start, path.t_end), max(path.t_start, path.t_end)
+    found: list[tuple[float, np.ndarray]] = []
+    for t0, x0 in seeds:
+        if any(abs(t0 - t) < dt and np.max(np.abs(x0 - x)) < SAME_SEED for t, x in found):
+            continue
+
+        def residual(u, x0=x0):
+            x = x0.copy()
+            x[unknown] = u[1:]
+            g, G = task.evaluate(robot.to_q(x), u[0])
+            return g if sample.swept is not None else np.r_[g, _singular_residual(G[:, free], m)]
+
+        res = _solve(residual, np.r_[t0, x0[unknown]], (np.r_[tmin, lo], np.r_[tmax, up]))
+        if res is None or np.linalg.norm(res.fun) > 1e-8:
+            continue
+        x = x0.copy()
+        x[unknown] = res.x[1:]
+        t = float(res.x[0])
+        if not any(abs(t - t1) < 1e-6 and np.max(np.abs(x - x1)) < 1e-6 for t1, x1 in found):
+            found.append((t, x))
+    return found
+
+
+def _solve(residual, u0: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]):
+    """Bounded least squares from ``u0``: to SciPy's default tolerances first, so that a seed that does not
+    lead onto the barrier is given up early (residual above ``LOOSE``), then to machine precision."""
+    res = least_squares(residual, u0, bounds=bounds)
+    if np.linalg.norm(res.fun) > LOOSE:
+        return None
+    return least_squares(residual, res.x, bounds=bounds, xtol=1e-15, ftol=1e-15, gtol=1e-15)
 
 
 def _sample_gap(points: np.ndarray) -> float:

@@ -105,3 +105,22 @@ def test_full_stretch_of_the_skewed_arm_folds_where_its_limits_allow(tmp_path):
                        for a in (1, -1) for b in (1, -1)})
     radii = np.linalg.norm(jac.points - origins[0], axis=1)
     assert sorted(set(np.round(radii, 9))) == pytest.approx(expected, abs=1e-9)
+
+
+def test_every_singular_configuration_at_a_crossing_is_reported():
+    """The planar 4R's sweep x = 0.8, y = -2.5 + 5 t meets the unit circle about the base at t = 0.38 and
+    0.62 (y = -+0.6). Holding q3 = -2pi/3, two configurations put the tip there on the singular set:
+    joints 2, 3, 4 all at -2pi/3 (a closed triangle: the tip on joint 2) and q2 = pi/3 (links 2 and 3 fold
+    onto link 1's line): both are reported, each singular by Pinocchio's Jacobian."""
+    from kinsmooth.intersections import path_intersections
+
+    robot = Robot.from_urdf(ROOT / "robots" / "planar4r.urdf")
+    task = make_task(robot, Path.from_csv(ROOT / "paths" / "planar4r_sweep.csv"))
+    found = [i for i in path_intersections(task, [sample_barrier(task, b) for b in barrier_sets(robot)])
+             if i.barrier.label(robot) == "q3 = -2pi/3" and abs(i.t - 0.38) < 1e-6]
+    q2s = sorted(i.q_s[1] for i in found)
+    assert q2s == pytest.approx([-2 * np.pi / 3, np.pi / 3], abs=1e-9)
+    for i in found:
+        assert i.t == pytest.approx(0.38, abs=1e-9)
+        assert task.achieved(robot.to_q(i.q_s)) == pytest.approx([0.8, -0.6], abs=1e-9)
+        assert _rank_ratio(robot, i.q_s, list(i.barrier.free)) < 1e-9
