@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 
 from kinsmooth.api import resolve_robot
+from kinsmooth.options import TrackOptions
 from kinsmooth.path import Path
 from kinsmooth.redundancy import make_self_motion
 from kinsmooth.search import sample_starts
@@ -32,7 +33,8 @@ def main(n: int = 16, resolutions: list[str] = RESOLUTIONS) -> None:
         counts = []
         for spec in resolutions:
             motion = make_self_motion(spec, robot, task.kind, abs(path.t_end - path.t_start))
-            counts.append(sum(track(robot, path, s, task=task, self_motion=motion).reached for s in starts))
+            options = TrackOptions(self_motion=motion)
+            counts.append(sum(track(robot, path, s, task=task, options=options).reached for s in starts))
         label = f"{robot_name} {path_file} {kind}"
         print(f"{label:45s} " + " ".join(f"{c:>23d}/{len(starts):<2d}" for c in counts), flush=True)
 

@@ -146,6 +146,26 @@ def test_joint_limit_event_is_located_with_self_motion(planar3r, paper_path):
     assert abs(e.t_star - f.t_star) < 1e-5
 
 
+def test_singularity_event_is_located_with_self_motion():
+    """With w != 0 a run stops where the task Jacobian's smallest singular value reaches singular_tol:
+    the planar 4R pulled out to 3.999 m of its 4 m reach must stretch out whatever its self-motion."""
+    robot, t = Robot.from_urdf(PLANAR4R), np.linspace(0.0, 1.0, 11)
+    path = Path(t, np.c_[2.5 + 1.499 * t, 0.6 * t], ["x", "y"])
+    task = make_task(robot, path, "xy")
+    start = sample_starts(robot, path, task, count=1)[0]
+    for spec in ("limits", "manipulability"):
+        motion = make_self_motion(spec, robot, "xy")
+        coarse, fine = (track_with(robot, path, start, motion, task=task, step=h) for h in (0.002, 0.001))
+        e, f = coarse.event, fine.event
+        assert coarse.status.value == fine.status.value == "singularity" and coarse.fraction < 1
+        assert coarse.max_residual <= 1e-9
+        assert min(coarse.t[-2], coarse.t[-1]) <= e.t_star <= max(coarse.t[-2], coarse.t[-1])
+        G = task.evaluate(robot.to_q(e.q_star), e.t_star)[1]
+        assert np.linalg.svd(G, compute_uv=False)[-1] == pytest.approx(TrackOptions().singular_tol, abs=1e-8)
+        assert abs(e.t_star - f.t_star) < 1e-6
+        np.testing.assert_allclose(e.point, path.value(e.t_star), atol=1e-8)
+
+
 class SphereWithSpin(IndexTwoDAE):
     """``y' = G^T z + P w``, ``0 = |y|^2 - r(t)^2`` in R^3 with ``w = a x y + c y`` (``P`` drops ``c y``).
 
