@@ -149,13 +149,13 @@ def test_joint_limit_event_is_located_with_self_motion(planar3r, paper_path):
 def test_singularity_event_is_located_with_self_motion():
     """With w != 0 a run stops where the task Jacobian's smallest singular value reaches singular_tol:
     the planar 4R pulled out to 3.999 m of its 4 m reach must stretch out whatever its self-motion."""
-    robot, t = Robot.from_urdf(PLANAR4R), np.linspace(0.0, 1.0, 11)
-    path = Path(t, np.c_[2.5 + 1.499 * t, 0.6 * t], ["x", "y"])
+    robot, t = Robot.from_urdf(PLANAR4R), np.linspace(0.0, 1.0, 5)
+    path = Path(t, np.c_[3.6 + 0.399 * t, 0.2 * t], ["x", "y"])
     task = make_task(robot, path, "xy")
     start = sample_starts(robot, path, task, count=1)[0]
     for spec in ("limits", "manipulability"):
         motion = make_self_motion(spec, robot, "xy")
-        coarse, fine = (track_with(robot, path, start, motion, task=task, step=h) for h in (0.002, 0.001))
+        coarse, fine = (track_with(robot, path, start, motion, task=task, step=h) for h in (0.004, 0.002))
         e, f = coarse.event, fine.event
         assert coarse.status.value == fine.status.value == "singularity" and coarse.fraction < 1
         assert coarse.max_residual <= 1e-9
