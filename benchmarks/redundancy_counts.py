@@ -2,7 +2,9 @@
 
 Run from the repository root: ``PYTHONPATH=$PWD python benchmarks/redundancy_counts.py [N [SPEC ...]]`` (N
 candidate starts per case, default 16; the ``--redundancy`` specs to compare, default
-:data:`RESOLUTIONS`). The same N starts (seed 0) are tracked with every resolution.
+:data:`RESOLUTIONS`). The same N starts (seed 0) are tracked with every resolution. The gain study of
+README "Redundant arms" passes weights of ``limits`` (a weight multiplies its default gain):
+``python benchmarks/redundancy_counts.py 16 limits=0.1 limits=0.33333333333 limits=3``.
 """
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ from .robot import Robot
 #: The spec of the paper's minimum-norm flow.
 MIN_NORM = "min-norm"
 #: The resolution the start search falls back to on a redundant task when no minimum-norm trial reaches
-#: the end (measured: it tracks the most paths of the shipped redundant examples; README "Redundancy").
+#: the end (measured: it tracks the most starts on every shipped redundant example; README "Redundant arms").
 DEFAULT_FALLBACK = "limits"
 #: Default gain of the joint-limit terms [(rad or m)^2 per traversal of the path].
 LIMITS_GAIN = 30.0
