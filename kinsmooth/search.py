@@ -3,16 +3,13 @@
 The paper's procedure (sections OPTIMIZATION and EXAMPLE), for any arm:
 
 1. **Candidates**: inverse kinematics at the first path point from many random seeds inside the joint
-   limits (projected Levenberg-Marquardt on the task residual). For a redundant task the solutions
-   spread over the self-motion manifold; for a non-redundant one they are the distinct IK branches.
-   Solutions are deduplicated and thinned to the requested count by farthest-point selection.
-2. **Trials**: every candidate is tracked along the whole path with :func:`kinsmooth.tracker.track`,
-   optionally in parallel processes, and classified by how its run ended.
-3. **Choice and refinement**: the cheapest trial that reached the end is refined by Nelder-Mead over
-   the self-motion manifold at the first point (a null-space displacement projected back onto the
-   path's first point); each refinement evaluation is a full tracked run, runs that do not reach the end
-   are penalised, and the best feasible run seen is kept, so the result is never worse than the best
-   sampled start.
+   limits, deduplicated and spread out (:mod:`kinsmooth.sampling`).
+2. **Trials**: every candidate is tracked along the whole path, each posture once, as the lanes of batched
+   runs, optionally in worker processes (:mod:`kinsmooth.trials`), and classified by how its run ended
+   and by Eq. 15 at the path-barrier intersections (:mod:`kinsmooth.verdicts`).
+3. **Choice and refinement**: the cheapest trial that reached the end is refined over the self-motion
+   manifold at the first point by a batched pattern search (:mod:`kinsmooth.refine`); the result is never
+   worse than the best sampled start.
 """
 
 from __future__ import annotations
@@ -22,132 +19,33 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
-from scipy.linalg import null_space
-from scipy.optimize import minimize
 
-from .costs import Cost, StartCost, make_cost
+from .costs import Cost, make_cost
 from .defaults import DEFAULT_CANDIDATES, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
-from .errors import OptionError, UnreachableStart
-from .intersections import DEFAULT_EPS, Intersection, check_intersections
-from .options import BarrierKind, TrackOptions
+from .errors import OptionError
+from .intersections import Intersection
+from .options import TrackOptions
 from .path import Path
+from .records import TrackResult
 from .redundancy import DEFAULT_FALLBACK, MIN_NORM, make_self_motion
+from .refine import Refinement, refine
 from .robot import Robot
+from .sampling import (
+    DEDUP_TOL,
+    IK_ACCEPT,
+    SampledStarts,
+    inverse_kinematics,
+    inverse_kinematics_batch,
+    sample_starts,
+)
 from .tasks import Task, make_task
-from .tracker import TrackResult, check_start, track
+from .tracker import check_start
 from .trials import POSTURE_TOL, Progress, check_jobs, run_trials
+from .verdicts import Interruption, Trial, interruption
 
-#: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
-SEEDS_PER_CANDIDATE = 4
-#: IK converged when the task residual norm is below this [task units: m, and rad for orientation].
-IK_TOL = 1e-12
-#: An IK solution whose residual is at most this counts as on the path [task units].
-IK_ACCEPT = 10 * IK_TOL
-#: Largest number of Levenberg-Marquardt iterations per IK solve.
-IK_MAXITER = 100
-#: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
-DEDUP_TOL = 1e-4
-#: Size of the initial Nelder-Mead simplex along each null-space direction [rad or m].
-REFINE_SIMPLEX = 0.05
-
-
-@dataclass(frozen=True)
-class Interruption:
-    """The paper's Eq. 15 verdict that rejected a trial: it arrived in the singular configuration of a
-    non-crossable path-barrier intersection.
-
-    Attributes:
-        barrier: the barrier's label (e.g. ``q2 = pi/3, q3 = -pi/3``); ``t``: the intersection's path
-            parameter; ``q_s``: the barrier's singular configuration there [rad or m]; ``q_c``: the run's
-            configuration there; ``distance2``: ``||q_c - q_s||^2`` [rad^2].
-    """
-
-    barrier: str
-    t: float
-    q_s: tuple[float, ...]
-    q_c: tuple[float, ...]
-    distance2: float
-
-    def to_dict(self) -> dict:
-        return {"barrier": self.barrier, "t": self.t, "q_s": list(self.q_s), "reached": True,
-                "q_c": list(self.q_c), "distance2": self.distance2, "interrupted": True}
-
-
-@dataclass
-class Trial:
-    """One candidate start and its tracked run.
-
-    Attributes:
-        index: number of the trial (0-based, in the order tracked).
-        q0: start joint coordinates [rad or m].
-        origin: ``sampled`` (IK candidate), ``given`` (an extra start) or ``refined``.
-        run: the tracked run.
-        cost: the search's cost of the run (over the part covered if it stopped early).
-        interruption: the paper's Eq. 15 verdict at the first non-crossable path-barrier intersection the
-            run arrived at in the barrier's singular configuration, or ``None``; an interrupted trial is
-            rejected even if its run reached the end.
-        redundancy: the redundancy resolution of the run (a ``--redundancy`` spec, e.g. ``min-norm``).
-    """
-
-    index: int
-    q0: np.ndarray
-    origin: str
-    run: TrackResult
-    cost: float
-    interruption: Interruption | None = None
-    redundancy: str = MIN_NORM
-
-    @property
-    def status(self) -> BarrierKind:
-        return BarrierKind.INTERRUPTED if self.interruption else self.run.status
-
-    @property
-    def reached(self) -> bool:
-        return self.run.reached and self.interruption is None
-
-    @property
-    def t_stop(self) -> float:
-        """Where the trial stopped: the end of its run, or the intersection that interrupted it."""
-        return self.interruption.t if self.interruption else self.run.t_stop
-
-    @property
-    def fraction(self) -> float:
-        """Fraction of the path covered before the trial stopped (0 to 1)."""
-        return self.run.fraction_at(self.t_stop)
-
-
-def interruption(robot: Robot, run: TrackResult, intersections: Sequence[Intersection],
-                 eps: float = DEFAULT_EPS) -> Interruption | None:
-    """Eq. 15 for one run: the first intersection it arrives at in the singular configuration, or None."""
-    for verdict in check_intersections(run, intersections, eps):
-        if verdict.interrupted:
-            inter = verdict.intersection
-            return Interruption(inter.barrier.label(robot), inter.t, tuple(inter.q_s.tolist()),
-                                tuple(verdict.q_c.tolist()), verdict.distance2)
-    return None
-
-
-@dataclass
-class Refinement:
-    """What the local optimisation over the self-motion manifold did.
-
-    Attributes:
-        dim: dimension of the self-motion manifold at the start (0: nothing to refine).
-        evaluations: tracked runs spent.
-        initial_cost: cost of the start it began from; ``cost``: cost of the best feasible start found.
-        improved: whether it found a cheaper feasible start.
-    """
-
-    dim: int
-    evaluations: int
-    initial_cost: float
-    cost: float
-    improved: bool
-
-    def to_dict(self) -> dict:
-        return {"dim": self.dim, "evaluations": self.evaluations, "initial_cost": self.initial_cost,
-                "cost": self.cost, "improved": self.improved}
+__all__ = ["DEDUP_TOL", "IK_ACCEPT", "Interruption", "Refinement", "SampledStarts", "SearchResult", "Trial",
+           "inverse_kinematics", "inverse_kinematics_batch", "interruption", "refine", "run_trials",
+           "sample_starts", "search"]
 
 
 @dataclass
@@ -185,254 +83,6 @@ class SearchResult:
     def furthest(self) -> Trial:
         """The trial that covered most of the path (the cheapest of those that tie)."""
         return max(self.trials, key=lambda tr: (round(tr.fraction, 12), -tr.cost))
-
-
-
-# -- inverse kinematics ------------------------------------------------------------------------------
-def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
-                       maxiter: int = IK_MAXITER, tol: float = IK_TOL) -> tuple[np.ndarray, float]:
-    """Joint coordinates putting the task on the path at ``t``, from ``seed``, kept inside the limits.
-
-    Projected Levenberg-Marquardt: damped least-squares steps ``dq = -G^T (G G^T + lambda I)^-1 g``,
-    each clipped to the joint limits, with the damping adapted to the progress.
-
-    Returns:
-        The coordinates [rad or m] and the final residual norm ``||g||`` [m] (at most ``tol`` when it
-        converged).
-    """
-    x = np.clip(np.asarray(seed, dtype=float), robot.lower, robot.upper)
-    g, G = task.evaluate(robot.to_q(x), t)
-    err, damping = float(g @ g), 1e-3
-    eye = np.eye(task.dim)
-    for _ in range(maxiter):
-        if err <= tol * tol:
-            break
-        dx = -G.T @ np.linalg.solve(G @ G.T + damping * eye, g)
-        x_new = np.clip(x + dx, robot.lower, robot.upper)
-        g_new, G_new = task.evaluate(robot.to_q(x_new), t)
-        err_new = float(g_new @ g_new)
-        if err_new < err:
-            x, g, G, err = x_new, g_new, G_new, err_new
-            damping = max(damping / 3.0, 1e-12)
-        else:
-            damping *= 5.0
-            if damping > 1e6:
-                break
-    return x, float(np.sqrt(err))
-
-
-def inverse_kinematics_batch(robot: Robot, task: Task, t: float, seeds: np.ndarray,
-                             maxiter: int = IK_MAXITER, tol: float = IK_TOL) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`inverse_kinematics` from every row of ``seeds`` at once (the same iteration, seed by seed, with
-    the damped solves of all seeds still iterating batched).
-
-    Returns:
-        The coordinates (rows) [rad or m] and the final residual norms [m].
-    """
-    X = np.clip(np.asarray(seeds, dtype=float), robot.lower, robot.upper)
-
-    def residuals(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rows = [task.evaluate(robot.to_q(x), t) for x in xs]
-        return (np.array([g for g, _ in rows]).reshape(len(xs), task.dim),
-                np.array([G for _, G in rows]).reshape(len(xs), task.dim, robot.nv))
-
-    g, G = residuals(X)
-    err, damping = np.einsum("ij,ij->i", g, g), np.full(len(X), 1e-3)
-    running = np.ones(len(X), dtype=bool)
-    eye = np.eye(task.dim)
-    for _ in range(maxiter):
-        running &= err > tol * tol
-        k = np.flatnonzero(running)
-        if not len(k):
-            break
-        A = G[k] @ np.swapaxes(G[k], 1, 2) + damping[k, None, None] * eye
-        dx = -np.einsum("kmn,km->kn", G[k], np.linalg.solve(A, g[k][:, :, None])[:, :, 0])
-        x_new = np.clip(X[k] + dx, robot.lower, robot.upper)
-        g_new, G_new = residuals(x_new)
-        err_new = np.einsum("ij,ij->i", g_new, g_new)
-        better = err_new < err[k]
-        b, w = k[better], k[~better]
-        X[b], g[b], G[b], err[b] = x_new[better], g_new[better], G_new[better], err_new[better]
-        damping[b] = np.maximum(damping[b] / 3.0, 1e-12)
-        damping[w] *= 5.0
-        running[w[damping[w] > 1e6]] = False
-    return X, np.sqrt(err)
-
-
-def _distances(points: np.ndarray, x: np.ndarray, wrapped: np.ndarray) -> np.ndarray:
-    """Max-norm joint distance from each row of ``points`` to ``x``, the ``wrapped`` joints modulo 2 pi."""
-    d = points - x
-    d[:, wrapped] = (d[:, wrapped] + np.pi) % (2 * np.pi) - np.pi
-    return np.max(np.abs(d), axis=1)
-
-
-def _farthest_points(points: np.ndarray, chosen: list[int], count: int, wrapped: np.ndarray) -> list[int]:
-    """Extend ``chosen`` (indices into ``points``) by farthest-point selection up to ``count`` points,
-    stopping when every remaining point is within :data:`DEDUP_TOL` of a chosen one."""
-    chosen = list(chosen)
-    nearest = np.min([_distances(points, points[k], wrapped) for k in chosen], axis=0)
-    while len(chosen) < count:
-        k = int(np.argmax(nearest))
-        if nearest[k] <= DEDUP_TOL:
-            break
-        chosen.append(k)
-        nearest = np.minimum(nearest, _distances(points, points[k], wrapped))
-    return chosen
-
-
-class SampledStarts(list):
-    """The starts :func:`sample_starts` found (a list of joint coordinates), and how many it could find.
-
-    Attributes:
-        asked: the number of starts asked for.
-        seeds: IK seeds tried; ``converged``: how many converged to a solution inside the limits.
-    """
-
-    def __init__(self, starts: Sequence[np.ndarray], asked: int, seeds: int, converged: int):
-        super().__init__(starts)
-        self.asked, self.seeds, self.converged = asked, seeds, converged
-
-    def describe(self) -> str:
-        """How many distinct starts were found, and why fewer than asked, in words."""
-        found = f"found {len(self)} distinct IK solution{'s' if len(self) != 1 else ''} of {self.asked} asked"
-        if len(self) >= self.asked:
-            return found
-        why = []
-        repeated, failed = self.converged - len(self), self.seeds - self.converged
-        if repeated > 0:
-            why.append(f"{repeated} of the {self.converged} IK solutions found repeated a posture already "
-                       f"found (joint distance <= {DEDUP_TOL:g}, continuous joints modulo 2 pi)")
-        if failed > 0:
-            why.append(f"{failed} of the {self.seeds} IK seeds did not converge inside the joint limits")
-        return f"{found}: " + "; ".join(why)
-
-
-def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
-                  count: int = DEFAULT_CANDIDATES, seed: int = 0) -> SampledStarts:
-    """Distinct IK solutions inside the joint limits at the path's first point, spread out.
-
-    ``SEEDS_PER_CANDIDATE * count`` seeds drawn uniformly inside the limits (continuous joints in
-    [-pi, pi]) are solved with :func:`inverse_kinematics_batch`; converged solutions have their
-    continuous joints wrapped to (-pi, pi] (as the output files hold them; a 2 pi copy of a continuous
-    joint is the same configuration, never a new start), are deduplicated and thinned to ``count`` by
-    farthest-point selection, starting from the solution nearest the mid-range: first over postures
-    (angles modulo 2 pi, so each IK branch is represented once), then over the joint values themselves (a
-    2 pi-shifted copy of a bounded joint reaches other joint limits).
-
-    Raises:
-        OptionError: ``count`` < 1.
-        UnreachableStart: no seed converged (the message names the point and the reach).
-    """
-    if count < 1:
-        raise OptionError(f"candidates must be a positive integer, got {count}")
-    if not isinstance(task, Task):
-        task = make_task(robot, path, task)
-    t0 = path.t_start
-    rng = np.random.default_rng(seed)
-    continuous = np.array([j.continuous for j in robot.joints])
-    lo, hi = robot.sampling_box()
-    seeds = rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv))
-    X, residuals = inverse_kinematics_batch(robot, task, t0, seeds)
-    on_path = residuals <= IK_ACCEPT
-    if not on_path.any():
-        raise _unreachable(robot, task, t0, X[int(np.argmin(residuals))])
-    points = np.array([robot.coordinates(robot.to_q(x)) for x in X[on_path]])
-    angular = np.array([j.angular for j in robot.joints])
-    chosen = [int(np.argmin(_distances(points, robot.neutral_coordinates(), continuous)))]
-    chosen = _farthest_points(points, chosen, count, angular)
-    chosen = _farthest_points(points, chosen, count, continuous)
-    return SampledStarts([points[k] for k in chosen], count, len(seeds), int(on_path.sum()))
-
-
-def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> UnreachableStart:
-    point = task.target(t0)[0]
-    achieved = task.achieved(robot.to_q(closest_x))
-    axes = ["xyz".index(c) for c in task.components if c in "xyz"]
-    origins = robot.joint_origins(pin.neutral(robot.model))
-    reach = float(np.sum(np.linalg.norm(np.diff(origins, axis=0), axis=1)))
-    base = origins[0][axes]
-    fmt = ", ".join
-    point, achieved = point[:len(axes)], achieved[:len(axes)]  # the position components come first
-    distance = float(np.linalg.norm(achieved - point))
-    return UnreachableStart(
-        f"the path's first point ({fmt(f'{v:.4g}' for v in point)}) at t = {t0:g} is out of reach: the "
-        f"closest frame '{robot.frame_name}' gets inside the joint limits is "
-        f"({fmt(f'{v:.4g}' for v in achieved)}), {distance:.4g} m away (the point is "
-        f"{np.linalg.norm(point - base):.4g} m from the base at ({fmt(f'{v:.4g}' for v in base)}); the arm "
-        f"reaches at most about {reach:.4g} m)", point, achieved, distance, reach)
-
-
-# -- refinement --------------------------------------------------------------------------------------
-def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,
-           z_correction: bool | None = None, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
-           intersections: Sequence[Intersection] = (), *, options: TrackOptions | None = None,
-           **track_options) -> tuple[Trial | None, Refinement]:
-    """Nelder-Mead over the self-motion manifold at the first point, from a feasible trial.
-
-    A point ``u`` of the null space of the task Jacobian at ``start.q0`` maps to the start found by
-    :func:`inverse_kinematics` from ``start.q0 + N u``; its cost is that of its tracked run, or a penalty
-    above ``start.cost`` if the run does not reach the end, is interrupted at one of ``intersections``, or
-    comes closer to a joint limit than ``options.min_margin`` (the clearance kept along the whole
-    trajectory). For a cost that depends on the start only, a start no cheaper than the best so far is not
-    tracked (it cannot be chosen). ``step``, ``z_correction`` and ``track_options`` override ``options``.
-
-    Returns:
-        The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
-    """
-    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
-    options = options.for_path(path)
-    t0 = path.t_start
-    N = null_space(task.evaluate(robot.to_q(start.q0), t0)[1])
-    summary = Refinement(N.shape[1], 0, start.cost, start.cost, False)
-    if N.shape[1] == 0 or evaluations < 1:
-        return None, summary
-    best: list = [start.cost, None]
-    penalty_base = start.cost + abs(start.cost) + 1.0
-    start_only = isinstance(cost, StartCost)
-    wanted = np.array(options.margins([j.angular for j in robot.joints]))
-
-    def objective(u: np.ndarray) -> float:
-        x, residual = inverse_kinematics(robot, task, t0, start.q0 + N @ u)
-        if residual > IK_ACCEPT:
-            return penalty_base + 1.0
-        if start_only:
-            c = cost.evaluate(np.array([t0]), x[None, :], t0, path.t_end)
-            if c >= best[0]:
-                return c
-        summary.evaluations += 1
-        run = track(robot, path, x, task=task, options=options)
-        if not run.reached or interruption(robot, run, intersections):
-            return penalty_base + (1.0 - run.fraction)
-        shortfall = _margin_shortfall(run, wanted)
-        if shortfall > 0:
-            return penalty_base + shortfall
-        c = cost(run)
-        if c < best[0]:
-            best[:] = [c, Trial(-1, x, "refined", run, c, redundancy=start.redundancy)]
-        return c
-
-    d = N.shape[1]
-    simplex = np.vstack([np.zeros(d), REFINE_SIMPLEX * np.eye(d)])
-    minimize(objective, np.zeros(d), method="Nelder-Mead",
-             options={"initial_simplex": simplex, "xatol": 1e-7, "fatol": 1e-10, "maxfev": 4 * evaluations,
-                      "maxiter": 4 * evaluations},
-             callback=_budget(summary, evaluations))
-    summary.cost, summary.improved = best[0], best[1] is not None
-    return best[1], summary
-
-
-def _margin_shortfall(run: TrackResult, wanted: np.ndarray) -> float:
-    """How far the run comes closer to a joint limit than ``wanted`` (per joint) [rad or m]; 0 if never."""
-    if run.limit_distance is None or not np.any(wanted > 0):
-        return 0.0
-    return float(max(0.0, np.max(wanted - run.limit_distance)))
-
-
-def _budget(summary: Refinement, evaluations: int) -> Callable:
-    def stop(*_args) -> None:
-        if summary.evaluations >= evaluations:
-            raise StopIteration
-    return stop
 
 
 # -- the whole search --------------------------------------------------------------------------------

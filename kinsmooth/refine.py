@@ -1,0 +1,196 @@
+"""Refinement of the chosen start over the self-motion manifold at the path's first point, in batched rounds.
+
+A point ``u`` of the null space of the task Jacobian at the start maps to the start that
+:func:`~kinsmooth.sampling.inverse_kinematics_batch` finds from ``q0 + N u``. A batched pattern search
+looks for the cheapest feasible ``u``: each round tracks a pattern of candidates around the best point so
+far (along every null-space direction, at ``L`` fractions of the pattern's size on either side) as the lanes
+of one batched run (:func:`kinsmooth.batch_tracker.track_batch`); the centre moves to the cheapest candidate,
+the size doubles when that one is at the pattern's edge and shrinks by ``L`` when the centre stays the
+cheapest. The rounds first screen at a coarse step (:data:`SCREEN_FACTOR` times the run's), then confirm
+around the screened winner at the run's own step. A run that does not reach the end, is interrupted at an
+intersection (Eq. 15), or comes closer to a joint limit than ``min_margin`` is infeasible (penalised by how
+far it falls short); only runs at the run's own step can be chosen, so the result is never worse than the
+start.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import null_space
+
+from .batch_tracker import track_batch
+from .costs import Cost, StartCost
+from .defaults import DEFAULT_REFINE_EVALUATIONS
+from .intersections import Intersection
+from .options import TrackOptions
+from .path import Path
+from .records import TrackResult
+from .robot import Robot
+from .sampling import IK_ACCEPT, inverse_kinematics_batch
+from .tasks import Task
+from .tracker import step_grid
+from .verdicts import Trial, interruption
+
+#: Candidates tracked together in one round (the lanes of one batched run).
+REFINE_LANES = 16
+#: Initial size of the pattern along each null-space direction [rad or m].
+REFINE_SIZE = 0.05
+#: The pattern search stops when its size falls below this [rad or m].
+REFINE_XTOL = 1e-7
+#: The screening rounds track at this multiple of the run's step.
+SCREEN_FACTOR = 8
+#: Largest number of screening rounds; they stop early below :data:`SCREEN_XTOL`.
+SCREEN_ROUNDS = 6
+#: Screening stops below this pattern size (the coarse step's runs resolve no finer) [rad or m].
+SCREEN_XTOL = 1e-4
+#: Screening needs at least this many coarse steps along the path (else the rounds all confirm).
+SCREEN_MIN_STEPS = 50
+
+
+@dataclass
+class Refinement:
+    """What the local optimisation over the self-motion manifold did.
+
+    Attributes:
+        dim: dimension of the self-motion manifold at the start (0: nothing to refine).
+        evaluations: tracked runs spent at the run's step.
+        initial_cost: cost of the start it began from; ``cost``: cost of the best feasible start found.
+        improved: whether it found a cheaper feasible start.
+        screened: tracked runs spent screening at the coarse step.
+    """
+
+    dim: int
+    evaluations: int
+    initial_cost: float
+    cost: float
+    improved: bool
+    screened: int = 0
+
+    def to_dict(self) -> dict:
+        return {"dim": self.dim, "evaluations": self.evaluations, "initial_cost": self.initial_cost,
+                "cost": self.cost, "improved": self.improved, "screened": self.screened}
+
+
+class _Objective:
+    """Costs of candidate null-space points, each batch of them tracked as the lanes of one run; keeps the
+    best feasible trial at the run's step."""
+
+    def __init__(self, robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, N: np.ndarray,
+                 intersections: Sequence[Intersection], options: TrackOptions):
+        self.robot, self.path, self.task, self.cost, self.start, self.N = robot, path, task, cost, start, N
+        self.intersections, self.options = intersections, options
+        self.penalty = start.cost + abs(start.cost) + 1.0
+        self.wanted = np.array(options.margins([j.angular for j in robot.joints]))
+        self.best_cost, self.best = start.cost, None
+        self.runs = {True: 0, False: 0}  # tracked runs at the run's step (True) and screening (False)
+
+    def __call__(self, U: np.ndarray, confirm: bool) -> np.ndarray:
+        """The objective at the rows of ``U``, tracked at the run's step (``confirm``) or the coarse one."""
+        t0, t_end = self.path.t_start, self.path.t_end
+        X, residuals = inverse_kinematics_batch(self.robot, self.task, t0, self.start.q0 + U @ self.N.T)
+        values = np.full(len(U), self.penalty + 1.0)
+        todo = []
+        for k, (x, residual) in enumerate(zip(X, residuals, strict=True)):
+            if residual > IK_ACCEPT:
+                continue
+            if isinstance(self.cost, StartCost):  # a start no cheaper than the best cannot be chosen
+                values[k] = self.cost.evaluate(np.array([t0]), x[None, :], t0, t_end)
+                if values[k] >= self.best_cost:
+                    continue
+            todo.append(k)
+        if not todo:
+            return values
+        options = self.options
+        if not confirm:
+            options = dataclasses.replace(options, step=options.step * SCREEN_FACTOR)
+        runs = track_batch(self.robot, self.path, [X[k] for k in todo],
+                           [np.zeros((1, self.robot.nv))] * len(todo), self.task, options)
+        self.runs[confirm] += len(todo)
+        for k, (run,) in zip(todo, runs, strict=True):
+            values[k] = self._value(X[k], run, confirm)
+        return values
+
+    def _value(self, x: np.ndarray, run: TrackResult, confirm: bool) -> float:
+        if not run.reached or interruption(self.robot, run, self.intersections):
+            return self.penalty + (1.0 - run.fraction)
+        shortfall = _margin_shortfall(run, self.wanted)
+        if shortfall > 0:
+            return self.penalty + shortfall
+        c = self.cost(run)
+        if confirm and c < self.best_cost:
+            self.best_cost = c
+            self.best = Trial(-1, x, "refined", run, c, redundancy=self.start.redundancy)
+        return c
+
+
+def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, size: float, confirm: bool,
+                    rounds: int, budget: int, xtol: float) -> tuple[np.ndarray, float, float]:
+    """Rounds of the batched pattern search from ``centre`` (objective ``value``) with pattern ``size``,
+    at most ``rounds`` of them and ``budget`` tracked runs; returns the final centre, value and size."""
+    d = len(centre)
+    for _ in range(rounds):
+        lanes = min(REFINE_LANES, budget - objective.runs[confirm])
+        L = lanes // (2 * d)
+        if L < 1 or size < xtol:
+            break
+        fractions = np.arange(1, L + 1) / L
+        offsets = np.concatenate([s * np.outer(fractions, axis) for axis in np.eye(d) for s in (-1.0, 1.0)])
+        U = centre + size * offsets
+        values = objective(U, confirm)
+        k = int(np.argmin(values))
+        if values[k] < value:
+            centre, value = U[k], float(values[k])
+            size *= 2.0 if k % L == L - 1 else 1.0
+        else:
+            size /= L
+    return centre, value, size
+
+
+def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,
+           z_correction: bool | None = None, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
+           intersections: Sequence[Intersection] = (), *, options: TrackOptions | None = None,
+           **track_options) -> tuple[Trial | None, Refinement]:
+    """The batched pattern search over the self-motion manifold at the first point, from a feasible trial.
+
+    Screening rounds at :data:`SCREEN_FACTOR` times the step (where the path has at least
+    :data:`SCREEN_MIN_STEPS` such steps), then rounds at the run's step spending at most ``evaluations``
+    tracked runs. For a cost that depends on the start only, a start no cheaper than the best so far is
+    not tracked (it cannot be chosen). ``step``, ``z_correction`` and ``track_options`` override
+    ``options``; its ``min_margin`` is the clearance kept from every joint limit along the trajectory.
+
+    Returns:
+        The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
+    """
+    options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
+    options = options.for_path(path)
+    N = null_space(task.evaluate(robot.to_q(start.q0), path.t_start)[1])
+    summary = Refinement(N.shape[1], 0, start.cost, start.cost, False)
+    if N.shape[1] == 0 or evaluations < 1:
+        return None, summary
+    objective = _Objective(robot, path, task, cost, start, N, intersections, options)
+    centre, size = np.zeros(N.shape[1]), REFINE_SIZE
+    if len(step_grid(path, options.step * SCREEN_FACTOR)) > SCREEN_MIN_STEPS:
+        centre, _, size = _pattern_search(objective, centre, start.cost, size, False, SCREEN_ROUNDS,
+                                          SCREEN_ROUNDS * REFINE_LANES, SCREEN_XTOL)
+        # one level above the screening's last, for the gap between the coarse and the fine runs
+        size = min(size * max(1, REFINE_LANES // (2 * N.shape[1])), REFINE_SIZE)
+    value = start.cost
+    if np.any(centre != 0):
+        value = float(objective(centre[None, :], True)[0])
+        if value > start.cost:  # the screened winner is not feasible at the run's step: start afresh
+            centre, value = np.zeros(N.shape[1]), start.cost
+    _pattern_search(objective, centre, value, size, True, evaluations, evaluations, REFINE_XTOL)
+    summary.evaluations, summary.screened = objective.runs[True], objective.runs[False]
+    summary.cost, summary.improved = objective.best_cost, objective.best is not None
+    return objective.best, summary
+
+
+def _margin_shortfall(run: TrackResult, wanted: np.ndarray) -> float:
+    """How far the run comes closer to a joint limit than ``wanted`` (per joint) [rad or m]; 0 if never."""
+    if run.limit_distance is None or not np.any(wanted > 0):
+        return 0.0
+    return float(max(0.0, np.max(wanted - run.limit_distance)))
