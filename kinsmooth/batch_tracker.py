@@ -97,9 +97,14 @@ def _record_rows(robot: Robot, problem: BatchTrackingDAE, solver: BatchLobattoII
 def _sigma_rows(G: np.ndarray) -> list[float]:
     """:func:`~kinsmooth.monitors.sigma_min` of each Jacobian of a stack (K, m, nv), batched by LAPACK."""
     K, m, k = G.shape
-    if m <= 2 or k < m:
+    if m == 1 or k < m:
         return [sigma_min(g) for g in G]
-    lam = np.linalg.eigvalsh(G @ np.swapaxes(G, 1, 2))[:, 0]
+    A = G @ np.swapaxes(G, 1, 2)
+    if m == 2:  # the closed form of sigma_min, row by row
+        a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
+        lam = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
+    else:
+        lam = np.linalg.eigvalsh(A)[:, 0]
     return np.sqrt(np.maximum(lam, 0.0)).tolist()
 
 

@@ -110,15 +110,8 @@ class BatchTrackingDAE(BatchDAE):
     def _kinematics(self, t: float, Y: np.ndarray, rate: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """``g`` and ``G`` of the rows of ``Y`` (with ``rate``: ``g_t`` too, from the same evaluation)."""
         if self._key is None or self._key[0] is not Y or self._key[1] != t or (rate and self._gt is None):
-            if rate:
-                rows = [self.task.evaluate_with_rate(y, t) for y in Y]
-                self._gt = np.array([r[2] for r in rows]).reshape(len(Y), self.n_z)
-            else:
-                rows = [self.task.evaluate(y, t) for y in Y]
-                self._gt = None
             self._key = (Y, t)
-            self._g = np.array([r[0] for r in rows]).reshape(len(Y), self.n_z)
-            self._G = np.array([r[1] for r in rows]).reshape(len(Y), self.n_z, self.n_v)
+            self._g, self._G, self._gt = self.task.evaluate_rows(Y, t, rate)
             self._Pw = None
         return self._g, self._G
 

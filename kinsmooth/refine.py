@@ -6,8 +6,10 @@ looks for the cheapest feasible ``u``: each round tracks a pattern of candidates
 far (along every null-space direction, at ``L`` fractions of the pattern's size on either side) as the lanes
 of one batched run (:func:`kinsmooth.batch_tracker.track_batch`); the centre moves to the cheapest candidate,
 the size doubles when that one is at the pattern's edge and shrinks by ``L`` when the centre stays the
-cheapest. The rounds first screen at a coarse step (:data:`SCREEN_FACTOR` times the run's), then confirm
-around the screened winner at the run's own step. A run that does not reach the end, is interrupted at an
+cheapest. The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's: the runs' costs and
+margins agree with the run's step to far below the search's tolerance), then the screened winner is
+confirmed at the run's own step; only where it falls short there (a margin met between coarse steps) do
+rounds at the run's step go on from it. A run that does not reach the end, is interrupted at an
 intersection (Eq. 15), or comes closer to a joint limit than ``min_margin`` is infeasible (penalised by how
 far it falls short); only runs at the run's own step can be chosen, so the result is never worse than the
 start.
@@ -43,10 +45,10 @@ REFINE_SIZE = 0.05
 REFINE_XTOL = 1e-7
 #: The screening rounds track at this multiple of the run's step.
 SCREEN_FACTOR = 8
-#: Largest number of screening rounds; they stop early below :data:`SCREEN_XTOL`.
-SCREEN_ROUNDS = 6
-#: Screening stops below this pattern size (the coarse step's runs resolve no finer) [rad or m].
-SCREEN_XTOL = 1e-4
+#: Largest number of screening rounds (they stop early below :data:`REFINE_XTOL`).
+SCREEN_ROUNDS = 10
+#: Size of the pattern at the run's step where the screened winner falls short there [rad or m].
+CONFIRM_SIZE = 1e-4
 #: Screening needs at least this many coarse steps along the path (else the rounds all confirm).
 SCREEN_MIN_STEPS = 50
 
@@ -86,6 +88,7 @@ class _Objective:
         self.penalty = start.cost + abs(start.cost) + 1.0
         self.wanted = np.array(options.margins([j.angular for j in robot.joints]))
         self.best_cost, self.best = start.cost, None
+        self.screen_bound = start.cost  # the cheapest start feasible at the coarse step (a start-only cost)
         self.runs = {True: 0, False: 0}  # tracked runs at the run's step (True) and screening (False)
 
     def __call__(self, U: np.ndarray, confirm: bool) -> np.ndarray:
@@ -99,7 +102,7 @@ class _Objective:
                 continue
             if isinstance(self.cost, StartCost):  # a start no cheaper than the best cannot be chosen
                 values[k] = self.cost.evaluate(np.array([t0]), x[None, :], t0, t_end)
-                if values[k] >= self.best_cost:
+                if values[k] >= (self.best_cost if confirm else self.screen_bound):
                     continue
             todo.append(k)
         if not todo:
@@ -121,6 +124,8 @@ class _Objective:
         if shortfall > 0:
             return self.penalty + shortfall
         c = self.cost(run)
+        if not confirm and isinstance(self.cost, StartCost):
+            self.screen_bound = min(self.screen_bound, c)
         if confirm and c < self.best_cost:
             self.best_cost = c
             self.best = Trial(-1, x, "refined", run, c, redundancy=self.start.redundancy)
@@ -157,10 +162,11 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     """The batched pattern search over the self-motion manifold at the first point, from a feasible trial.
 
     Screening rounds at :data:`SCREEN_FACTOR` times the step (where the path has at least
-    :data:`SCREEN_MIN_STEPS` such steps), then rounds at the run's step spending at most ``evaluations``
-    tracked runs. For a cost that depends on the start only, a start no cheaper than the best so far is
-    not tracked (it cannot be chosen). ``step``, ``z_correction`` and ``track_options`` override
-    ``options``; its ``min_margin`` is the clearance kept from every joint limit along the trajectory.
+    :data:`SCREEN_MIN_STEPS` such steps), the winner confirmed at the run's step; rounds at the run's step
+    (all of them without screening) spend at most ``evaluations`` tracked runs there. For a cost that
+    depends on the start only, a start no cheaper than the best so far is not tracked (it cannot be chosen).
+    ``step``, ``z_correction`` and ``track_options`` override ``options``; its ``min_margin`` is the
+    clearance kept from every joint limit along the trajectory.
 
     Returns:
         The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
@@ -172,17 +178,14 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     if N.shape[1] == 0 or evaluations < 1:
         return None, summary
     objective = _Objective(robot, path, task, cost, start, N, intersections, options)
-    centre, size = np.zeros(N.shape[1]), REFINE_SIZE
+    centre, value, size = np.zeros(N.shape[1]), start.cost, REFINE_SIZE
     if len(step_grid(path, options.step * SCREEN_FACTOR)) > SCREEN_MIN_STEPS:
-        centre, _, size = _pattern_search(objective, centre, start.cost, size, False, SCREEN_ROUNDS,
-                                          SCREEN_ROUNDS * REFINE_LANES, SCREEN_XTOL)
-        # one level above the screening's last, for the gap between the coarse and the fine runs
-        size = min(size * max(1, REFINE_LANES // (2 * N.shape[1])), REFINE_SIZE)
-    value = start.cost
-    if np.any(centre != 0):
-        value = float(objective(centre[None, :], True)[0])
-        if value > start.cost:  # the screened winner is not feasible at the run's step: start afresh
-            centre, value = np.zeros(N.shape[1]), start.cost
+        centre, _, _ = _pattern_search(objective, centre, value, size, False, SCREEN_ROUNDS,
+                                       SCREEN_ROUNDS * REFINE_LANES, REFINE_XTOL)
+        if np.any(centre != 0):
+            value, size = float(objective(centre[None, :], True)[0]), CONFIRM_SIZE
+        if value <= start.cost:  # confirmed (or nothing better screened)
+            size = 0.0
     _pattern_search(objective, centre, value, size, True, evaluations, evaluations, REFINE_XTOL)
     summary.evaluations, summary.screened = objective.runs[True], objective.runs[False]
     summary.cost, summary.improved = objective.best_cost, objective.best is not None

@@ -98,6 +98,15 @@ class Task(ABC):
         g, G = self.evaluate(q, t)
         return g, G, self.g_t(q, t)
 
+    def evaluate_rows(self, Y: np.ndarray, t: float, rate: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``g`` (K, m), ``G`` (K, m, nv) and, with ``rate``, ``g_t`` (K, m) at the rows of ``Y`` (one
+        kinematics evaluation per row), as :meth:`evaluate` and :meth:`g_t` give them row by row."""
+        rows = [self.evaluate_with_rate(y, t) if rate else self.evaluate(y, t) for y in Y]
+        g = np.array([r[0] for r in rows]).reshape(len(Y), self.dim)
+        G = np.array([r[1] for r in rows]).reshape(len(Y), self.dim, self.robot.nv)
+        return g, G, np.array([r[2] for r in rows]).reshape(len(Y), self.dim) if rate else None
+
     @abstractmethod
     def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:
         """Task coordinates the arm realises at ``q``, comparable with ``target(t)[0]`` (``t`` picks the
@@ -122,6 +131,15 @@ class PositionTask(Task):
 
     def g_t(self, q: np.ndarray, t: float) -> np.ndarray:
         return -self.target(t)[1]
+
+    def evaluate_rows(self, Y: np.ndarray, t: float, rate: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        P, G = np.empty((len(Y), 3)), np.empty((len(Y), self.dim, self.robot.nv))
+        for k, y in enumerate(Y):
+            placement, J = self.robot.placement_and_jacobian(y)
+            P[k], G[k] = placement.translation, J[self._rows]
+        target, target_rate = self.target(t)[:2]
+        return P[:, self._rows] - target, G, np.tile(-target_rate, (len(Y), 1)) if rate else None
 
     def achieved(self, q: np.ndarray, t: float | None = None) -> np.ndarray:
         return self.robot.placement(q).translation[self._rows]
