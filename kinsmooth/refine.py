@@ -6,13 +6,14 @@ looks for the cheapest feasible ``u``: each round tracks a pattern of candidates
 far (along every null-space direction, at ``L`` fractions of the pattern's size on either side) as the lanes
 of one batched run (:func:`kinsmooth.batch_tracker.track_batch`); the centre moves to the cheapest candidate,
 the size doubles when that one is at the pattern's edge and shrinks by ``L`` when the centre stays the
-cheapest. The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's: the runs' costs and
-margins agree with the run's step to far below the search's tolerance), then the screened winner is
-confirmed at the run's own step; only where it falls short there (a margin met between coarse steps) do
-rounds at the run's step go on from it. A run that does not reach the end, is interrupted at an
-intersection (Eq. 15), or comes closer to a joint limit than ``min_margin`` is infeasible (penalised by how
-far it falls short); only runs at the run's own step can be chosen, so the result is never worse than the
-start.
+cheapest (in one dimension also when the cheapest lies between two dearer points).
+
+The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's: the runs' costs and margins
+agree with the run's step far below the search's tolerance), then the screened winner is confirmed at the
+run's own step; only where it falls short there (a margin met between coarse steps) do rounds at the run's
+step go on from it. A run that does not reach the end, is interrupted at an intersection (Eq. 15), or comes
+closer to a joint limit than ``min_margin`` is infeasible (penalised by how far it falls short); only runs
+at the run's own step can be chosen, so the result is never worse than the start.
 """
 
 from __future__ import annotations
@@ -147,10 +148,13 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
         U = centre + size * offsets
         values = objective(U, confirm)
         k = int(np.argmin(values))
-        if values[k] < value:
+        if values[k] < value and k % L == L - 1:  # at the pattern's edge: look further
+            centre, value, size = U[k], float(values[k]), 2.0 * size
+        elif values[k] < value and d > 1:  # inside: the other directions may still improve
             centre, value = U[k], float(values[k])
-            size *= 2.0 if k % L == L - 1 else 1.0
-        else:
+        else:  # the centre, or on a line a point between two dearer ones: the minimum is within size / L
+            if values[k] < value:
+                centre, value = U[k], float(values[k])
             size /= L
     return centre, value, size
 
