@@ -198,7 +198,8 @@ def _add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    "distinct runs to gain, else 1; the results do not depend on it)")
     g.add_argument("--refine-evaluations", type=int_at_least(0, "tracked runs"),
                    default=DEFAULT_REFINE_EVALUATIONS,
-                   help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
+                   help="tracked runs at the run's step the refinement over the self-motion manifold may "
+                   "spend, beyond its screening at a coarser step (0: do not "
                    f"refine; default {DEFAULT_REFINE_EVALUATIONS})")
     g.add_argument("--also-try", action="append", default=[], metavar="Q",
                    help="also track this start, comma-separated joint coordinates (repeatable)")
@@ -491,7 +492,8 @@ def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) ->
             print("no refinement: the task is not redundant, so the IK branches are isolated points and the "
                   "best sampled start is kept")
         elif ref is not None:
-            print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
+            print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs, "
+                  f"{ref.screened} screened at a coarser step): "
                   f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
                   + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
         print(f"chosen start: {_rounded(run.joints[0], 6)} ({result.chosen.origin}"
