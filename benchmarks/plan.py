@@ -116,7 +116,8 @@ def main() -> None:
         cost = found.chosen.cost if found.chosen else float("nan")
         print(f"{name:<8} {ours:7.2f} ({ours_cpu:6.2f}) {theirs:6.2f} ({theirs_cpu:5.2f}) "
               f"{ours / theirs:5.2f} ({ours_cpu / theirs_cpu:5.2f})  kinsmooth: {len(found.feasible)}"
-              f"/{len(found.trials)} trials reached, refinement {spent} runs (+{screened} screened), chosen cost {cost:.6f}; peer: "
+              f"/{len(found.trials)} trials reached, refinement {spent} runs (+{screened} screened), "
+              f"chosen cost {cost:.6f}; peer: "
               f"{tracked}/{starts} starts tracked the path")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     t_help, _, _ = timed(lambda: subprocess.run([sys.executable, "-m", "kinsmooth.cli", "--help"], env=env,
