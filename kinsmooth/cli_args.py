@@ -1,4 +1,5 @@
-"""Value types of the command-line options: each checks one option's value when argparse reads it.
+"""Building blocks of the command line: exit statuses, a parser whose errors are one line, and the value
+types of the options (each checks one option's value when argparse reads it).
 
 An ``argparse.ArgumentTypeError`` becomes one line naming the option (``--jobs: must be ...``) and exit
 status 2; the library's own checks speak of parameters, not of flags.
@@ -8,7 +9,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Callable, Sequence
+
+from .errors import OptionError
+
+EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 def int_at_least(low: int, what: str = "") -> Callable[[str], int]:
@@ -66,3 +72,37 @@ def one_of(names: Sequence[str], what: str) -> Callable[[str], str]:
 
     parse.__name__ = what
     return parse
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line and raise :class:`OptionError`."""
+
+    def error(self, message: str):
+        raise OptionError(re.sub(r"^argument ([^:]+): ", r"\1: ", message))
+
+
+def floats(text: str, option: str) -> list[float]:
+    """The finite numbers of a comma-separated option value (``option`` names it in the message)."""
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise OptionError(f"{option} takes comma-separated numbers, got '{text}'") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise OptionError(f"{option} takes comma-separated finite numbers, got '{text}'")
+    return values
+
+
+def redundancy_spec(text: str) -> str:
+    """A ``--redundancy`` spec, checked (:func:`kinsmooth.redundancy.parse_spec`)."""
+    from .redundancy import parse_spec
+
+    try:
+        parse_spec(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+def add_debug_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--debug", action="store_true", help="print the traceback of an internal error "
+                   "(also with the environment variable KINSMOOTH_DEBUG=1)")

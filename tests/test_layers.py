@@ -14,7 +14,7 @@ from pathlib import Path as FilePath
 
 ROOT = FilePath(__file__).resolve().parents[1]
 PACKAGE = ROOT / "kinsmooth"
-#: Modules above the core that may import the presentation package.
+#: Modules above the core that may import the presentation package (and the command line's kinsmooth.cli_*).
 FRONT = {"kinsmooth", "kinsmooth.api", "kinsmooth.cli"}
 SHOW = "kinsmooth.show"
 
@@ -53,6 +53,10 @@ def import_graph() -> dict[str, set[str]]:
     return graph
 
 
+def _is_cli(module: str) -> bool:
+    return module == "kinsmooth.cli" or module.startswith("kinsmooth.cli_")
+
+
 def _is_show(module: str) -> bool:
     return module == SHOW or module.startswith(SHOW + ".")
 
@@ -61,7 +65,7 @@ def test_the_core_never_imports_the_presentation_package():
     graph = import_graph()
     assert {"kinsmooth.tracker", "kinsmooth.show.report", "kinsmooth.dae.events"} <= set(graph)
     bad = sorted(f"{m} -> {t}" for m, ts in graph.items() for t in ts
-                 if _is_show(t) and not _is_show(m) and m not in FRONT)
+                 if _is_show(t) and not _is_show(m) and m not in FRONT and not _is_cli(m))
     assert not bad, "core modules import kinsmooth.show: " + ", ".join(bad)
 
 
@@ -136,7 +140,7 @@ def test_library_errors_name_parameters_not_command_line_flags():
     flag = re.compile(r"(?<![\w-])--[a-z]")
     found = []
     for f in PACKAGE.rglob("*.py"):
-        if f.name in ("cli.py", "cli_args.py"):
+        if f.parent == PACKAGE and _is_cli(_module_name(f)):
             continue
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.Raise):

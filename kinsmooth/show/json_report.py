@@ -112,6 +112,12 @@ def reconfigure_report(robot: Robot, path: Path, found: SearchResult, plan, sett
             **plan.to_dict()}
 
 
+def unreachable_report(robot: Robot, path: Path, waypoint, step: float) -> dict:
+    """``report.json`` of a path with a waypoint out of reach (``waypoint``: the reachability check's)."""
+    return {**_robot_block(robot, path, {"step": step}), "status": "unreachable", "message": waypoint.message,
+            "waypoint": waypoint.to_dict()}
+
+
 def barriers_report(robot: Robot, task: Task, path_file: str | None, samples: Sequence[BarrierSample],
                     intersections: Sequence[Intersection]) -> dict:
     """``barriers.json``: the barrier sets with their sample counts, and the path's intersections."""

@@ -1,0 +1,190 @@
+"""The start search on the command line (no ``--start``): its options, the reachability check, the
+trials, the chosen run, and the search's printout and verdict."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from .cli_args import EXIT_NOT_SMOOTH, EXIT_OK, floats, int_at_least, one_of
+from .cli_collision import count
+from .cli_outputs import RUN_FILES, print_intersections, print_written, show, show_timing, write_run
+from .cli_reconfigure import run_reconfigure
+from .cli_run import header, print_run, rounded, settings, track_options
+from .cli_timing import time_run
+from .defaults import COSTS, DEFAULT_CANDIDATES, DEFAULT_CHECKPOINTS, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
+from .errors import OptionError
+
+if TYPE_CHECKING:
+    from .path import Path
+    from .robot import Robot
+    from .tasks import Task
+
+
+def add_search_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--candidates", type=int_at_least(1, "candidate starts"), default=DEFAULT_CANDIDATES,
+                   help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
+    g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
+    g.add_argument("--cost", type=one_of(COSTS, "cost"), default=DEFAULT_COST,
+                   metavar="{" + ",".join(COSTS) + "}", help=f"cost of a run (default {DEFAULT_COST})")
+    g.add_argument("--checkpoints", type=int_at_least(2, "both path ends count"), default=DEFAULT_CHECKPOINTS,
+                   help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
+    g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
+                   "(default: mid-range of the joint limits)")
+    g.add_argument("--jobs", type=int_at_least(1, "worker processes"), default=None,
+                   help="worker processes for the trials (default: the number of cores when there are enough "
+                   "distinct runs to gain, else 1; the results do not depend on it)")
+    g.add_argument("--refine-evaluations", type=int_at_least(0, "tracked runs"),
+                   default=DEFAULT_REFINE_EVALUATIONS,
+                   help="tracked runs the refinement over the self-motion manifold may spend (0: do not "
+                   f"refine; default {DEFAULT_REFINE_EVALUATIONS})")
+    g.add_argument("--also-try", action="append", default=[], metavar="Q",
+                   help="also track this start, comma-separated joint coordinates (repeatable)")
+    g.add_argument("--compare-at", type=float, action="append", default=[], metavar="T",
+                   help="also compare the configurations at path parameter T (repeatable)")
+    g.add_argument("--reconfigure", nargs="?", const="auto", choices=("auto", "always"),
+                   help="when no start is smooth (auto, the default of the flag) or always: plan the fewest "
+                   "reconfigurations (stops to change posture) whose smooth segments cover the path")
+    g.add_argument("--reconfigure-samples", type=int_at_least(1, "IK samples"), default=8, metavar="N",
+                   help="IK samples per sample point of --reconfigure (default 8)")
+    g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
+                   help="find where the path crosses non-crossable barriers and reject trials arriving there "
+                   "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks, "
+                   "whose barrier map is cheap and complete (default auto)")
+
+
+def run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
+    """Search for the start (no ``--start``): reachability, trials, chosen run (and with ``--trace`` the
+    trials table, the trace and the Table-6 comparison)."""
+    from .costs import make_cost
+    from .reachability import check_reachability
+    from .search import search
+    from .show.json_report import search_report
+    from .show.search_report import ProgressBar
+    from .show.text import describe, trial_message
+
+    neutral = floats(args.neutral, "--neutral") if args.neutral is not None else None
+    if neutral is not None and len(neutral) != robot.nv:
+        raise OptionError(f"--neutral takes {robot.nv} numbers, one per joint "
+                          f"({', '.join(robot.joint_names)}), got {len(neutral)}")
+    cost = make_cost(args.cost, robot, neutral, args.checkpoints)
+    if args.cost == "clearance" and not args.barriers:
+        raise OptionError("--cost clearance ranks runs by their distance to collisions: give --scene or "
+                          "--self-collision (for an arm with collision geometry)")
+    extra = [floats(q, "--also-try") for q in args.also_try]
+    waypoint = check_reachability(robot, path, task, seed=args.seed)
+    if waypoint is not None and waypoint.index > 0:  # the first point: the search's UnreachableStart
+        return _unreachable(args, robot, path, waypoint)
+    intersections = _barrier_intersections(task, args.barrier_check, args.quiet)
+    result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
+                    extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
+                    intersections=intersections, progress=ProgressBar(), redundancy=args.redundancy,
+                    options=track_options(args))
+    if args.reconfigure and (result.chosen is None or args.reconfigure == "always"):
+        return run_reconfigure(args, robot, path, task, cost, result)
+    chosen = result.chosen or result.furthest
+    run = chosen.run
+    if not args.quiet:
+        _print_search(args, robot, path, result)
+    if result.chosen is None:
+        print(f"NOT SMOOTH: none of the {_starts(result)} candidate starts tracks the whole path; the "
+              f"furthest, #{chosen.index} from {rounded(run.joints[0], 4)}, {trial_message(chosen, robot)}"
+              f"{_tried(result)}")
+    else:
+        print(f"OK: start {rounded(run.joints[0], 6)} (cost {result.chosen.cost:.6g}) "
+              f"{describe(run, robot)}")
+    timed = time_run(args, robot, path, run if result.chosen is not None else None)
+    if args.out:
+        write_run(args, run, search_report(robot, path, result, settings(args, path), args.seed), timed)
+    show_timing(args, timed)
+    failed = [tr.run for tr in result.trials if not tr.reached] if args.replay_trials else []
+    show(args, robot, path, run, failed, [i.point for i in result.intersections])
+    return EXIT_OK if result.chosen is not None else EXIT_NOT_SMOOTH
+
+
+def _unreachable(args: argparse.Namespace, robot: Robot, path: Path, waypoint) -> int:
+    """The verdict for a path with a waypoint out of reach (exit 1), and ``report.json`` with ``--out``."""
+    from .show.json_report import unreachable_report
+    from .show.outputs import write_outputs
+    from .show.report import to_json
+
+    print(f"NOT SMOOTH: {waypoint.message}; closest configuration {rounded(waypoint.closest, 4)}")
+    if args.out:
+        report = unreachable_report(robot, path, waypoint, args.step)
+        written = write_outputs(args.out, {"report.json": to_json(report)}, option="--out",
+                                replaces=RUN_FILES)
+        print_written(written, args.quiet)
+    return EXIT_NOT_SMOOTH
+
+
+def _print_search(args: argparse.Namespace, robot: Robot, path: Path, result) -> None:
+    """The search's printout before its verdict: compact, or with ``--trace`` every table."""
+    from .show.search_report import comparison_table, trials_table
+
+    chosen = result.chosen or result.furthest
+    run = chosen.run
+    print(header(args, robot, path, run))
+    print(f"search: {_starts(result)} candidate starts at the first point "
+          f"{'(' + ', '.join(f'{v:.4f}' for v in result.point) + ')'}, cost {result.cost.describe()}"
+          + (f" ({count(result.rejected, 'IK start')} in collision left out)" if result.rejected else ""))
+    if result.sampling is not None:
+        print(result.sampling.describe())
+    if args.trace:
+        print(trials_table(result))
+    outcomes = Counter(tr.status for tr in result.trials if not tr.reached)
+    others = ", ".join(f"{n} {k}" for k, n in outcomes.most_common())
+    print(f"{len(result.feasible)} of {len(result.trials)} trials reached the end of the path"
+          + (f" (others: {others})" if others else ""))
+    if result.chosen is None:
+        print(f"furthest trial #{chosen.index}, start {rounded(run.joints[0], 4)}:")
+    else:
+        ref = result.refinement
+        if ref is not None and ref.dim == 0:
+            print("no refinement: the task is not redundant, so the IK branches are isolated points and the "
+                  "best sampled start is kept")
+        elif ref is not None:
+            print(f"refinement over the {ref.dim}-D self-motion manifold ({ref.evaluations} tracked runs): "
+                  f"cost {ref.initial_cost:.6f} -> {result.chosen.cost:.6f}"
+                  + ("" if ref.improved else " (no cheaper feasible start found; keeping the best sampled)"))
+        print(f"chosen start: {rounded(run.joints[0], 6)} ({result.chosen.origin}"
+              + (f", redundancy {result.chosen.redundancy}" if result.chosen.redundancy != "min-norm" else "")
+              + f"), cost {result.chosen.cost:.6f}")
+    print_run(args, run)
+    if args.trace and result.chosen is not None:
+        print("comparison (paper Table 6):")
+        print(comparison_table(result, getattr(result.cost, "neutral", robot.neutral_coordinates()),
+                               at=args.compare_at))
+
+
+def _starts(result) -> int:
+    """Number of distinct starts of a search (each is tried once per redundancy resolution)."""
+    return len({tuple(tr.q0) for tr in result.trials})
+
+
+def _tried(result) -> str:
+    """`` (starts tried with min-norm, limits)`` when other resolutions than the paper's flow were tried."""
+    names = list(dict.fromkeys(tr.redundancy for tr in result.trials))
+    return "" if names == ["min-norm"] else f" (starts tried with {', '.join(names)})"
+
+
+def _barrier_intersections(task: Task, mode: str, quiet: bool) -> Callable[[], list]:
+    """Path-barrier intersections for the search's Eq. 15 test (``mode``: auto, on or off), computed when
+    the search asks for them."""
+    def compute() -> list:
+        if mode == "off" or (mode == "auto" and task.kind != "xy"):
+            return []
+        from .barrier_map import barrier_map
+        from .intersections import path_intersections
+
+        if not quiet:
+            print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
+                  flush=True)
+        intersections = path_intersections(task, barrier_map(task))
+        if not quiet:
+            print_intersections(intersections, task.robot)
+        return intersections
+
+    return compute
