@@ -84,7 +84,7 @@ def prepare(args: argparse.Namespace) -> tuple[Robot, Path, Task]:
     if args.interp != "spline":
         path = path.with_interpolation(args.interp, args.blend)
     if args.html or args.replay:
-        from .show.replay import check_meshes
+        from .show.replay_scene import check_meshes
         check_meshes(robot)  # a missing or escaping mesh is reported before the run, not after
     task = make_task(robot, path, args.task, tool_axis=args.tool_axis)
     check_timing(args, robot)
