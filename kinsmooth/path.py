@@ -19,7 +19,6 @@ the axis by a cubic spline of the unit vectors, renormalised.
 from __future__ import annotations
 
 import copy
-import csv
 import warnings
 from collections.abc import Sequence
 from pathlib import Path as FilePath
@@ -28,9 +27,10 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from .bounds import MAX_PATH_BYTES, MAX_PATH_VALUE, check_file_size
+from .bounds import MAX_PATH_VALUE
 from .defaults import DEFAULT_MAX_DISPLACEMENT, DEFAULT_MAX_ROTATION_DEG, INTERPOLATIONS
 from .errors import OptionError, PathFileError
+from .path_file import read_path_file
 from .polyline import DEFAULT_BLEND, BlendedPolyline, polyline_deviation
 
 QUATERNION = ("qx", "qy", "qz", "qw")
@@ -127,42 +127,14 @@ class Path:
 
     @classmethod
     def from_csv(cls, file: str | FilePath) -> Path:
-        """Read a path file (see the module docstring for the format).
+        """Read a path file (see the module docstring for the format; :mod:`kinsmooth.path_file`).
 
         Raises:
             PathFileError: missing file, no header, no ``t`` column, a cell that is not a number, NaN,
                 fewer than two rows, or non-monotonic ``t``.
         """
-        path = FilePath(file)
-        if not path.is_file():
-            raise PathFileError(f"{path}: no such path file")
-        check_file_size(path, MAX_PATH_BYTES, "path")
-        rows = _csv_rows(path)
-        if not rows:
-            raise PathFileError(f"{path}: empty path file; expected a header such as 't,x,y'")
-        header = [c.strip() for c in rows[0][1]]
-        if header[0] != "t":
-            raise PathFileError(f"{path}:{rows[0][0]}: first column must be 't', got '{_shown(header[0])}'")
-        if len(header) < 2 or len(set(header)) != len(header) or "" in header:
-            raise PathFileError(f"{path}:{rows[0][0]}: header needs 't' and distinct component names, "
-                                f"got {_shown(','.join(header))}")
-        data = []
-        for n, row in rows[1:]:
-            if len(row) != len(header):
-                raise PathFileError(f"{path}:{n}: {len(row)} values, the header has {len(header)} columns")
-            try:
-                values = [float(c) for c in row]
-            except ValueError:
-                bad = next(i for i, c in enumerate(row) if not _is_number(c))
-                raise PathFileError(f"{path}:{n}: column '{header[bad]}' is not a number: "
-                                    f"'{_shown(row[bad])}'") from None
-            if not all(np.isfinite(values)):
-                bad = next(i for i, v in enumerate(values) if not np.isfinite(v))
-                raise PathFileError(f"{path}:{n}: column '{header[bad]}' is not finite: "
-                                    f"'{_shown(row[bad])}'")
-            data.append(values)
-        array = np.array(data, dtype=float).reshape(len(data), len(header))
-        return cls(array[:, 0], array[:, 1:], header[1:], source=str(path), lines=[n for n, _ in rows[1:]])
+        t, values, columns, lines = read_path_file(file)
+        return cls(t, values, columns, source=str(FilePath(file)), lines=lines)
 
     # -- evaluation ------------------------------------------------------------------------------
     @property
@@ -317,30 +289,6 @@ class Path:
                 f"columns={','.join(self.columns)}, rows={len(self.t)})")
 
 
-def _shown(cell: str, limit: int = 40) -> str:
-    """A cell for a one-line message: stripped, shortened, line breaks and control characters escaped."""
-    cell = cell.strip()
-    cell = cell if len(cell) <= limit else cell[:limit - 3] + "..."
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in cell)
-
-
-def _csv_rows(path: FilePath) -> list[tuple[int, list[str]]]:
-    """The file's rows that are not empty or comments, with their line numbers."""
-    rows = []
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
-            for row in reader:
-                if row and not row[0].lstrip().startswith("#"):
-                    rows.append((reader.line_num, row))
-    except UnicodeDecodeError as exc:
-        raise PathFileError(f"{path}: not a UTF-8 text file (byte {exc.start}); expected CSV "
-                            "text") from None
-    except csv.Error as exc:
-        raise PathFileError(f"{path}:{reader.line_num}: not a CSV row ({exc})") from None
-    return rows
-
-
 def _check_t(t: np.ndarray, source: str, lines: Sequence[int]) -> None:
     """``t`` strictly monotonic with finite steps; messages name the file lines."""
     with np.errstate(over="ignore"):
@@ -382,14 +330,6 @@ def covered_fraction(t: float | np.ndarray, t_start: float, t_end: float) -> flo
     """Fraction of the parameter range ``t_start`` to ``t_end`` covered at ``t`` (0 to 1; no -0.0)."""
     fraction = (np.asarray(t, dtype=float) - t_start) / (t_end - t_start) + 0.0
     return float(fraction) if fraction.ndim == 0 else fraction
-
-
-def _is_number(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return True
 
 
 def _check_columns(columns: Sequence[str], source: str) -> None:

@@ -65,7 +65,7 @@ def test_huge_quaternion_components_are_normalised_without_overflow(tmp_path):
 
 def test_file_size_bound(tmp_path, monkeypatch):
     monkeypatch.setattr(bounds, "MAX_PATH_BYTES", 100)
-    monkeypatch.setattr("kinsmooth.path.MAX_PATH_BYTES", 100)
+    monkeypatch.setattr("kinsmooth.path_file.MAX_PATH_BYTES", 100)
     f = _file(tmp_path, "t,x,y\n" + "".join(f"{i},1,{i}\n" for i in range(40)))
     with pytest.raises(PathFileError, match=r"at most 100 bytes"):
         Path.from_csv(f)
