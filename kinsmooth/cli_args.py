@@ -33,26 +33,25 @@ def int_at_least(low: int, what: str = "") -> Callable[[str], int]:
     return parse
 
 
-def positive_float(text: str) -> float:
-    """A finite number > 0."""
+def _finite_number(text: str, ok: Callable[[float], bool], kind: str) -> float:
+    """A finite number for which ``ok`` holds; ``kind`` says which (in the message)."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
+    if not (math.isfinite(value) and ok(value)):
+        raise argparse.ArgumentTypeError(f"must be {kind}, got '{text}'")
     return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    return _finite_number(text, lambda v: v > 0, "a positive number")
 
 
 def non_negative_float(text: str) -> float:
     """A finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a number >= 0, got '{text}'")
-    return value
+    return _finite_number(text, lambda v: v >= 0, "a number >= 0")
 
 
 def port(text: str) -> int:
