@@ -145,10 +145,7 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     resolutions = {spec: make_self_motion(spec, robot, task.kind, span) for spec in specs}
     given = [robot.coordinates(check_start(robot, task, path.t_start, s, options.start_tolerance,
                                            options.barriers)) for s in extra_starts]
-    sampled = sample_starts(robot, path, task, candidates, seed)
-    free = free_starts(robot, sampled, options.barriers)
-    rejected = len(sampled) - len(free)
-    sampled = SampledStarts(free, sampled.asked, sampled.seeds, sampled.converged)
+    sampled, rejected = _free_sampled_starts(robot, path, task, candidates, seed, options)
     if callable(intersections):
         intersections = intersections()
     trials: list[Trial] = []
@@ -162,19 +159,44 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     if redundancy is None and task.dim < robot.nv and not any(tr.reached for tr in trials):
         resolutions[DEFAULT_FALLBACK] = make_self_motion(DEFAULT_FALLBACK, robot, task.kind, span)
         add(DEFAULT_FALLBACK)
+    return _choose(robot, path, task, cost, trials, refine_evaluations, intersections, options, resolutions,
+                   sampled, rejected)
+
+
+def _choose(robot: Robot, path: Path, task: Task, cost: Cost, trials: list[Trial], refine_evaluations: int,
+            intersections: Sequence[Intersection], options: TrackOptions, resolutions: dict,
+            sampled: SampledStarts, rejected: int) -> SearchResult:
+    """The search's result: the cheapest trial that reached the end, refined over the self-motion
+    manifold with its own redundancy resolution."""
     feasible = [tr for tr in trials if tr.reached]
     best = min(feasible, key=lambda tr: tr.cost) if feasible else None
     chosen, refinement = best, None
     if best is not None and refine_evaluations > 0:
-        refined, refinement = refine(robot, path, task, cost, best, evaluations=refine_evaluations,
-                                     intersections=intersections,
-                                     options=dataclasses.replace(options,
-                                                                 self_motion=resolutions[best.redundancy]))
-        if refined is not None and refined.cost <= best.cost:
-            refined.index = len(trials)
-            chosen = refined
+        chosen, refinement = _refined(robot, path, task, cost, best, len(trials), refine_evaluations,
+                                      intersections, dataclasses.replace(
+                                          options, self_motion=resolutions[best.redundancy]))
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
                         intersections, sampled, rejected)
+
+
+def _refined(robot: Robot, path: Path, task: Task, cost: Cost, best: Trial, index: int, evaluations: int,
+             intersections: Sequence[Intersection], options: TrackOptions) -> tuple[Trial, Refinement]:
+    """The refined start if the refinement finds one no worse than ``best`` (numbered ``index``), else
+    ``best``; and what the refinement did."""
+    refined, refinement = refine(robot, path, task, cost, best, evaluations=evaluations,
+                                 intersections=intersections, options=options)
+    if refined is None or refined.cost > best.cost:
+        return best, refinement
+    refined.index = index
+    return refined, refinement
+
+
+def _free_sampled_starts(robot: Robot, path: Path, task: Task, candidates: int, seed: int,
+                         options: TrackOptions) -> tuple[SampledStarts, int]:
+    """The IK starts at the first point that no extra barrier rejects, and how many were rejected."""
+    sampled = sample_starts(robot, path, task, candidates, seed)
+    free = free_starts(robot, sampled, options.barriers)
+    return SampledStarts(free, sampled.asked, sampled.seeds, sampled.converged), len(sampled) - len(free)
 
 
 def _trials(robot: Robot, path: Path, task: Task, cost: Cost, sampled: list, given: list, spec: str,
