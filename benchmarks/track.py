@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from kinsmooth import Path, Robot, load_robot, track
 from kinsmooth.collision import CollisionBarrier
+from kinsmooth.options import TrackOptions
 from kinsmooth.scene import load_scene
 from kinsmooth.search import inverse_kinematics
 from kinsmooth.tasks import make_task
@@ -115,7 +116,7 @@ def collision_row(repeat: int) -> None:
     for _ in range(repeat):
         for name, barriers in variants.items():
             t0 = time.perf_counter()
-            result = track(robot, seam, UR5_CELL_START, task="pose", barriers=barriers)
+            result = track(robot, seam, UR5_CELL_START, task="pose", options=TrackOptions(barriers=barriers))
             best[name] = min(best[name], (time.perf_counter() - t0) / result.steps)
             steps = result.steps
     barrier = variants["bound"][0]

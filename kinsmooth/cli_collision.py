@@ -33,9 +33,10 @@ def collision_barriers(args: argparse.Namespace, robot: Robot) -> tuple:
         return ()
     clearance = 0.0 if args.clearance is None else args.clearance
     from .collision import CollisionBarrier
+    from .registry import resolve_example
     from .scene import load_scene
 
-    scene = load_scene(args.scene) if args.scene else None
+    scene = load_scene(resolve_example(args.scene)) if args.scene else None
     barrier = CollisionBarrier(robot, scene, srdf=args.srdf, clearance=clearance)  # default: registry's
     for note in barrier.notes:
         print(f"kinsmooth: {note}", file=sys.stderr)

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from .robot import Robot
 
 #: The folders of example files shipped with kinsmooth.
-EXAMPLE_FOLDERS = ("robots", "paths")
+EXAMPLE_FOLDERS = ("robots", "paths", "scenes")
 
 
 def example_file(relative: str) -> FilePath:
@@ -36,8 +36,9 @@ def example_file(relative: str) -> FilePath:
 
 
 def resolve_example(file: str) -> str:
-    """``file`` itself if it exists; else, for ``robots/...`` or ``paths/...``, the shipped example of that
-    name if there is one (so the README's commands work from any folder after ``pip install``)."""
+    """``file`` itself if it exists; else, for ``robots/...``, ``paths/...`` or ``scenes/...``, the shipped
+    example of that name if there is one (so the README's commands work from any folder after
+    ``pip install``)."""
     if FilePath(file).exists() or FilePath(file).parts[:1] not in [(f,) for f in EXAMPLE_FOLDERS]:
         return file
     shipped = example_file(FilePath(file).as_posix())
