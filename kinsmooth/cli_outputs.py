@@ -27,8 +27,8 @@ BARRIER_FILES = ("barriers.png", "barriers.csv", "barriers.json")
 
 
 def add_view_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png (and "
-                   "timing.png with a time law) into DIR")
+    p.add_argument("--plots", metavar="DIR", help="write joints.png, monitors.png, snapshots.png (planar "
+                   "arms; and timing.png with a time law) into DIR")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML replay (opens offline)")
     p.add_argument("--replay", action="store_true",
                    help="serve a live MeshCat replay until Ctrl-C (on --host, default 127.0.0.1)")

@@ -76,6 +76,11 @@ def run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -
         raise OptionError("--cost clearance ranks runs by their distance to collisions: give --scene or "
                           "--self-collision (for an arm with collision geometry)")
     extra = [floats(q, "--also-try") for q in args.also_try]
+    outside = [t for t in args.compare_at if not min(path.t_start, path.t_end) <= t <= max(path.t_start,
+                                                                                             path.t_end)]
+    if outside:
+        raise OptionError(f"--compare-at {outside[0]:g} is outside the path's t = {path.t_start:g} to "
+                          f"{path.t_end:g}")
     waypoint = check_reachability(robot, path, task, seed=args.seed)
     if waypoint is not None and waypoint.index > 0:  # the first point: the search's UnreachableStart
         return _unreachable(args, robot, path, waypoint)

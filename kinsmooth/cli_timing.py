@@ -48,10 +48,15 @@ def check_timing(args: argparse.Namespace, robot: Robot) -> None:
         return
     from .timing import acceleration_limits, check_rate, check_tool_speed, velocity_limits
 
+    from .errors import OptionError
+
     check_rate(_rate(args))
     check_tool_speed(args.tool_speed)
     velocity_limits(robot)
-    acceleration_limits(robot, _max_joint_acc(args))
+    try:
+        acceleration_limits(robot, _max_joint_acc(args))
+    except OptionError as exc:  # the library names its parameter; here it is the flag
+        raise OptionError(str(exc).replace("max_joint_acc", "--max-joint-acc")) from None
 
 
 def time_run(args: argparse.Namespace, robot: Robot, path: Path,

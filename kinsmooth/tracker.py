@@ -50,7 +50,7 @@ def check_start(robot: Robot, task: Task, t0: float, start: Sequence[float],
     if residual > tolerance:
         raise StartConfigurationError(
             f"start {np.round(robot.coordinates(q0), 6).tolist()} puts the end-effector "
-            f"{residual:.4g} from the path's first point (accepted: {tolerance:g})")
+            f"{residual:.4g} [m, rad] from the path's first point (accepted: {tolerance:g})")
     for barrier in extra:
         gap = float(barrier.gap(q0))
         if not gap > 0:

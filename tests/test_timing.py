@@ -209,10 +209,10 @@ def _no_velocity_urdf(tmp_path) -> str:
     (["--rate", "-250"], "--rate: must be a positive"),
     (["--tool-speed", "0"], "--tool-speed: must be a positive"),
     (["--tool-speed", "-0.01"], "--tool-speed: must be a positive"),
-    (["--max-joint-acc", "-5"], "max_joint_acc must be positive"),
-    (["--max-joint-acc", "5,0,5"], "max_joint_acc must be positive"),
-    (["--max-joint-acc", "5,5"], "max_joint_acc takes one value or 3"),
-    (["--rate", "100"], "no default joint acceleration limits; give max_joint_acc"),
+    (["--max-joint-acc", "-5"], "--max-joint-acc must be positive"),
+    (["--max-joint-acc", "5,0,5"], "--max-joint-acc must be positive"),
+    (["--max-joint-acc", "5,5"], "--max-joint-acc takes one value or 3"),
+    (["--rate", "100"], "no default joint acceleration limits; give --max-joint-acc"),
 ])
 def test_bad_timing_input_exits_2(capsys, tmp_path, extra, message):
     out = tmp_path / "out"
