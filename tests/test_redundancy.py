@@ -27,6 +27,7 @@ from kinsmooth.tasks import make_task
 from kinsmooth.tracker import track
 
 PLANAR4R = ROOT / "robots" / "planar4r.urdf"
+PLANAR4R_TIGHT = ROOT / "robots" / "planar4r_tight.urdf"
 SWEEP = ROOT / "paths" / "planar4r_sweep.csv"
 PATHS = ROOT / "paths"
 
@@ -216,13 +217,15 @@ def test_dae_order_two_with_a_null_space_term():
     assert 1.9 < slope < 2.1, slope  # measured: 1.99
 
 
-def test_planar4r_sweep_needs_the_self_motion():
+@pytest.mark.parametrize("urdf, starts", [(PLANAR4R, 8), (PLANAR4R_TIGHT, 24)])
+def test_planar4r_sweep_needs_the_self_motion(urdf, starts):
     """The shipped example: no start tracks it with the minimum-norm flow; with limits some do, and the
-    default search falls back to limits and reports the resolution of every trial."""
-    robot, path = Robot.from_urdf(PLANAR4R), Path.from_csv(SWEEP)
-    found = search(robot, path, candidates=8, refine_evaluations=0, step=0.002)
-    plain, steered = found.trials[:8], found.trials[8:]
-    assert [tr.redundancy for tr in found.trials] == ["min-norm"] * 8 + ["limits"] * 8
+    default search falls back to limits and reports the resolution of every trial (planar4r.urdf: of 8
+    sampled starts; planar4r_tight.urdf, joints +-110 degrees: of every sampled start, 64 measured)."""
+    robot, path = Robot.from_urdf(urdf), Path.from_csv(SWEEP)
+    found = search(robot, path, candidates=starts, refine_evaluations=0, step=0.002)
+    plain, steered = found.trials[:starts], found.trials[starts:]
+    assert [tr.redundancy for tr in found.trials] == ["min-norm"] * starts + ["limits"] * starts
     assert all(tr.run.status.value == "joint_limit" for tr in plain)
     assert [tr.q0.tolist() for tr in plain] == [tr.q0.tolist() for tr in steered]  # the same starts
     assert sum(tr.reached for tr in steered) >= 3 and found.chosen.redundancy == "limits"
