@@ -46,9 +46,8 @@ def check_timing(args: argparse.Namespace, robot: Robot) -> None:
     """Refuse bad time-law options before any work: rate, speed, the limits of the arm."""
     if not timing_asked(args):
         return
-    from .timing import acceleration_limits, check_rate, check_tool_speed, velocity_limits
-
     from .errors import OptionError
+    from .timing import acceleration_limits, check_rate, check_tool_speed, velocity_limits
 
     check_rate(_rate(args))
     check_tool_speed(args.tool_speed)

@@ -58,8 +58,11 @@ def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
     locked, reference = chain_lock(full, frame_id_of(full, robot.frame_name), robot.locked)
     if locked:
         full, geom = pin.buildReducedModel(full, geom, locked, reference)
+    seen: set[str] = set()
     for k, obj in enumerate(geom.geometryObjects):  # scene node names show as HTML in the viewer's menu
-        obj.name = f"{k}_{re.sub(r'[^A-Za-z0-9_.-]', '_', obj.name)}"
+        name = re.sub(r"[^A-Za-z0-9_.-]", "_", obj.name)
+        obj.name = name if name not in seen else f"{name}_{k}"  # still unique once made safe
+        seen.add(obj.name)
     return full, geom
 
 
