@@ -53,7 +53,7 @@ def run_summary(result: TrackResult) -> str:
     if result.limit_distance is not None and result.steps:
         k, j = np.unravel_index(int(np.argmin(result.limit_distance)), result.limit_distance.shape)
         s = int(np.argmin(result.sigma_min))
-        lines.append(f"margins: closest to a joint limit {result.limit_distance[k, j]:.4g} "
+        lines.append(f"margins: closest to a joint limit {result.limit_distance[k, j]:.4g} [rad or m] "
                      f"({result.joint_names[j]}, t = {result.t[k]:.4f}); smallest singular value of the task "
                      f"Jacobian {result.sigma_min[s]:.4g} (t = {result.t[s]:.4f})")
     return "\n".join(lines)
