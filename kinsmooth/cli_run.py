@@ -153,7 +153,8 @@ def header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult)
         linear, angular = path.speeds()
         turning = f" and {angular:.4g} rad" if angular else ""
         how = (f"default: at most {DEFAULT_MAX_DISPLACEMENT * 1e3:g} mm and {DEFAULT_MAX_ROTATION_DEG:g} deg "
-               f"per step at the path's top speed{'s' if angular else ''} {linear:.4g} m{turning} per unit of t")
+               f"per step at the path's top speed{'s' if angular else ''} {linear:.4g} m{turning} "
+               "per unit of t")
     return (f"robot {robot.name} ({robot.nv} joints, frame '{robot.frame_name}'), path {path.source} "
             f"(t = {path.t_start:g} to {path.t_end:g}, {len(path.t)} waypoints), task {run.task}\n"
             f"step h = {args.step * path.direction:.6g} ({how}), {steps} steps per run\n"
