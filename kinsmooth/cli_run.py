@@ -145,9 +145,7 @@ def rounded(values: np.ndarray, digits: int) -> list[float]:
 
 def header(args: argparse.Namespace, robot: Robot, path: Path, run: TrackResult) -> str:
     """The first lines of a run's printout: arm, path, task, step (and how it was chosen), interpolation."""
-    import numpy as np
-
-    steps = int(np.ceil(abs(path.t_end - path.t_start) / args.step - 1e-9))
+    steps = check_step_count(path.t_start, path.t_end, args.step)
     how = "--step"
     if not args.step_given:
         linear, angular = path.speeds()

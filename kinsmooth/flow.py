@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .dae import BatchDAE, IndexTwoDAE, LobattoIIIA
+from .redundancy import project
 from .tasks import Task
 
 
@@ -43,7 +44,7 @@ class TrackingDAE(IndexTwoDAE):
     def null_motion_of(self, y: np.ndarray, G: np.ndarray) -> np.ndarray:
         """``s P w`` at ``y`` with the task Jacobian ``G`` there."""
         w = np.asarray(self.self_motion(y, G), dtype=float)
-        return self.direction * (w - G.T @ np.linalg.solve(G @ G.T, G @ w))
+        return self.direction * project(G, w)
 
     def evaluate(self, t, y, z):
         g, G = self._kinematics(t, y)

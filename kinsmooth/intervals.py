@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bounds import check_step_count
 from .path import Path
 from .robot import Robot
 from .search import interruption
@@ -71,7 +72,7 @@ class Grid:
 
     def __init__(self, path: Path, step: float):
         self.path, self.h = path, step * path.direction
-        self.n = int(np.ceil(abs(path.t_end - path.t_start) / step - 1e-9))
+        self.n = check_step_count(path.t_start, path.t_end, step)
 
     def t(self, k: int) -> float:
         return self.path.t_end if k >= self.n else self.path.t_start + self.h * k
