@@ -6,7 +6,8 @@ looks for the cheapest feasible ``u``: each round tracks a pattern of candidates
 far (along every null-space direction, at ``L`` fractions of the pattern's size on either side) as the lanes
 of one batched run (:func:`kinsmooth.batch_tracker.track_batch`); the centre moves to the cheapest candidate,
 the size doubles when that one is at the pattern's edge and shrinks by ``L`` when the centre stays the
-cheapest (in one dimension also when the cheapest lies between two dearer points).
+cheapest (in one dimension also when the cheapest lies between two dearer points). The rounds end when the
+size falls below :data:`REFINE_XTOL` or the objective is flat to :data:`REFINE_FTOL` around the centre.
 
 The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's: a coarse run's cost differs
 from the run's step by an offset that hardly changes between neighbouring starts, 4e-9 on the paper's
@@ -44,11 +45,13 @@ from .verdicts import Trial, interruption
 REFINE_LANES = 16
 #: Initial size of the pattern along each null-space direction [rad or m].
 REFINE_SIZE = 0.05
-#: The pattern search stops when its size falls below this [rad or m].
+#: The pattern search stops when its size falls below this [rad or m], or when the objective is flat to
+#: this fraction of its value (at least 1) around the cheapest point (:func:`_flat`).
 REFINE_XTOL = 1e-7
+REFINE_FTOL = 1e-8
 #: The screening rounds track at this multiple of the run's step.
 SCREEN_FACTOR = 16
-#: Largest number of screening rounds (they stop early below :data:`REFINE_XTOL`).
+#: Largest number of screening rounds (they stop early, see :data:`REFINE_XTOL`).
 SCREEN_ROUNDS = 10
 #: Size of the pattern at the run's step where the screened winner falls short there [rad or m].
 CONFIRM_SIZE = 1e-4
@@ -155,10 +158,31 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
         elif values[k] < value and d > 1:  # inside: the other directions may still improve
             centre, value = U[k], float(values[k])
         else:  # the centre, or on a line a point between two dearer ones: the minimum is within size / L
+            samples, sampled = np.vstack([U, centre]), np.append(values, value)
             if values[k] < value:
                 centre, value = U[k], float(values[k])
             size /= L
+            if _flat(samples, sampled, objective.penalty):
+                break
     return centre, value, size
+
+
+def _flat(U: np.ndarray, values: np.ndarray, penalty: float) -> bool:
+    """Whether the objective is flat to :data:`REFINE_FTOL` around the cheapest of the points ``U`` (rows)
+    of a round: its nearest neighbours along every axis (on either side, among the points that differ
+    from it along that axis only) are dearer by at most that much where feasible (``< penalty``), one at
+    least feasible per axis. For a convex objective no point between them is cheaper by more than that."""
+    best = int(np.argmin(values))
+    offset = U - U[best]
+    tol = REFINE_FTOL * max(1.0, abs(values[best]))
+    for axis in range(U.shape[1]):
+        line = np.flatnonzero((np.count_nonzero(offset, axis=1) == 1) & (offset[:, axis] != 0))
+        sides = [line[offset[line, axis] < 0], line[offset[line, axis] > 0]]
+        near = [side[np.argmin(np.abs(offset[side, axis]))] for side in sides if len(side)]
+        feasible = [values[i] for i in near if values[i] < penalty]
+        if not feasible or max(feasible) - values[best] > tol:
+            return False
+    return True
 
 
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,

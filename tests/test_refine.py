@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from kinsmooth.refine import REFINE_LANES, REFINE_XTOL, _pattern_search
+from kinsmooth.refine import REFINE_FTOL, REFINE_LANES, REFINE_XTOL, _pattern_search
 
 
 class Quadratic:
@@ -28,7 +28,9 @@ def test_pattern_search_finds_an_interior_minimum_in_one_dimension():
     centre, value, size = _pattern_search(f, np.zeros(1), f(np.zeros((1, 1)), True)[0], 0.05, True, 20, 400,
                                           REFINE_XTOL)
     assert centre[0] == pytest.approx(-0.0443, abs=1e-6)
-    assert size < REFINE_XTOL
+    # it ends when the objective is flat to REFINE_FTOL around the centre (the minimum is 0), before the
+    # pattern shrinks below REFINE_XTOL
+    assert value <= REFINE_FTOL and size > REFINE_XTOL
     assert f.runs[True] <= 1 + 9 * REFINE_LANES   # about eight-fold shrinking per round of 16
 
 
@@ -41,9 +43,10 @@ def test_pattern_search_stops_at_a_feasibility_boundary():
 
 def test_pattern_search_in_two_dimensions_and_its_budget():
     f = Quadratic([0.02, -0.07])
-    centre, _, _ = _pattern_search(f, np.zeros(2), float(np.sum(f.centre ** 2)), 0.05, True, 40, 2000,
-                                   REFINE_XTOL)
-    assert np.allclose(centre, f.centre, atol=1e-6)
+    centre, value, _ = _pattern_search(f, np.zeros(2), float(np.sum(f.centre ** 2)), 0.05, True, 40, 2000,
+                                       REFINE_XTOL)
+    assert value == np.sum((centre - f.centre) ** 2) <= REFINE_FTOL  # the minimum is 0
+    assert np.allclose(centre, f.centre, atol=1e-4)
     g = Quadratic([0.02, -0.07])
     _pattern_search(g, np.zeros(2), 1.0, 0.05, False, 40, 20, REFINE_XTOL)
     assert g.runs[False] <= 20 and g.runs[True] == 0
