@@ -179,8 +179,16 @@ class Path:
 
     def angular_velocity(self, t: float | np.ndarray) -> np.ndarray:
         """Angular velocity of the desired rotation, ``d/dt``, in world axes [rad per unit of t]."""
+        return self.orientation(t)[1]
+
+    def orientation(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The desired rotation at ``t`` three ways from one evaluation of the spline: its matrix (as
+        :meth:`rotation`), its angular velocity (as :meth:`angular_velocity`) and its unit quaternion
+        ``qx,qy,qz,qw`` (sign as the spline gives it)."""
         spline = self._require_rotation()
-        return np.einsum("...ij,...j->...i", spline(t).as_matrix(), spline(t, 1))
+        rotation = spline(t)
+        R = rotation.as_matrix()
+        return R, np.einsum("...ij,...j->...i", R, spline(t, 1)), rotation.as_quat()
 
     def axis(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Desired unit tool axis at ``t`` (world axes) and its derivative with respect to ``t``."""

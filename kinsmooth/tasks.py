@@ -54,6 +54,7 @@ class Task(ABC):
                                 f"{','.join(path.columns)} (missing {','.join(missing)})")
         self.robot, self.path = robot, path
         self._table: TargetTable | None = None
+        self._off_grid: tuple[float, tuple[np.ndarray, ...]] | None = None  # the last target off the table
 
     def required_columns(self, path: Path) -> Sequence[str]:
         """Path columns the task reads (given the columns ``path`` has)."""
@@ -62,14 +63,18 @@ class Task(ABC):
     def prepare(self, ts: np.ndarray) -> None:
         """Precompute the path targets at the parameters ``ts`` (a run's step grid), found by index."""
         ts = np.asarray(ts, dtype=float)
-        self._table = TargetTable(ts, self.target_arrays(ts))
+        self._table, self._off_grid = TargetTable(ts, self.target_arrays(ts)), None
 
     def target(self, t: float) -> tuple[np.ndarray, ...]:
         """What the path asks at ``t``: the task coordinates (comparable with :meth:`achieved`), their
         rate with respect to ``t``, then whatever else the task needs (rotation, axis basis, ...).
         From the prepared table where ``t`` is one of its parameters, computed otherwise."""
         hit = None if self._table is None else self._table.at(t)
-        return hit if hit is not None else tuple(a[0] for a in self.target_arrays(np.array([t])))
+        if hit is not None:
+            return hit
+        if self._off_grid is None or self._off_grid[0] != t:  # a step's Newton iterations ask it repeatedly
+            self._off_grid = t, tuple(a[0] for a in self.target_arrays(np.array([t])))
+        return self._off_grid[1]
 
     def targets_along(self, ts: np.ndarray) -> np.ndarray:
         """The task coordinates the path asks at each of ``ts`` (rows)."""
@@ -182,8 +187,7 @@ class PoseTask(Task):
 
     def target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
         cols = self.path.index(POSITION)
-        rotations, omega = self.path.rotation(ts), self.path.angular_velocity(ts)
-        quats = Rotation.from_matrix(rotations).as_quat()
+        rotations, omega, quats = self.path.orientation(ts)
         # continuous along ts (no sign flip between neighbours), on the side of the first orientation
         quats = continuous_quaternions(quats)
         quats *= 1.0 if quats[0] @ self._q_ref >= 0 else -1.0
