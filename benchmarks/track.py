@@ -4,7 +4,8 @@
 
 Each case tracks a whole path with the barrier monitors on and off; the per-step time is the best of
 ``--repeat`` interleaved runs divided by the number of steps, and the reference is the best timing of the
-raw Pinocchio call on the same model.
+raw Pinocchio call on the same model. Times are CPU times of this process (``time.process_time``): on a
+shared machine wall times of the same run drift by up to a factor of two between runs, CPU times far less.
 
 The collision row tracks the UR5 weld seam in the shipped cell (self-collision with the SRDF and four
 obstacles) with and without the collision barrier, monitors on, and compares the per-pair bound with
@@ -44,18 +45,18 @@ def raw_jacobian_time(robot: Robot, q: np.ndarray, number: int = 20000) -> float
     """Best time [s] of one raw computeFrameJacobian call on the robot's model."""
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id
     call = lambda: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)  # noqa: E731
-    return min(timeit.repeat(call, number=number, repeat=5)) / number
+    return min(timeit.repeat(call, number=number, repeat=5, timer=time.process_time)) / number
 
 
 def per_step_times(robot: Robot, path: Path, start, repeat: int, **options) -> tuple[float, float, int]:
-    """Best wall time per step [s] with monitors on and off (interleaved runs), and the number of steps."""
+    """Best CPU time per step [s] with monitors on and off (interleaved runs), and the number of steps."""
     on = off = np.inf
     steps = 0
     for _ in range(repeat):
         for monitors in (True, False):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             result = track(robot, path, start, monitors=monitors, **options)
-            per_step = (time.perf_counter() - t0) / result.steps
+            per_step = (time.process_time() - t0) / result.steps
             on, off = (min(on, per_step), off) if monitors else (on, min(off, per_step))
             steps = result.steps
     return on, off, steps
@@ -115,9 +116,9 @@ def collision_row(repeat: int) -> None:
     steps = 0
     for _ in range(repeat):
         for name, barriers in variants.items():
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             result = track(robot, seam, UR5_CELL_START, task="pose", options=TrackOptions(barriers=barriers))
-            best[name] = min(best[name], (time.perf_counter() - t0) / result.steps)
+            best[name] = min(best[name], (time.process_time() - t0) / result.steps)
             steps = result.steps
     barrier = variants["bound"][0]
     evaluations = barrier.pair_evaluations / (repeat * (steps + 1))

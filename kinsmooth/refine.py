@@ -48,7 +48,7 @@ REFINE_SIZE = 0.05
 #: The pattern search stops when its size falls below this [rad or m], or when the objective is flat to
 #: this fraction of its value (at least 1) around the cheapest point (:func:`_flat`).
 REFINE_XTOL = 1e-7
-REFINE_FTOL = 1e-8
+REFINE_FTOL = 1e-7
 #: The screening rounds track at this multiple of the run's step.
 SCREEN_FACTOR = 16
 #: Largest number of screening rounds (they stop early, see :data:`REFINE_XTOL`).

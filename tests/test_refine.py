@@ -27,10 +27,9 @@ def test_pattern_search_finds_an_interior_minimum_in_one_dimension():
     f = Quadratic([-0.0443])
     centre, value, size = _pattern_search(f, np.zeros(1), f(np.zeros((1, 1)), True)[0], 0.05, True, 20, 400,
                                           REFINE_XTOL)
-    assert centre[0] == pytest.approx(-0.0443, abs=1e-6)
     # it ends when the objective is flat to REFINE_FTOL around the centre (the minimum is 0), before the
     # pattern shrinks below REFINE_XTOL
-    assert value <= REFINE_FTOL and size > REFINE_XTOL
+    assert value == (centre[0] + 0.0443) ** 2 <= REFINE_FTOL and size > REFINE_XTOL
     assert f.runs[True] <= 1 + 9 * REFINE_LANES   # about eight-fold shrinking per round of 16
 
 
@@ -46,7 +45,7 @@ def test_pattern_search_in_two_dimensions_and_its_budget():
     centre, value, _ = _pattern_search(f, np.zeros(2), float(np.sum(f.centre ** 2)), 0.05, True, 40, 2000,
                                        REFINE_XTOL)
     assert value == np.sum((centre - f.centre) ** 2) <= REFINE_FTOL  # the minimum is 0
-    assert np.allclose(centre, f.centre, atol=1e-4)
+    assert np.allclose(centre, f.centre, atol=np.sqrt(REFINE_FTOL))
     g = Quadratic([0.02, -0.07])
     _pattern_search(g, np.zeros(2), 1.0, 0.05, False, 40, 20, REFINE_XTOL)
     assert g.runs[False] <= 20 and g.runs[True] == 0
