@@ -182,8 +182,8 @@ class Path:
         return self.orientation(t)[1]
 
     def orientation(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The desired rotation at ``t`` three ways from one evaluation of the spline: its matrix (as
-        :meth:`rotation`), its angular velocity (as :meth:`angular_velocity`) and its unit quaternion
+        """The desired rotation at ``t`` three ways from the spline's value and rate at ``t``: its matrix
+        (as :meth:`rotation`), its angular velocity (as :meth:`angular_velocity`) and its unit quaternion
         ``qx,qy,qz,qw`` (sign as the spline gives it)."""
         spline = self._require_rotation()
         rotation = spline(t)

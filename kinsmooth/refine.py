@@ -45,13 +45,14 @@ from .verdicts import Trial, interruption
 REFINE_LANES = 16
 #: Initial size of the pattern along each null-space direction [rad or m].
 REFINE_SIZE = 0.05
-#: The pattern search stops when its size falls below this [rad or m], or when the objective is flat to
-#: this fraction of its value (at least 1) around the cheapest point (:func:`_flat`).
+#: The pattern search stops when its size falls below this [rad or m] ...
 REFINE_XTOL = 1e-7
+#: ... or when the objective is flat around the cheapest point (:func:`_flat`) to this times
+#: ``max(1, |cost|)``: relative for costs above 1, absolute below.
 REFINE_FTOL = 1e-7
 #: The screening rounds track at this multiple of the run's step.
 SCREEN_FACTOR = 16
-#: Largest number of screening rounds (they stop early, see :data:`REFINE_XTOL`).
+#: Largest number of screening rounds (they stop early, see :data:`REFINE_XTOL` and :data:`REFINE_FTOL`).
 SCREEN_ROUNDS = 10
 #: Size of the pattern at the run's step where the screened winner falls short there [rad or m].
 CONFIRM_SIZE = 1e-4
@@ -141,7 +142,8 @@ class _Objective:
 def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, size: float, confirm: bool,
                     rounds: int, budget: int, xtol: float) -> tuple[np.ndarray, float, float]:
     """Rounds of the batched pattern search from ``centre`` (objective ``value``) with pattern ``size``,
-    at most ``rounds`` of them and ``budget`` tracked runs; returns the final centre, value and size."""
+    at most ``rounds`` of them and ``budget`` tracked runs, until the size falls below ``xtol`` or the
+    objective is flat (:func:`_flat`); returns the final centre, value and size."""
     d = len(centre)
     for _ in range(rounds):
         lanes = min(REFINE_LANES, budget - objective.runs[confirm])
@@ -158,7 +160,7 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
         elif values[k] < value and d > 1:  # inside: the other directions may still improve
             centre, value = U[k], float(values[k])
         else:  # the centre, or on a line a point between two dearer ones: the minimum is within size / L
-            samples, sampled = np.vstack([U, centre]), np.append(values, value)
+            samples, sampled = np.vstack([centre, U]), np.append(value, values)  # a tie: the centre
             if values[k] < value:
                 centre, value = U[k], float(values[k])
             size /= L
@@ -169,9 +171,10 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
 
 def _flat(U: np.ndarray, values: np.ndarray, penalty: float) -> bool:
     """Whether the objective is flat to :data:`REFINE_FTOL` around the cheapest of the points ``U`` (rows)
-    of a round: its nearest neighbours along every axis (on either side, among the points that differ
-    from it along that axis only) are dearer by at most that much where feasible (``< penalty``), one at
-    least feasible per axis. For a convex objective no point between them is cheaper by more than that."""
+    of a round (the first of equally cheap ones): its nearest neighbours along every axis (on either side,
+    among the points that differ from it along that axis only) are dearer by at most that much where
+    feasible (``< penalty``; an infeasible one is left out), one at least feasible per axis. For an
+    objective convex along each axis no point between them on those axes is cheaper by more than that."""
     best = int(np.argmin(values))
     offset = U - U[best]
     tol = REFINE_FTOL * max(1.0, abs(values[best]))

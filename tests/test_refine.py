@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from kinsmooth.refine import REFINE_FTOL, REFINE_LANES, REFINE_XTOL, _pattern_search
+from kinsmooth.refine import REFINE_FTOL, REFINE_LANES, REFINE_XTOL, _flat, _pattern_search
 
 
 class Quadratic:
@@ -30,6 +30,7 @@ def test_pattern_search_finds_an_interior_minimum_in_one_dimension():
     # it ends when the objective is flat to REFINE_FTOL around the centre (the minimum is 0), before the
     # pattern shrinks below REFINE_XTOL
     assert value == (centre[0] + 0.0443) ** 2 <= REFINE_FTOL and size > REFINE_XTOL
+    assert centre[0] == pytest.approx(-0.0443, abs=1e-4)
     assert f.runs[True] <= 1 + 9 * REFINE_LANES   # about eight-fold shrinking per round of 16
 
 
@@ -45,7 +46,39 @@ def test_pattern_search_in_two_dimensions_and_its_budget():
     centre, value, _ = _pattern_search(f, np.zeros(2), float(np.sum(f.centre ** 2)), 0.05, True, 40, 2000,
                                        REFINE_XTOL)
     assert value == np.sum((centre - f.centre) ** 2) <= REFINE_FTOL  # the minimum is 0
-    assert np.allclose(centre, f.centre, atol=np.sqrt(REFINE_FTOL))
+    assert np.allclose(centre, f.centre, atol=1e-4)
     g = Quadratic([0.02, -0.07])
     _pattern_search(g, np.zeros(2), 1.0, 0.05, False, 40, 20, REFINE_XTOL)
     assert g.runs[False] <= 20 and g.runs[True] == 0
+
+
+class Constant(Quadratic):
+    """A constant objective (a cost that is zero everywhere, e.g. no joint with limits to keep off)."""
+
+    def __call__(self, U, confirm):
+        super().__call__(U, confirm)
+        return np.zeros(len(U))
+
+
+@pytest.mark.parametrize("d", [1, 2])
+def test_pattern_search_stops_after_one_round_on_a_constant_objective(d):
+    f = Constant(np.zeros(d))
+    centre, value, _ = _pattern_search(f, np.zeros(d), 0.0, 0.05, False, 10, 10 * REFINE_LANES, REFINE_XTOL)
+    assert f.rounds == 1 and value == 0.0 and np.all(centre == 0)  # a tie keeps the centre
+
+
+def test_flat_reads_the_nearest_feasible_neighbours_on_every_axis():
+    """A 2-D pattern around the origin (two points on either side of both axes, at 0.1 and 0.2)."""
+    U = np.vstack([np.zeros(2)] + [s * f * axis for axis in np.eye(2) for s in (-1, 1) for f in (0.1, 0.2)])
+    quadratic, penalty = np.sum(U ** 2, axis=1), 10.0
+    assert not _flat(U, quadratic, penalty)  # the nearest neighbours are dearer by 0.01
+    assert _flat(U, 1e-9 * quadratic, penalty)  # by 1e-11: flat
+    assert not _flat(U, 1e-4 * quadratic, penalty)  # by 1e-6 (the tolerance is absolute below 1)
+    assert _flat(U, 1e4 * (1.0 + 1e-12 * quadratic), penalty * 1e5)  # by 1e-10 of 1e4: relative above 1
+    assert _flat(U, np.zeros(len(U)), penalty)  # a tie: around the first of the cheapest, the centre
+    one_side = np.where(U[:, 0] > 0, penalty + 1.0, 1e-9 * quadratic)
+    assert _flat(U, one_side, penalty)  # an infeasible side is left out
+    no_axis = np.where(U[:, 0] != 0, penalty + 1.0, 1e-9 * quadratic)
+    assert not _flat(U, no_axis, penalty)  # nothing feasible along the first axis
+    shifted = np.sum((U - [0.1, 0.0]) ** 2, axis=1) * 1e-9
+    assert not _flat(U, shifted, penalty)  # around (0.1, 0) no point lies on its line along the second axis

@@ -254,9 +254,11 @@ def test_cli_replay_serves_until_ctrl_c():
         lines = [proc.stdout.readline(), proc.stdout.readline()]
         assert lines[0].startswith("OK: ")
         assert lines[1].strip() == f"replay at http://127.0.0.1:{port}/static/ (Ctrl-C to stop)"
-        assert b"meshcat-pane" in urllib.request.urlopen(f"http://127.0.0.1:{port}/static/", timeout=5).read()
+        # generous bounds: on a loaded machine the server's start and shutdown can take many seconds
+        page = urllib.request.urlopen(f"http://127.0.0.1:{port}/static/", timeout=30).read()
+        assert b"meshcat-pane" in page
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=10) == 0
+        assert proc.wait(timeout=60) == 0
         assert "Traceback" not in proc.stderr.read()
     finally:
         if proc.poll() is None:
