@@ -186,7 +186,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     on_path = residuals <= IK_ACCEPT
     if not on_path.any():
         raise _unreachable(robot, task, t0, X[int(np.argmin(residuals))])
-    points = np.array([robot.coordinates(robot.to_q(x)) for x in X[on_path]])
+    points = robot.coordinates_rows(robot.to_q_rows(X[on_path]))  # continuous joints in (-pi, pi]
     angular = np.array([j.angular for j in robot.joints])
     chosen = [int(np.argmin(_distances(robot, points, robot.neutral_coordinates(), None)))]
     chosen = _farthest_points(robot, points, chosen, count, angular)  # postures: every angle modulo 2 pi

@@ -123,10 +123,6 @@ class BatchLobattoIIIA:
                            self._dZ_history[row].copy(), self._n_increments, self._last_h,
                            tuple(int(c) for c in work))
 
-    def steps(self, row: int) -> int:
-        """Steps row ``row`` took (with the halved ones it took alone)."""
-        return self.n_steps + int(self.halved[row])
-
     def fits(self, state: SolverState) -> bool:
         """Whether a single-lane state can join the batch now: at its point, with its predictor's state
         (a steady state, :attr:`kinsmooth.dae.LobattoIIIA.steady`, after the same steps)."""
