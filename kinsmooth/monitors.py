@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dsyev as _dsyev
 from scipy.optimize import linprog, lsq_linear, minimize
 
 from .defaults import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
@@ -33,15 +34,15 @@ def sigma_min(G: np.ndarray) -> float:
     m, k = G.shape
     if k < m:
         return 0.0
-    A = G @ G.T
+    A = G.dot(G.T)  # ndarray.dot: about half the per-call cost of @ on small arrays
     if m == 1:
         lam = float(A[0, 0])
     elif m == 2:
-        a, b, c = A.ravel()[[0, 1, 3]].tolist()
+        (a, b), (_, c) = A.tolist()
         lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
-    else:
-        lam = np.linalg.eigvalsh(A)[0]
-    return float(np.sqrt(max(lam, 0.0)))
+    else:  # LAPACK's dsyev directly: a third of numpy's eigvalsh's per-call cost on one small matrix
+        lam = float(_dsyev(A, compute_v=0)[0][0])
+    return math.sqrt(max(lam, 0.0))  # NaN stays NaN
 
 
 def sigma_min_rows(G: np.ndarray) -> np.ndarray:

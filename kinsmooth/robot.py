@@ -90,6 +90,7 @@ class Robot:
         self.data = model.createData()
         self.frame_name = frame
         self.frame_id = frame_id_of(model, frame)
+        self._placement = self.data.oMf[self.frame_id]  # a live reference into ``data``
         self.joints = _joint_infos(model)
         self.nq, self.nv = model.nq, model.nv
         self._euclidean = model.nq == model.nv
@@ -100,6 +101,15 @@ class Robot:
         self._bounded_v = np.array([j.idx_v for j in self.joints if not j.continuous], dtype=int)
         self._continuous = [j for j in self.joints if j.continuous]
         self._lower_b, self._upper_b = self.lower[self._bounded_v], self.upper[self._bounded_v]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_placement"]  # a reference into ``data``: made anew from the unpickled one
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._placement = self.data.oMf[self.frame_id]
 
     # -- loading -------------------------------------------------------------------------------------
     @classmethod
@@ -242,7 +252,7 @@ class Robot:
         """:meth:`placement_and_jacobian` of each row of ``Q``: the end-effector poses as homogeneous
         matrices (K, 4, 4) [m] and the world-aligned Jacobians (K, 6, nv), in one tight loop."""
         model, data, frame, world = self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED
-        placement, jacobian = data.oMf[frame], pin.computeFrameJacobian  # placement: a live reference
+        placement, jacobian = self._placement, pin.computeFrameJacobian
         if len(Q) == 1:
             J = jacobian(model, data, Q[0], frame, world)
             return placement.homogeneous[None], J[None]

@@ -53,6 +53,12 @@ def test_sigma_min_agrees_with_the_svd():
     assert coupled_sigma_min(G, [2]) == pytest.approx(abs(np.linalg.det(G[:, :2])) /
                                                       np.linalg.svd(G[:, :2], compute_uv=False)[0])
     assert np.isnan(coupled_sigma_min(G, []))
+    for m in (2, 3, 6):  # rank-deficient: 0 (a rounding below 0 is clipped); a NaN entry: NaN
+        G = rng.normal(size=(m, 7))
+        G[-1] = G[0]
+        assert 0.0 <= sigma_min(G) < 1e-7
+        G[0, 0] = np.nan
+        assert np.isnan(sigma_min(G))
 
 
 def test_barrier_sets_of_the_3r(planar3r):

@@ -1,5 +1,7 @@
 """Forward kinematics and Jacobians against closed forms, finite differences and yourdfpy."""
 
+import pickle
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -64,6 +66,19 @@ def test_jacobian_matches_finite_differences(urdf, frame):
     for q in random_configurations(robot, 10, seed=1):
         J = robot.placement_and_jacobian(q)[1]
         assert np.allclose(J, fd_jacobian(robot, q), atol=1e-7)
+
+
+def test_placements_of_a_pickled_robot_follow_its_own_data(ur5):
+    """The rows' placements come from a live reference into the robot's Pinocchio data: a copy made by
+    pickling (as for worker processes) must read its own data, not a frozen copy of the original's."""
+    copy = pickle.loads(pickle.dumps(ur5))
+    Q = np.array(random_configurations(ur5, 3, seed=2))
+    for robot in (copy, ur5):
+        H, J = robot.placements_and_jacobians(Q)
+        for q, Hk, Jk in zip(Q, H, J, strict=True):
+            M, Jq = robot.placement_and_jacobian(q)
+            assert np.array_equal(Hk, M.homogeneous) and np.array_equal(Jk, Jq)
+        assert np.array_equal(robot.placements_and_jacobians(Q[1:2])[0][0], robot.placement(Q[1]).homogeneous)
 
 
 @pytest.mark.parametrize("urdf,frame", [(PLANAR3R, "ee"), (UR5, "tool0")])
