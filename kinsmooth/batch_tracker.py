@@ -98,12 +98,15 @@ class _Batch:
     def _cross(self) -> None:
         """Stop the lanes that met a barrier in the last step; drop the rows left without a lane."""
         solver, lanes = self.solver, self.lanes
-        view = StepView(solver.t, solver.n_steps + solver.halved, solver.y, solver.dense_output)
-        if lanes.cross(view, len(self.trace.t)):
+        if lanes.cross(self._view, len(self.trace.t)):
             keep = np.isin(solver.lanes, lanes.row[lanes.active])  # rows with a lane still going
             if not keep.all():
                 self.counts[solver.lanes[~keep]] = solver.counts[~keep]
                 solver.drop(keep)
+
+    def _view(self) -> StepView:
+        solver = self.solver
+        return StepView(solver.t, solver.n_steps + solver.halved, solver.y, solver.dense_output)
 
     def _alone(self, lanes: Lanes, state: SolverState, row: int, until_steady: bool = True
                ) -> list[TrackResult]:

@@ -167,13 +167,15 @@ def _run(robot: Robot, path: Path, task: Task, options: TrackOptions, lanes: Lan
                     None if solver.stage_z is None else solver.stage_z[None], np.array([solver.residual]),
                     np.array([solver.newton_iterations]))
 
+    def view() -> StepView:
+        return StepView(solver.t, np.array([solver.n_steps]), solver.y[None], lambda _: solver.dense_output())
+
     record()
     steady, halvings, calm = None, 0, 0  # calm: steps since the last halved one
     while solver.status is StepStatus.RUNNING and len(lanes.active):
         solver.step()
-        view = StepView(solver.t, np.array([solver.n_steps]), solver.y[None], lambda _: solver.dense_output())
         if solver.status is StepStatus.FAILED:
-            lanes.fail(view, solver.message, len(trace.t))
+            lanes.fail(view(), solver.message, len(trace.t))
             break
         record()
         lanes.cross(view, len(trace.t))
