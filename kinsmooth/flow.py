@@ -62,7 +62,7 @@ class TrackingDAE(_TaskFlow, IndexTwoDAE):
 
     def evaluate(self, t, y, z):
         point = self.point(t, y)
-        f = point.G[0].T @ z
+        f = point.G[0].T.dot(z)  # ndarray.dot: about half the per-call cost of @ on small arrays
         offset = self._offset(point)
         return (f if offset is None else f + offset[0]), point.g[0]
 

@@ -1,4 +1,8 @@
-"""Fixed-step Lobatto IIIA integration of index-2 DAEs with modified Newton iterations."""
+"""Fixed-step Lobatto IIIA integration of index-2 DAEs with modified Newton iterations.
+
+The arrays of one step are small (a few joints and constraints): their products use ``ndarray.dot``,
+about half the per-call cost of ``@`` there, and their largest entries Python's ``max``.
+"""
 
 from __future__ import annotations
 
@@ -26,6 +30,15 @@ _EXTRAPOLATION = {1: np.array([1.0]), 2: np.array([2.0, -1.0]), 3: np.array([3.0
 SAME_STEP = 1e-9
 #: Steps closer than this fraction of |h| to ``t_bound`` land on it exactly.
 T_BOUND_SNAP = 1e-9
+
+
+def _max_abs(a: np.ndarray) -> float:
+    """The largest ``|a_i|`` of a small array, ``inf`` when an entry is not finite (on the few entries of
+    one configuration Python's ``max`` costs a third of a NumPy reduction)."""
+    values = a.ravel().tolist()
+    if not math.isfinite(sum(values)):  # an entry inf or NaN (max would lose a NaN)
+        return math.inf
+    return max(map(abs, values), default=0.0)
 
 
 class StepStatus(enum.Enum):
@@ -166,7 +179,7 @@ class LobattoIIIA:
                 self._linearize()
         self.f, g = problem.evaluate(self.t, self.y, self.z)
         self.nfev += 1
-        self.residual = math.sqrt(g @ g)
+        self.residual = math.sqrt(g.dot(g))
         if self.t == self.t_bound:
             self.status = StepStatus.FINISHED
 
@@ -250,8 +263,8 @@ class LobattoIIIA:
         f_z, g_y = self.problem.jacobians(self.t, self.y, self.z)
         self.njev += 1
         m = len(g_y)
-        S_inv, info = _gesv(g_y @ f_z, self._eye)[2:]
-        self._singular = info != 0 or not np.isfinite(S_inv).all()
+        S_inv, info = _gesv(g_y.dot(f_z), self._eye)[2:]
+        self._singular = info != 0 or not math.isfinite(_max_abs(S_inv))
         self._S_inv = np.full((m, m), np.nan) if self._singular else S_inv
         self.nlu += 1
         self._f_z, self._g_y = f_z, g_y
@@ -263,8 +276,8 @@ class LobattoIIIA:
         if problem.linear_in_z:
             offset = problem.offset(self.t, self.y)
             if offset is not None:
-                gt = gt + self._g_y @ offset
-            return -(self._S_inv @ gt)
+                gt = gt + self._g_y.dot(offset)
+            return -self._S_inv.dot(gt)
         for _ in range(self.newton_maxiter):
             f, _ = problem.evaluate(self.t, self.y, z)
             f_z, g_y = problem.jacobians(self.t, self.y, z)
@@ -295,8 +308,8 @@ class LobattoIIIA:
         if k == 0:
             return c * (h * self.f), np.tile(self.z, (len(c), 1))
         w, ratio = _EXTRAPOLATION[k], h / self._last_h
-        dY = c * (ratio * (w @ self._dy_history[:k]))
-        Z = self.stage_z + c * (ratio * (w @ self._dZ_history[:k]))
+        dY = c * (ratio * w.dot(self._dy_history[:k]))
+        Z = self.stage_z + c * (ratio * w.dot(self._dZ_history[:k]))
         return dY, Z
 
     def _solve_stages(self, t_new: float, h: float, dY: np.ndarray, Z: np.ndarray) -> str:
@@ -314,14 +327,14 @@ class LobattoIIIA:
             self.nfev += len(ts)
             # Stage residuals r_i = dY_i - h sum_j a_ij f_j; the frozen system (Eq. 11) reduces to
             # h (A~ (x) g_y f_z) dZ = g_y r - g, then dY += X f_z^T - r with X = (g_y r - g) (g_y f_z)^-T.
-            r = dY - hf1 - h * (At @ F)
-            X = (r @ g_y_T - G) @ S_inv_T
-            dZ = self._At_inv @ X / h
-            ddY = X @ f_z_T - r
+            r = dY - hf1 - h * At.dot(F)
+            X = (r.dot(g_y_T) - G).dot(S_inv_T)
+            dZ = self._At_inv.dot(X) / h
+            ddY = X.dot(f_z_T) - r
             dY += ddY
             Z += dZ
-            size = max(abs(ddY).max(), abs(h) * abs(dZ).max())
-            if not np.isfinite(size) or size > NEWTON_DIVERGENCE * previous:
+            size = max(_max_abs(ddY), abs(h) * _max_abs(dZ))
+            if not math.isfinite(size) or size > NEWTON_DIVERGENCE * previous:
                 return (f"Newton diverged in the step to t = {t_new:.6g} "
                         f"(correction {size:.3g} after {iteration} iterations)")
             if size <= self.newton_tol:
@@ -345,7 +358,7 @@ class LobattoIIIA:
         self.nfev += 1
         self._push_history(h, dY[-1], dZ_s)
         self.z = z_new
-        self.residual = math.sqrt(g @ g)
+        self.residual = math.sqrt(g.dot(g))
         self.n_steps += 1
 
     def _push_history(self, h: float, dy: np.ndarray, dZ: np.ndarray) -> None:
