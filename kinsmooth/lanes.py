@@ -152,7 +152,9 @@ class Lanes:
         self._no_gaps, self._nan = np.empty((L, 0)), np.full(L, np.nan)  # read-only rows to slice
         self._found: dict[tuple, object] = {}  # crossings located and crossability tests, by row and step
         self._missed = np.zeros(L, dtype=int)  # per lane, the steps recorded while it was away (alone)
-        self._members: tuple | None = None  # (solver rows, active lanes, lanes' rows, lanes' shifts)
+        # (solver rows, active lanes, the lanes' rows and shifts, whether the lanes are the rows, and the
+        # read-only rows of no gaps and of NaN for as many lanes)
+        self._members: tuple | None = None
 
     def q(self, lane: int, y: np.ndarray) -> np.ndarray:
         """The lane's configuration where its row is at ``y``."""
@@ -193,8 +195,9 @@ class Lanes:
             at = np.searchsorted(ids, self.row[lanes])
             # the lanes are the rows themselves, in order and unshifted
             same = np.array_equal(at, np.arange(len(ids))) and not self.shift[lanes].any()
-            self._members = ids, lanes, at, self.shift[lanes], same
-        at, shift, same = self._members[2:]
+            self._members = (ids, lanes, at, self.shift[lanes], same, self._no_gaps[:len(lanes)],
+                             self._nan[:len(lanes)])
+        at, shift, same, no_gaps, no_coupled = self._members[2:]
         x = robot.coordinates_rows(kin.q) if same else robot.coordinates_rows(kin.q)[at] + shift
         distance = limit_distances(robot, x)
         lowest = distance.min()
@@ -206,11 +209,11 @@ class Lanes:
                                   for lane, a in zip(lanes, at, strict=True)]).reshape(len(lanes), -1)
             quiet = quiet and not (step.gaps <= 0).any()
         else:
-            step.gaps = self._no_gaps[:len(lanes)]
+            step.gaps = no_gaps
         if options.monitors:
             sigma = sigma_min_rows(G) if same else sigma_min_rows(G)[at]
             quiet = quiet and sigma.min() >= options.singular_tol
-            step.sigma, step.coupled = sigma, self._nan[:len(lanes)]  # NaN: no joint held
+            step.sigma, step.coupled = sigma, no_coupled  # NaN: no joint held
             if near or self._held_any:
                 step.coupled = np.full(len(lanes), np.nan)
                 step.held = distance <= options.limit_tol

@@ -77,8 +77,17 @@ class Task(ABC):
         return self._off_grid[1]
 
     def targets_along(self, ts: np.ndarray) -> np.ndarray:
-        """The task coordinates the path asks at each of ``ts`` (rows)."""
-        return np.array([self.target(t)[0] for t in ts]).reshape(len(ts), len(self.components))
+        """The task coordinates the path asks at each of ``ts`` (rows): the prepared table's rows where
+        ``ts`` are its parameters, computed (:meth:`target`) elsewhere."""
+        ts = np.asarray(ts, dtype=float)
+        out = np.empty((len(ts), len(self.components)))
+        index = np.full(len(ts), -1) if self._table is None else self._table.indices(ts)
+        found = index >= 0
+        if found.any():
+            out[found] = self._table.coordinates[index[found]]
+        for k in np.flatnonzero(~found):
+            out[k] = self.target(ts[k])[0]
+        return out
 
     def target_arrays(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
         """The targets at each of ``ts``, as :meth:`target` gives them, stacked (leading axis: ``ts``)."""
@@ -123,7 +132,8 @@ class TargetTable:
     ULPS = 4
 
     def __init__(self, ts: np.ndarray, arrays: tuple[np.ndarray, ...]):
-        self._list, self._rows = ts.tolist(), [tuple(a[i] for a in arrays) for i in range(len(ts))]
+        self._list, self._rows = ts.tolist(), list(zip(*arrays, strict=True))
+        self._ts, self.coordinates = ts, arrays[0]  # the task coordinates (first of the targets), per row
         self._order = np.argsort(ts, kind="stable")
         self._sorted = ts[self._order]
         self._t0 = self._list[0]
@@ -143,6 +153,15 @@ class TargetTable:
                 return self._rows[self._order[k]]
         return None
 
+    def indices(self, ts: np.ndarray) -> np.ndarray:
+        """The rows of the parameters ``ts`` that are exactly grid points by their position on a step
+        grid, -1 for the others (which :meth:`at` may still find)."""
+        n = len(self._list)
+        with np.errstate(invalid="ignore"):
+            i = np.rint((ts - self._t0) / self._dt) if self._dt != 0 else np.zeros(len(ts))
+        i = np.where(np.isfinite(i) & (i >= 0) & (i < n), i, -1).astype(int)
+        return np.where((i >= 0) & (self._ts[np.maximum(i, 0)] == ts), i, -1)
+
 
 class PositionTask(Task):
     """Position of the end-effector frame origin: planar (``xy``) or 3-D (``xyz``) [m]."""
@@ -158,7 +177,7 @@ class PositionTask(Task):
 
     def terms(self, kin, target):
         K, (point, rate) = len(kin), target[:2]
-        return (kin.p[:, self._rows] - point, kin.J[:, self._rows], (-rate)[None].repeat(K, axis=0))
+        return (kin.p[:, self._rows] - point, kin.J[:, self._rows], (-rate)[None].repeat(K, 0))
 
     def achieved_rows(self, p, R, targets=None):
         return p[:, self._rows].copy()
@@ -201,7 +220,7 @@ class PoseTask(Task):
         M = Jlog @ np.swapaxes(R, 1, 2)  # Jlog3(E) R^T
         g = np.concatenate([kin.p - point[:3], e], axis=1)
         G = np.concatenate([J[:, :3], M @ J[:, 3:]], axis=1)
-        g_t = np.concatenate([(-rate[:3])[None].repeat(len(kin), axis=0), -M @ rate[3:]], axis=1)
+        g_t = np.concatenate([(-rate[:3])[None].repeat(len(kin), 0), -M @ rate[3:]], axis=1)
         return g, G, g_t
 
     def achieved_rows(self, p, R, targets=None):
@@ -263,7 +282,7 @@ class AxisTask(Task):
         Gs = 2.0 / c1[:, :, None] * (B @ Da) - (2.0 * s / c1**2)[:, :, None] * (point[3:] @ Da)[:, None, :]
         g = np.concatenate([kin.p - point[:3], 2.0 * s / c1], axis=1)
         G = np.concatenate([kin.J[:, :3], Gs], axis=1)
-        g_t = np.concatenate([(-rate[:3])[None].repeat(K, axis=0),
+        g_t = np.concatenate([(-rate[:3])[None].repeat(K, 0),
                               2.0 / c1 * (a @ dB.T) - 2.0 * s / c1**2 * (a @ rate[3:])[:, None]], axis=1)
         g[reversed_, 3:], G[reversed_, 3:], g_t[reversed_, 3:] = np.inf, np.nan, np.nan
         return g, G, g_t

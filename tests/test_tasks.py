@@ -120,3 +120,17 @@ def test_pose_run_turning_270_degrees_keeps_continuous_quaternions():
     assert np.max(np.abs(np.diff(run.target[:, 3:], axis=0))) < 0.01
     assert np.max(np.abs(run.achieved - run.target)) < 1e-7
     assert run.joints[-1, 5] - start[5] == pytest.approx(1.5 * np.pi, abs=1e-6)
+
+
+def test_targets_along_a_prepared_grid_are_the_targets_computed_one_by_one(planar3r, paper_path):
+    """The prepared table's rows (found by their place on the step grid) and the parameters off it
+    (computed) give what an unprepared task computes at each parameter."""
+    from kinsmooth.tracker import step_grid
+
+    task, fresh = make_task(planar3r, paper_path), make_task(planar3r, paper_path)
+    grid = step_grid(paper_path, 0.001)
+    task.prepare(grid)
+    ts = np.concatenate([grid[::37], 0.5 * (grid[1:4] + grid[:3]), grid[-1:], [np.nextafter(grid[5], 9.0)]])
+    np.testing.assert_allclose(task.targets_along(ts), fresh.targets_along(ts), rtol=0, atol=1e-14)
+    assert np.array_equal(task._table.indices(ts[:3]), [0, 37, 74])
+    assert (task._table.indices(ts[-5:-2]) == -1).all()  # off the grid
