@@ -205,9 +205,10 @@ class Lanes:
         step = _Step(lanes, at, distance, near)
         quiet = not near and lowest >= 0
         if options.barriers:
-            step.gaps = np.array([[float(b.gap(self.q(lane, kin.q[a]))) for b in options.barriers]
-                                  for lane, a in zip(lanes, at, strict=True)]).reshape(len(lanes), -1)
-            quiet = quiet and not (step.gaps <= 0).any()
+            gaps = [[float(b.gap(self.q(lane, kin.q[a]))) for b in options.barriers]
+                    for lane, a in zip(lanes.tolist(), at.tolist(), strict=True)]
+            step.gaps = np.array(gaps).reshape(len(lanes), -1)
+            quiet = quiet and not any(gap <= 0 for row in gaps for gap in row)
         else:
             step.gaps = no_gaps
         if options.monitors:
@@ -234,8 +235,8 @@ class Lanes:
 
     def cross(self, where: Callable[[], StepView], rows: int) -> bool:
         """Stop the lanes that met a barrier in the last step recorded, their events located (``where``:
-        the solver's :class:`StepView`, asked only then; ``rows``: the number of trace rows so far);
-        whether any stopped."""
+        the solver's :class:`StepView`, asked only when the step is not quiet; ``rows``: the number of
+        trace rows so far); whether any stopped."""
         step, tol = self._step, self.options.singular_tol
         if step.quiet:  # no limit passed or held, no gap closed, no singular value below the tolerance
             return False

@@ -41,7 +41,8 @@ def sigma_min(G: np.ndarray) -> float:
         (a, b), (_, c) = A.tolist()
         lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
     else:  # LAPACK's dsyev directly: a third of numpy's eigvalsh's per-call cost on one small matrix
-        lam = float(_dsyev(A, compute_v=0)[0][0])
+        w, _, info = _dsyev(A, compute_v=0)
+        lam = float(w[0]) if info == 0 else math.nan  # info != 0: no convergence (a NaN entry)
     return math.sqrt(max(lam, 0.0))  # NaN stays NaN
 
 
@@ -57,7 +58,10 @@ def sigma_min_rows(G: np.ndarray) -> np.ndarray:
         a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
         lam = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
     else:
-        lam = np.linalg.eigvalsh(A)[:, 0]
+        try:
+            lam = np.linalg.eigvalsh(A)[:, 0]
+        except np.linalg.LinAlgError:  # a matrix with a NaN entry: NaN for it, as sigma_min gives
+            return np.array([sigma_min(g) for g in G])
     return np.sqrt(np.maximum(lam, 0.0))
 
 

@@ -90,7 +90,7 @@ class Robot:
         self.data = model.createData()
         self.frame_name = frame
         self.frame_id = frame_id_of(model, frame)
-        self._placement = self.data.oMf[self.frame_id]  # a live reference into ``data``
+        self._live: tuple | None = None  # (data, its oMf[frame_id]: a live reference into it)
         self.joints = _joint_infos(model)
         self.nq, self.nv = model.nq, model.nv
         self._euclidean = model.nq == model.nv
@@ -104,12 +104,8 @@ class Robot:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        del state["_placement"]  # a reference into ``data``: made anew from the unpickled one
+        state["_live"] = None  # a reference into ``data``: made anew from the unpickled one
         return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._placement = self.data.oMf[self.frame_id]
 
     # -- loading -------------------------------------------------------------------------------------
     @classmethod
@@ -252,7 +248,9 @@ class Robot:
         """:meth:`placement_and_jacobian` of each row of ``Q``: the end-effector poses as homogeneous
         matrices (K, 4, 4) [m] and the world-aligned Jacobians (K, 6, nv), in one tight loop."""
         model, data, frame, world = self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED
-        placement, jacobian = self._placement, pin.computeFrameJacobian
+        if self._live is None or self._live[0] is not data:  # data.oMf[frame] costs 0.5 us a call
+            self._live = data, data.oMf[frame]
+        placement, jacobian = self._live[1], pin.computeFrameJacobian
         if len(Q) == 1:
             J = jacobian(model, data, Q[0], frame, world)
             return placement.homogeneous[None], J[None]

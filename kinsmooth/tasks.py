@@ -133,7 +133,7 @@ class TargetTable:
 
     def __init__(self, ts: np.ndarray, arrays: tuple[np.ndarray, ...]):
         self._list, self._rows = ts.tolist(), list(zip(*arrays, strict=True))
-        self._ts, self.coordinates = ts, arrays[0]  # the task coordinates (first of the targets), per row
+        self._ts, self.coordinates = ts.copy(), arrays[0]  # per row: the task coordinates (first target)
         self._order = np.argsort(ts, kind="stable")
         self._sorted = ts[self._order]
         self._t0 = self._list[0]
@@ -157,7 +157,7 @@ class TargetTable:
         """The rows of the parameters ``ts`` that are exactly grid points by their position on a step
         grid, -1 for the others (which :meth:`at` may still find)."""
         n = len(self._list)
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore", over="ignore"):
             i = np.rint((ts - self._t0) / self._dt) if self._dt != 0 else np.zeros(len(ts))
         i = np.where(np.isfinite(i) & (i >= 0) & (i < n), i, -1).astype(int)
         return np.where((i >= 0) & (self._ts[np.maximum(i, 0)] == ts), i, -1)

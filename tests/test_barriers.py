@@ -13,7 +13,7 @@ import pytest
 from kinsmooth import Path, Robot, track
 from kinsmooth.barrier_map import barrier_map, barrier_sets, sample_barrier
 from kinsmooth.intersections import arrives_in, check_intersections, path_intersections
-from kinsmooth.monitors import LOWER, UPPER, coupled_sigma_min, crossability, sigma_min
+from kinsmooth.monitors import LOWER, UPPER, coupled_sigma_min, crossability, sigma_min, sigma_min_rows
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -59,6 +59,7 @@ def test_sigma_min_agrees_with_the_svd():
         assert 0.0 <= sigma_min(G) < 1e-7
         G[0, 0] = np.nan
         assert np.isnan(sigma_min(G))
+        assert np.isnan(sigma_min_rows(np.stack([G, G]))).all()  # batched too (eigvalsh raises on NaN)
 
 
 def test_barrier_sets_of_the_3r(planar3r):

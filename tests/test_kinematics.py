@@ -1,5 +1,6 @@
 """Forward kinematics and Jacobians against closed forms, finite differences and yourdfpy."""
 
+import copy
 import pickle
 
 import numpy as np
@@ -70,10 +71,13 @@ def test_jacobian_matches_finite_differences(urdf, frame):
 
 def test_placements_of_a_pickled_robot_follow_its_own_data(ur5):
     """The rows' placements come from a live reference into the robot's Pinocchio data: a copy made by
-    pickling (as for worker processes) must read its own data, not a frozen copy of the original's."""
-    copy = pickle.loads(pickle.dumps(ur5))
+    pickling (as for worker processes), a deep copy, or a robot given new data must read its own data, not
+    a frozen copy of the original's."""
     Q = np.array(random_configurations(ur5, 3, seed=2))
-    for robot in (copy, ur5):
+    ur5.placements_and_jacobians(Q)  # the reference made
+    renewed = copy.copy(ur5)
+    renewed.data = ur5.model.createData()
+    for robot in (pickle.loads(pickle.dumps(ur5)), copy.deepcopy(ur5), renewed, ur5):
         H, J = robot.placements_and_jacobians(Q)
         for q, Hk, Jk in zip(Q, H, J, strict=True):
             M, Jq = robot.placement_and_jacobian(q)

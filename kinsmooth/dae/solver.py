@@ -33,8 +33,9 @@ T_BOUND_SNAP = 1e-9
 
 
 def _max_abs(a: np.ndarray) -> float:
-    """The largest ``|a_i|`` of a small array, ``inf`` when an entry is not finite (on the few entries of
-    one configuration Python's ``max`` costs a third of a NumPy reduction)."""
+    """The largest ``|a_i|`` of a small array, ``inf`` when an entry is not finite or the entries' sum
+    overflows (on the few entries of one configuration Python's ``max`` costs a third of a NumPy
+    reduction)."""
     values = a.ravel().tolist()
     if not math.isfinite(sum(values)):  # an entry inf or NaN (max would lose a NaN)
         return math.inf
@@ -281,7 +282,7 @@ class LobattoIIIA:
         for _ in range(self.newton_maxiter):
             f, _ = problem.evaluate(self.t, self.y, z)
             f_z, g_y = problem.jacobians(self.t, self.y, z)
-            dz = np.linalg.solve(g_y @ f_z, g_y @ f + gt)
+            dz = np.linalg.solve(g_y.dot(f_z), g_y.dot(f) + gt)
             z = z - dz
             if abs(dz).max() <= self.newton_tol:
                 break
