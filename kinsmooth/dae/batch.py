@@ -165,7 +165,8 @@ class BatchLobattoIIIA:
             except np.linalg.LinAlgError:
                 S_inv, bad = self._invert_each(S)
         self._singular = bad
-        S_inv[bad] = np.nan
+        if bad.any():
+            S_inv[bad] = np.nan
         self._S_inv, self._f_z, self._g_y = S_inv, f_z, g_y
 
     @staticmethod
@@ -223,9 +224,9 @@ class BatchLobattoIIIA:
         todo = ok.copy()
         previous = np.full(K, np.inf)
         iterations = np.zeros(K, dtype=int)
-        g_y_T, f_z_T, S_inv_T = (np.swapaxes(a, 1, 2) for a in (self._g_y, self._f_z, self._S_inv))
+        g_y_T, f_z_T, S_inv_T = (a.transpose(0, 2, 1) for a in (self._g_y, self._f_z, self._S_inv))
         for iteration in range(1, self.newton_maxiter + 1):
-            rows = np.flatnonzero(todo)
+            rows = todo.nonzero()[0]
             if not len(rows):
                 break
             sel = slice(None) if len(rows) == K else rows  # a view while every row iterates
@@ -233,7 +234,6 @@ class BatchLobattoIIIA:
             F, G = np.empty_like(dY_s), np.empty_like(Z_s)
             for i, ti in enumerate(ts):
                 F[:, i], G[:, i] = problem.evaluate(ti, problem.integrate(y_s, dY_s[:, i]), Z_s[:, i])
-            self.counts[sel, 0] += len(ts)
             r = dY_s - hf1[sel] - h * (self._At @ F)
             X = (r @ g_y_T[sel] - G) @ S_inv_T[sel]
             dZ = (self._At_inv @ X) / h
@@ -247,9 +247,10 @@ class BatchLobattoIIIA:
             ok[rows[diverged]] = False
             todo[rows[diverged | done]] = False
             previous[sel] = size
+        self.counts[:, 0] += len(ts) * iterations  # the evaluations of the iterations each row took part in
         ok &= ~todo  # not converged within the iterations allowed
-        for k in np.flatnonzero(~ok):
-            self.failed.append((int(self.lanes[k]), self._failure(t_new, k)))
+        if not ok.all():
+            self.failed.extend((int(self.lanes[k]), self._failure(t_new, k)) for k in np.flatnonzero(~ok))
         return dY, Z, ok, iterations
 
     def _failure(self, t_new: float, k: int) -> str:
