@@ -28,6 +28,9 @@ from .path import AXIS, EULER, QUATERNION, Path, continuous_quaternions
 from .robot import Robot
 
 POSITION = ("x", "y", "z")
+#: A target asked at a point where halved steps go (a multiple of 2**-k of a grid step, k up to this) is
+#: computed together with every such point of that step: the halved steps ask them in turn.
+SUBSTEP_LEVELS = 4
 
 
 class Task(ABC):
@@ -54,7 +57,7 @@ class Task(ABC):
                                 f"{','.join(path.columns)} (missing {','.join(missing)})")
         self.robot, self.path = robot, path
         self._table: TargetTable | None = None
-        self._off_grid: tuple[float, tuple[np.ndarray, ...]] | None = None  # the last target off the table
+        self._near: TargetTable | None = None  # the last targets computed off the table
 
     def required_columns(self, path: Path) -> Sequence[str]:
         """Path columns the task reads (given the columns ``path`` has)."""
@@ -63,18 +66,22 @@ class Task(ABC):
     def prepare(self, ts: np.ndarray) -> None:
         """Precompute the path targets at the parameters ``ts`` (a run's step grid), found by index."""
         ts = np.asarray(ts, dtype=float)
-        self._table, self._off_grid = TargetTable(ts, self.target_arrays(ts)), None
+        self._table, self._near = TargetTable(ts, self.target_arrays(ts)), None
 
     def target(self, t: float) -> tuple[np.ndarray, ...]:
         """What the path asks at ``t``: the task coordinates (comparable with :meth:`achieved`), their
         rate with respect to ``t``, then whatever else the task needs (rotation, axis basis, ...).
         From the prepared table where ``t`` is one of its parameters, computed otherwise."""
-        hit = None if self._table is None else self._table.at(t)
-        if hit is not None:
-            return hit
-        if self._off_grid is None or self._off_grid[0] != t:  # a step's Newton iterations ask it repeatedly
-            self._off_grid = t, tuple(a[0] for a in self.target_arrays(np.array([t])))
-        return self._off_grid[1]
+        for table in (self._table, self._near):  # a step's Newton iterations ask the same point repeatedly
+            hit = None if table is None else table.at(t)
+            if hit is not None:
+                return hit
+        if not math.isfinite(t):
+            return tuple(a[0] for a in self.target_arrays(np.array([t])))
+        block = None if self._table is None else self._table.substeps(t, SUBSTEP_LEVELS)
+        ts = np.array([t]) if block is None else np.append(block, t)
+        self._near = TargetTable(ts, self.target_arrays(ts))
+        return self._near.at(t)
 
     def targets_along(self, ts: np.ndarray) -> np.ndarray:
         """The task coordinates the path asks at each of ``ts`` (rows): the prepared table's rows where
@@ -152,6 +159,20 @@ class TargetTable:
             if 0 <= k < n and abs(self._sorted[k] - t) <= tol:
                 return self._rows[self._order[k]]
         return None
+
+    def substeps(self, t: float, levels: int) -> np.ndarray | None:
+        """The points of the grid step holding ``t`` at the multiples of ``2**-levels`` of it (its ends
+        left out) if ``t`` is one of them (where halved steps go, down to ``levels`` halvings), else
+        ``None``."""
+        n, parts = len(self._list), 2 ** levels
+        i = math.floor((t - self._t0) / self._dt) if self._dt != 0 else -1
+        if not 0 <= i < n - 1:
+            return None
+        a, b = self._list[i], self._list[i + 1]
+        j = (t - a) / (b - a) * parts
+        if not (0.5 <= j <= parts - 0.5 and abs(j - round(j)) <= 1e-6):
+            return None
+        return a + (b - a) * (np.arange(1, parts) / parts)
 
     def indices(self, ts: np.ndarray) -> np.ndarray:
         """The rows of the parameters ``ts`` that are exactly grid points by their position on a step

@@ -134,3 +134,34 @@ def test_targets_along_a_prepared_grid_are_the_targets_computed_one_by_one(plana
     np.testing.assert_allclose(task.targets_along(ts), fresh.targets_along(ts), rtol=0, atol=1e-14)
     assert np.array_equal(task._table.indices(ts[:3]), [0, 37, 74])
     assert (task._table.indices(ts[-5:-2]) == -1).all()  # off the grid
+
+
+def test_targets_where_halved_steps_go_are_computed_once_per_grid_step(ur5):
+    """A target at a point of a grid step that halved steps reach (t + h/2, t + h/2 + h/4, ..., summed as
+    the solver sums them) comes with that step's other such points in one evaluation, equal to what an
+    unprepared task computes there; a point elsewhere in the step, or past the grid, is computed alone."""
+    from kinsmooth.tracker import step_grid
+
+    q = ur5.to_q(np.array([0.3, -1.2, 1.5, -1.9, -1.6, -2.0]))
+    path = moving_path(ur5, q)
+    task, fresh = make_task(ur5, path, "pose"), make_task(ur5, path, "pose")
+    grid = step_grid(path, 0.03)  # the last step is shorter (2 / 0.03 is not a whole number)
+    task.prepare(grid)
+    calls = []
+    compute = task.target_arrays
+    task.target_arrays = lambda ts: calls.append(len(ts)) or compute(ts)
+    for i in (3, len(grid) - 2):
+        h = grid[i + 1] - grid[i]
+        halved = [grid[i] + h / 2, grid[i] + h / 2 + h / 4, grid[i] + h / 2 + h / 4 + h / 8, grid[i] + h / 16]
+        before = len(calls)
+        for t in halved:
+            for got, want in zip(task.target(t), fresh.target(t), strict=True):
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+        assert calls[before:] == [16]  # fifteen points of the step at multiples of h / 16, and t
+    for t in (grid[3] + 0.3 * (grid[4] - grid[3]), grid[-1] + 0.01):
+        before = len(calls)
+        np.testing.assert_allclose(task.target(t)[0], fresh.target(t)[0], rtol=0, atol=1e-13)
+        assert calls[before:] == [1]
+    position = make_task(ur5, path, "xyz")
+    position.prepare(grid)
+    assert np.isnan(position.target(np.nan)[0]).all()  # no grid step holds it: computed, not looked up
