@@ -6,12 +6,16 @@ looks for the cheapest feasible ``u``: each round tracks a pattern of candidates
 far (along every null-space direction, at ``L`` fractions of the pattern's size on either side) as the lanes
 of one batched run (:func:`kinsmooth.batch_tracker.track_batch`); the centre moves to the cheapest candidate,
 the size doubles when that one is at the pattern's edge and shrinks by ``L`` when the centre stays the
-cheapest (in one dimension also when the cheapest lies between two dearer points). The rounds end when the
-size falls below :data:`REFINE_XTOL` or the objective is flat to :data:`REFINE_FTOL` around the centre.
+cheapest (in one dimension also when the cheapest lies between two dearer points). The first round's
+offsets double from one to the next (:data:`EXPANSION`), so that one round brackets a minimum at any
+scale from a sixteenth to eight times :data:`REFINE_SIZE` (the Panda circle's lies 0.24 away: one round
+where doubling the pattern took two more). The rounds end when the size falls below :data:`REFINE_XTOL`
+or the objective is flat to :data:`REFINE_FTOL` around the centre.
 
-The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's: a coarse run's cost differs
-from the run's step by an offset that hardly changes between neighbouring starts, 4e-9 on the paper's
-example and 2e-4 on the Panda circle, so the minimiser hardly moves), then the screened winner is
+The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's, its Newton iteration to
+:data:`SCREEN_NEWTON_TOL`: a coarse run's cost differs from the run's step by an offset that hardly
+changes between neighbouring starts, 4e-9 on the paper's example and 2e-4 on the Panda circle, so the
+minimiser hardly moves), then the screened winner is
 confirmed at the run's own step; only where it falls short there (a margin met between coarse steps) do
 rounds at the run's step go on from it. A run that does not reach the end, is interrupted at an
 intersection (Eq. 15), or comes closer to a joint limit than ``min_margin`` is infeasible (penalised by how
@@ -45,6 +49,9 @@ from .verdicts import Trial, interruption
 REFINE_LANES = 16
 #: Initial size of the pattern along each null-space direction [rad or m].
 REFINE_SIZE = 0.05
+#: The first round's offsets grow by this factor from one to the next along each direction (around
+#: :data:`REFINE_SIZE`); at most 2, so that the offset of the cheapest one is the size of its bracket.
+EXPANSION = 2.0
 #: The pattern search stops when its size falls below this [rad or m] ...
 REFINE_XTOL = 1e-7
 #: ... or when the objective is flat around the cheapest point (:func:`_flat`) to this times
@@ -52,6 +59,9 @@ REFINE_XTOL = 1e-7
 REFINE_FTOL = 1e-7
 #: The screening rounds track at this multiple of the run's step.
 SCREEN_FACTOR = 16
+#: ... to this Newton tolerance [units of q]: far below the coarse run's own error (its cost differs by
+#: 4e-9 to 2e-4 from the run's step), and a third fewer Newton iterations than the run's at that step.
+SCREEN_NEWTON_TOL = 1e-8
 #: Largest number of screening rounds (they stop early, see :data:`REFINE_XTOL` and :data:`REFINE_FTOL`).
 SCREEN_ROUNDS = 10
 #: Size of the pattern at the run's step where the screened winner falls short there [rad or m].
@@ -116,7 +126,8 @@ class _Objective:
             return values
         options = self.options
         if not confirm:
-            options = dataclasses.replace(options, step=options.step * SCREEN_FACTOR)
+            options = dataclasses.replace(options, step=options.step * SCREEN_FACTOR,
+                                          newton_tol=max(options.newton_tol, SCREEN_NEWTON_TOL))
         runs = track_batch(self.robot, self.path, [X[k] for k in todo],
                            [np.zeros((1, self.robot.nv))] * len(todo), self.task, options)
         self.runs[confirm] += len(todo)
@@ -140,33 +151,48 @@ class _Objective:
 
 
 def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, size: float, confirm: bool,
-                    rounds: int, budget: int, xtol: float) -> tuple[np.ndarray, float, float]:
+                    rounds: int, budget: int, xtol: float, expand: bool = False
+                    ) -> tuple[np.ndarray, float, float]:
     """Rounds of the batched pattern search from ``centre`` (objective ``value``) with pattern ``size``,
     at most ``rounds`` of them and ``budget`` tracked runs, until the size falls below ``xtol`` or the
-    objective is flat (:func:`_flat`); returns the final centre, value and size."""
+    objective is flat (:func:`_flat`); returns the final centre, value and size. With ``expand`` the first
+    round's offsets grow geometrically (:func:`_fractions`) and the next size is the scale at which the
+    cheapest candidate lies."""
     d = len(centre)
-    for _ in range(rounds):
+    for round_ in range(rounds):
         lanes = min(REFINE_LANES, budget - objective.runs[confirm])
         L = lanes // (2 * d)
         if L < 1 or size < xtol:
             break
-        fractions = np.arange(1, L + 1) / L
+        geometric = expand and round_ == 0
+        fractions = _fractions(L, geometric)
         offsets = np.concatenate([s * np.outer(fractions, axis) for axis in np.eye(d) for s in (-1.0, 1.0)])
         U = centre + size * offsets
         values = objective(U, confirm)
         k = int(np.argmin(values))
-        if values[k] < value and k % L == L - 1:  # at the pattern's edge: look further
-            centre, value, size = U[k], float(values[k]), 2.0 * size
-        elif values[k] < value and d > 1:  # inside: the other directions may still improve
-            centre, value = U[k], float(values[k])
+        better, scale = values[k] < value, size * fractions[k % L]  # scale: the cheapest one's offset
+        if better and k % L == L - 1:  # at the pattern's edge: look further
+            centre, value, size = U[k], float(values[k]), 2.0 * scale
+        elif better and d > 1:  # inside: the other directions may still improve
+            centre, value, size = U[k], float(values[k]), scale if geometric else size
         else:  # the centre, or on a line a point between two dearer ones: the minimum is within size / L
             samples, sampled = np.vstack([centre, U]), np.append(value, values)  # a tie: the centre
-            if values[k] < value:
+            if better:
                 centre, value = U[k], float(values[k])
-            size /= L
+            # between the neighbours of the cheapest: a geometric round's bracket is its offset (the next
+            # offset out is twice as far), the centre's its smallest offset
+            size = (scale if better else size * fractions[0]) if geometric else size / L
             if _flat(samples, sampled, objective.penalty):
                 break
     return centre, value, size
+
+
+def _fractions(L: int, geometric: bool) -> np.ndarray:
+    """Offsets of a pattern's ``L`` candidates on either side, as fractions of its size: evenly spaced up to
+    1, or (``geometric``) growing by :data:`EXPANSION` from one to the next around 1 (L = 8: 1/16 to 8)."""
+    if geometric:
+        return EXPANSION ** (np.arange(L) - (L - 1) // 2 - (L > 1))
+    return np.arange(1, L + 1) / L
 
 
 def _flat(U: np.ndarray, values: np.ndarray, penalty: float) -> bool:
@@ -212,14 +238,16 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
         return None, summary
     objective = _Objective(robot, path, task, cost, start, N, intersections, options)
     centre, value, size = np.zeros(N.shape[1]), start.cost, REFINE_SIZE
-    if len(step_grid(path, options.step * SCREEN_FACTOR)) > SCREEN_MIN_STEPS:
+    screened = len(step_grid(path, options.step * SCREEN_FACTOR)) > SCREEN_MIN_STEPS
+    if screened:
         centre, _, _ = _pattern_search(objective, centre, value, size, False, SCREEN_ROUNDS,
-                                       SCREEN_ROUNDS * REFINE_LANES, REFINE_XTOL)
+                                       SCREEN_ROUNDS * REFINE_LANES, REFINE_XTOL, expand=True)
         if np.any(centre != 0):
             value, size = float(objective(centre[None, :], True)[0]), CONFIRM_SIZE
         if value <= start.cost:  # confirmed (or nothing better screened)
             size = 0.0
-    _pattern_search(objective, centre, value, size, True, evaluations, evaluations, REFINE_XTOL)
+    _pattern_search(objective, centre, value, size, True, evaluations, evaluations, REFINE_XTOL,
+                    expand=not screened)
     summary.evaluations, summary.screened = objective.runs[True], objective.runs[False]
     summary.cost, summary.improved = objective.best_cost, objective.best is not None
     return objective.best, summary

@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from kinsmooth.refine import REFINE_FTOL, REFINE_LANES, REFINE_XTOL, _flat, _pattern_search
+from kinsmooth.refine import (
+    REFINE_FTOL,
+    REFINE_LANES,
+    REFINE_SIZE,
+    REFINE_XTOL,
+    _flat,
+    _fractions,
+    _pattern_search,
+)
 
 
 class Quadratic:
@@ -52,6 +60,34 @@ def test_pattern_search_in_two_dimensions_and_its_budget():
     assert g.runs[False] <= 20 and g.runs[True] == 0
 
 
+def test_a_first_round_of_doubling_offsets_brackets_a_far_minimum_in_fewer_rounds():
+    """The Panda circle's minimum lies about 0.24 from the start: evenly spaced rounds double the pattern
+    twice to reach it, a first round whose offsets double (1/16 to 8 sizes) brackets it at once, a round
+    fewer in all."""
+    rounds = {}
+    for expand in (False, True):
+        f = Quadratic([-0.24])
+        centre, value, _ = _pattern_search(f, np.zeros(1), 0.24 ** 2, REFINE_SIZE, False, 20, 400,
+                                           REFINE_XTOL, expand=expand)
+        assert value == (centre[0] + 0.24) ** 2 <= REFINE_FTOL
+        rounds[expand] = f.rounds
+    assert rounds[True] <= rounds[False] - 1
+    f = Quadratic([0.3], bound=0.25)  # and it still ends at a feasibility boundary
+    centre, value, _ = _pattern_search(f, np.zeros(1), 0.09, REFINE_SIZE, True, 30, 1000, REFINE_XTOL,
+                                       expand=True)
+    assert 0.25 - 1e-6 <= centre[0] <= 0.25
+    g = Quadratic([0.02, -0.07])  # and in two dimensions
+    centre, value, _ = _pattern_search(g, np.zeros(2), float(np.sum(g.centre ** 2)), REFINE_SIZE, True, 40,
+                                       2000, REFINE_XTOL, expand=True)
+    assert value <= REFINE_FTOL and np.allclose(centre, g.centre, atol=1e-4)
+
+
+def test_pattern_fractions():
+    np.testing.assert_array_equal(_fractions(4, False), [0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_array_equal(_fractions(8, True), 2.0 ** np.arange(-4, 4))
+    np.testing.assert_array_equal(_fractions(1, True), [1.0])  # one candidate a side: the size itself
+
+
 class Constant(Quadratic):
     """A constant objective (a cost that is zero everywhere, e.g. no joint with limits to keep off)."""
 
@@ -61,9 +97,11 @@ class Constant(Quadratic):
 
 
 @pytest.mark.parametrize("d", [1, 2])
-def test_pattern_search_stops_after_one_round_on_a_constant_objective(d):
+@pytest.mark.parametrize("expand", [False, True])
+def test_pattern_search_stops_after_one_round_on_a_constant_objective(d, expand):
     f = Constant(np.zeros(d))
-    centre, value, _ = _pattern_search(f, np.zeros(d), 0.0, 0.05, False, 10, 10 * REFINE_LANES, REFINE_XTOL)
+    centre, value, _ = _pattern_search(f, np.zeros(d), 0.0, 0.05, False, 10, 10 * REFINE_LANES, REFINE_XTOL,
+                                       expand=expand)
     assert f.rounds == 1 and value == 0.0 and np.all(centre == 0)  # a tie keeps the centre
 
 
