@@ -9,8 +9,11 @@ the size doubles when that one is at the pattern's edge and shrinks by ``L`` whe
 cheapest (in one dimension also when the cheapest lies between two dearer points). The first round's
 offsets double from one to the next (:data:`EXPANSION`), so that one round brackets a minimum at any
 scale from a sixteenth to eight times :data:`REFINE_SIZE` (the Panda circle's lies 0.24 away: one round
-where doubling the pattern took two more). The rounds end when the size falls below :data:`REFINE_XTOL`
-or the objective is flat to :data:`REFINE_FTOL` around the centre.
+where doubling the pattern took two more). In one dimension, where the cheapest candidate keeps the
+joint-limit margin and its neighbour falls short of that only, the minimum is usually where the margin is
+met (the paper's example): the next round's candidates close in on where the margin slack interpolates to
+zero (:data:`MARGIN_SPREAD`) instead of shrinking the pattern by ``L``. The rounds end when the size falls
+below :data:`REFINE_XTOL` or the objective is flat to :data:`REFINE_FTOL` around the centre.
 
 The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's, its Newton iteration to
 :data:`SCREEN_NEWTON_TOL`: a coarse run's cost differs from the run's step by an offset that hardly
@@ -26,6 +29,7 @@ start.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -49,6 +53,11 @@ from .verdicts import Trial, interruption
 REFINE_LANES = 16
 #: Initial size of the pattern along each null-space direction [rad or m].
 REFINE_SIZE = 0.05
+#: A round that closes in on the joint-limit margin's boundary spreads its candidates around where the
+#: slack interpolates to zero, over the distance between the cheapest point and its neighbour past the
+#: boundary divided by this (on either side): the slack is smooth, so the interpolation is close (the
+#: paper's example: 1e-3 of that distance in the first such round).
+MARGIN_SPREAD = 32.0
 #: The first round's offsets grow by this factor from one to the next along each direction (around
 #: :data:`REFINE_SIZE`); at most 2, so that the offset of the cheapest one is the size of its bracket.
 EXPANSION = 2.0
@@ -113,6 +122,7 @@ class _Objective:
         t0, t_end = self.path.t_start, self.path.t_end
         X, residuals = inverse_kinematics_batch(self.robot, self.task, t0, self.start.q0 + U @ self.N.T)
         values = np.full(len(U), self.penalty + 1.0)
+        self.slack = np.full(len(U), np.nan)  # per candidate: its run's margin slack (NaN: none measured)
         todo = []
         for k, (x, residual) in enumerate(zip(X, residuals, strict=True)):
             if residual > IK_ACCEPT or any(b.gap(self.robot.to_q(x)) <= 0 for b in self.options.barriers):
@@ -132,13 +142,14 @@ class _Objective:
                            [np.zeros((1, self.robot.nv))] * len(todo), self.task, options)
         self.runs[confirm] += len(todo)
         for k, (run,) in zip(todo, runs, strict=True):
-            values[k] = self._value(X[k], run, confirm)
+            values[k] = self._value(k, X[k], run, confirm)
         return values
 
-    def _value(self, x: np.ndarray, run: TrackResult, confirm: bool) -> float:
+    def _value(self, k: int, x: np.ndarray, run: TrackResult, confirm: bool) -> float:
         if not run.reached or interruption(self.robot, run, self.intersections):
             return self.penalty + (1.0 - run.fraction)
-        shortfall = _margin_shortfall(run, self.wanted)
+        self.slack[k] = _margin_slack(run, self.wanted)
+        shortfall = max(0.0, -self.slack[k])  # NaN (no margin wanted): 0
         if shortfall > 0:
             return self.penalty + shortfall
         c = self.cost(run)
@@ -157,8 +168,10 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
     at most ``rounds`` of them and ``budget`` tracked runs, until the size falls below ``xtol`` or the
     objective is flat (:func:`_flat`); returns the final centre, value and size. With ``expand`` the first
     round's offsets grow geometrically (:func:`_fractions`) and the next size is the scale at which the
-    cheapest candidate lies."""
-    d = len(centre)
+    cheapest candidate lies. In one dimension, where the cheapest candidate's neighbour falls short of the
+    joint-limit margin only, the next rounds close in on where the margin is met (:func:`_margin_bracket`)."""
+    d, slack = len(centre), math.nan  # slack: the centre's margin slack
+    anchor = beyond = None  # a round around the margin's boundary: there, and the point past it
     for round_ in range(rounds):
         lanes = min(REFINE_LANES, budget - objective.runs[confirm])
         L = lanes // (2 * d)
@@ -167,24 +180,56 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
         geometric = expand and round_ == 0
         fractions = _fractions(L, geometric)
         offsets = np.concatenate([s * np.outer(fractions, axis) for axis in np.eye(d) for s in (-1.0, 1.0)])
-        U = centre + size * offsets
+        U = (centre if anchor is None else anchor) + size * offsets
         values = objective(U, confirm)
         k = int(np.argmin(values))
         better, scale = values[k] < value, size * fractions[k % L]  # scale: the cheapest one's offset
-        if better and k % L == L - 1:  # at the pattern's edge: look further
-            centre, value, size = U[k], float(values[k]), 2.0 * scale
-        elif better and d > 1:  # inside: the other directions may still improve
-            centre, value, size = U[k], float(values[k]), scale if geometric else size
-        else:  # the centre, or on a line a point between two dearer ones: the minimum is within size / L
-            samples, sampled = np.vstack([centre, U]), np.append(value, values)  # a tie: the centre
-            if better:
-                centre, value = U[k], float(values[k])
+        if anchor is None and better and k % L == L - 1:  # at the pattern's edge: look further
+            centre, value, slack, size = U[k], float(values[k]), objective.slack[k], 2.0 * scale
+            continue
+        if anchor is None and better and d > 1:  # inside: the other directions may still improve
+            centre, value, slack = U[k], float(values[k]), objective.slack[k]
+            size = scale if geometric else size
+            continue
+        # the centre, or on a line a point between two dearer ones: the minimum is within size / L
+        samples, sampled = np.vstack([centre, U]), np.append(value, values)  # a tie: the centre
+        slacks = np.append(slack, objective.slack)
+        if beyond is not None:
+            samples, sampled, slacks = (np.vstack([samples, beyond[0]]), np.append(sampled, beyond[1]),
+                                        np.append(slacks, beyond[2]))
+        if better:
+            centre, value, slack = U[k], float(values[k]), objective.slack[k]
+        bracket = _margin_bracket(samples, sampled, slacks) if d == 1 else None
+        if bracket is not None:
+            anchor, n, width = bracket
+            beyond, size = (samples[n], sampled[n], slacks[n]), width / MARGIN_SPREAD
+        else:
             # between the neighbours of the cheapest: a geometric round's bracket is its offset (the next
             # offset out is twice as far), the centre's its smallest offset
             size = (scale if better else size * fractions[0]) if geometric else size / L
-            if _flat(samples, sampled, objective.penalty):
-                break
+            anchor = beyond = None
+        if _flat(samples, sampled, objective.penalty):
+            break
     return centre, value, size
+
+
+def _margin_bracket(U: np.ndarray, values: np.ndarray, slacks: np.ndarray
+                    ) -> tuple[np.ndarray, int, float] | None:
+    """In one dimension, when the cheapest of the points ``U`` (rows) keeps more than the joint-limit margin
+    and its nearest neighbour on one side falls short of it (a run that reached the end, uninterrupted):
+    where the margin is met between the two (their ``slacks``, :func:`_margin_slack`, interpolated
+    linearly), that neighbour's row and how far it is [rad or m]; else ``None``."""
+    best = int(np.argmin(values))
+    offset = U[:, 0] - U[best, 0]
+    if not slacks[best] > 0:
+        return None
+    for side in (offset < 0, offset > 0):
+        rows = np.flatnonzero(side)
+        n = rows[np.argmin(np.abs(offset[rows]))] if len(rows) else None
+        if n is not None and slacks[n] < 0:
+            share = slacks[best] / (slacks[best] - slacks[n])
+            return U[best] + share * (U[n] - U[best]), int(n), float(abs(offset[n]))
+    return None
 
 
 def _fractions(L: int, geometric: bool) -> np.ndarray:
@@ -253,8 +298,9 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     return objective.best, summary
 
 
-def _margin_shortfall(run: TrackResult, wanted: np.ndarray) -> float:
-    """How far the run comes closer to a joint limit than ``wanted`` (per joint) [rad or m]; 0 if never."""
+def _margin_slack(run: TrackResult, wanted: np.ndarray) -> float:
+    """How much farther from the joint limits than ``wanted`` (per joint) the run stays, at its closest
+    [rad or m]: negative where it comes closer; NaN when no margin is wanted or none was recorded."""
     if run.limit_distance is None or not np.any(wanted > 0):
-        return 0.0
-    return float(max(0.0, np.max(wanted - run.limit_distance)))
+        return math.nan
+    return float(np.min(run.limit_distance[:, wanted > 0] - wanted[wanted > 0]))

@@ -10,6 +10,7 @@ from kinsmooth.refine import (
     REFINE_XTOL,
     _flat,
     _fractions,
+    _margin_bracket,
     _pattern_search,
 )
 
@@ -26,9 +27,21 @@ class Quadratic:
     def __call__(self, U, confirm):
         self.runs[confirm] += len(U)
         self.rounds += 1
+        self.slack = np.full(len(U), np.nan)  # no margin slack measured
         value = np.sum((U - self.centre) ** 2, axis=1)
         over = U[:, 0] - self.bound
         return np.where(over > 0, self.penalty + over, value)
+
+
+class Margin(Quadratic):
+    """A quadratic whose runs fall short of the joint-limit margin beyond ``bound`` on the first axis, the
+    slack (:func:`kinsmooth.refine._margin_slack`) falling smoothly through zero there, as the paper's
+    example's does near its minimum."""
+
+    def __call__(self, U, confirm):
+        value = super().__call__(U, confirm)
+        self.slack = 0.16 * (self.bound - U[:, 0]) + 0.5 * (self.bound - U[:, 0]) ** 2
+        return value
 
 
 def test_pattern_search_finds_an_interior_minimum_in_one_dimension():
@@ -80,6 +93,31 @@ def test_a_first_round_of_doubling_offsets_brackets_a_far_minimum_in_fewer_round
     centre, value, _ = _pattern_search(g, np.zeros(2), float(np.sum(g.centre ** 2)), REFINE_SIZE, True, 40,
                                        2000, REFINE_XTOL, expand=True)
     assert value <= REFINE_FTOL and np.allclose(centre, g.centre, atol=1e-4)
+
+
+def test_rounds_close_in_on_the_margin_boundary_where_the_slack_crosses_zero():
+    """The paper's example: the cost falls towards a start whose run meets the margin 0.044 away. Rounds
+    that shrink the pattern eightfold need six rounds to come within REFINE_FTOL of it; interpolating the
+    slack takes three."""
+    rounds = {}
+    for cls in (Quadratic, Margin):
+        f = cls([0.1], bound=0.0443)  # the minimum lies past the boundary
+        centre, value, _ = _pattern_search(f, np.zeros(1), 0.01, REFINE_SIZE, False, 20, 400, REFINE_XTOL,
+                                           expand=True)
+        assert centre[0] <= 0.0443 and value - (0.0443 - 0.1) ** 2 <= REFINE_FTOL
+        rounds[cls] = f.rounds
+    assert rounds[Margin] <= 3 < rounds[Quadratic]
+
+
+def test_margin_bracket_interpolates_the_slack():
+    U = np.array([[0.0], [0.1], [0.2], [-0.1]])
+    values, slacks = np.array([1.0, 0.5, 9.0, 2.0]), np.array([0.3, 0.1, -0.3, 0.5])
+    anchor, n, width = _margin_bracket(U, values, slacks)
+    assert anchor[0] == pytest.approx(0.125) and n == 2 and width == pytest.approx(0.1)
+    slacks[2] = np.nan  # the neighbour past it did not reach the end: no margin to interpolate
+    assert _margin_bracket(U, values, slacks) is None
+    slacks[2], slacks[1] = -0.3, np.nan  # nor where the cheapest one's slack is unknown
+    assert _margin_bracket(U, values, slacks) is None
 
 
 def test_pattern_fractions():
