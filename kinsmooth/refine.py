@@ -169,18 +169,20 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
     objective is flat (:func:`_flat`); returns the final centre, value and size. With ``expand`` the first
     round's offsets grow geometrically (:func:`_fractions`) and the next size is the scale at which the
     cheapest candidate lies. In one dimension, where the cheapest candidate's neighbour falls short of the
-    joint-limit margin only, the next rounds close in on where the margin is met (:func:`_margin_bracket`)."""
+    joint-limit margin only, the next round closes in on where the margin is met (:func:`_margin_bracket`);
+    else, after an evenly spaced round, it is centred on the parabola through the cheapest and its
+    neighbours (:func:`_vertex`), its size a further ``L`` times smaller."""
     d, slack = len(centre), math.nan  # slack: the centre's margin slack
     anchor = beyond = None  # a round around the margin's boundary: there, and the point past it
     for round_ in range(rounds):
-        lanes = min(REFINE_LANES, budget - objective.runs[confirm])
+        lanes = min(REFINE_LANES, budget - objective.runs[confirm]) - (anchor is not None)
         L = lanes // (2 * d)
         if L < 1 or size < xtol:
             break
         geometric = expand and round_ == 0
         fractions = _fractions(L, geometric)
         offsets = np.concatenate([s * np.outer(fractions, axis) for axis in np.eye(d) for s in (-1.0, 1.0)])
-        U = (centre if anchor is None else anchor) + size * offsets
+        U = centre + size * offsets if anchor is None else np.vstack([anchor + size * offsets, anchor])
         values = objective(U, confirm)
         k = int(np.argmin(values))
         better, scale = values[k] < value, size * fractions[k % L]  # scale: the cheapest one's offset
@@ -199,15 +201,17 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
                                         np.append(slacks, beyond[2]))
         if better:
             centre, value, slack = U[k], float(values[k]), objective.slack[k]
+        # between the neighbours of the cheapest: a geometric round's bracket is its offset (the next
+        # offset out is twice as far), the centre's its smallest offset
+        size = (scale if better else size * fractions[0]) if geometric else size / L
+        anchor = beyond = None
         bracket = _margin_bracket(samples, sampled, slacks) if d == 1 else None
         if bracket is not None:
             anchor, n, width = bracket
             beyond, size = (samples[n], sampled[n], slacks[n]), width / MARGIN_SPREAD
-        else:
-            # between the neighbours of the cheapest: a geometric round's bracket is its offset (the next
-            # offset out is twice as far), the centre's its smallest offset
-            size = (scale if better else size * fractions[0]) if geometric else size / L
-            anchor = beyond = None
+        elif d == 1 and not geometric:
+            anchor = _vertex(samples, sampled, objective.penalty)
+            size = size if anchor is None else size / L
         if _flat(samples, sampled, objective.penalty):
             break
     return centre, value, size
@@ -230,6 +234,25 @@ def _margin_bracket(U: np.ndarray, values: np.ndarray, slacks: np.ndarray
             share = slacks[best] / (slacks[best] - slacks[n])
             return U[best] + share * (U[n] - U[best]), int(n), float(abs(offset[n]))
     return None
+
+
+def _vertex(U: np.ndarray, values: np.ndarray, penalty: float) -> np.ndarray | None:
+    """In one dimension: the vertex of the parabola through the cheapest of the points ``U`` (rows) and its
+    nearest neighbours on either side, when both are feasible (``values`` below ``penalty``); else ``None``.
+    It lies between the neighbours (the cheapest is in the middle, so the parabola opens upwards)."""
+    best = int(np.argmin(values))
+    offset, near = U[:, 0] - U[best, 0], []
+    for side in (offset < 0, offset > 0):
+        rows = np.flatnonzero(side & (values < penalty))
+        if not len(rows):
+            return None
+        near.append(rows[np.argmin(np.abs(offset[rows]))])
+    (a, c), fb = offset[near], values[best]
+    fa, fc = values[near]
+    denominator = c * (fb - fa) - a * (fb - fc)
+    if denominator == 0:  # all three equal: no parabola
+        return None
+    return U[best] - 0.5 * (a * a * (fb - fc) - c * c * (fb - fa)) / denominator
 
 
 def _fractions(L: int, geometric: bool) -> np.ndarray:

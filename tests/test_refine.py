@@ -12,6 +12,7 @@ from kinsmooth.refine import (
     _fractions,
     _margin_bracket,
     _pattern_search,
+    _vertex,
 )
 
 
@@ -118,6 +119,17 @@ def test_margin_bracket_interpolates_the_slack():
     assert _margin_bracket(U, values, slacks) is None
     slacks[2], slacks[1] = -0.3, np.nan  # nor where the cheapest one's slack is unknown
     assert _margin_bracket(U, values, slacks) is None
+
+
+def test_vertex_of_the_parabola_through_the_cheapest_and_its_neighbours():
+    U = np.array([[0.0], [0.3], [-0.1], [0.7], [-0.5]])  # unevenly spaced
+    values = 2.0 * (U[:, 0] - 0.05) ** 2 + 1.0
+    assert _vertex(U, values, 10.0)[0] == pytest.approx(0.05, abs=1e-15)
+    values[2] = 11.0  # the nearest neighbour on the left is infeasible: the next one is used
+    assert _vertex(U, values, 10.0)[0] == pytest.approx(0.05, abs=1e-15)
+    values[[2, 4]] = 11.0  # none feasible on the left
+    assert _vertex(U, values, 10.0) is None
+    assert _vertex(U, np.ones(5), 10.0) is None  # flat: no parabola
 
 
 def test_pattern_fractions():
