@@ -12,8 +12,10 @@ scale from a sixteenth to eight times :data:`REFINE_SIZE` (the Panda circle's li
 where doubling the pattern took two more). In one dimension, where the cheapest candidate keeps the
 joint-limit margin and its neighbour falls short of that only, the minimum is usually where the margin is
 met (the paper's example): the next round's candidates close in on where the margin slack interpolates to
-zero (:data:`MARGIN_SPREAD`) instead of shrinking the pattern by ``L``. The rounds end when the size falls
-below :data:`REFINE_XTOL` or the objective is flat to :data:`REFINE_FTOL` around the centre.
+zero (:data:`MARGIN_SPREAD`) instead of shrinking the pattern by ``L``; elsewhere the next round is centred
+on the vertex of the parabola through the cheapest candidate and its neighbours, ``L`` times smaller again
+(the Panda circle's: 3 rounds where shrinking took 5), until a vertex misses. The rounds end when the size
+falls below :data:`REFINE_XTOL` or the objective is flat to :data:`REFINE_FTOL` around the centre.
 
 The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's, its Newton iteration to
 :data:`SCREEN_NEWTON_TOL`: a coarse run's cost differs from the run's step by an offset that hardly
@@ -161,6 +163,17 @@ class _Objective:
         return c
 
 
+@dataclass
+class _Focus:
+    """A round around a point instead of the centre, in one dimension: the point (where the margin is met,
+    or a parabola's vertex), the size of the plain pattern the round stands in for [rad or m], and the
+    point past the margin's boundary as ``(u, value, slack)`` (``None`` for a vertex)."""
+
+    point: np.ndarray
+    plain: float
+    beyond: tuple | None = None
+
+
 def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, size: float, confirm: bool,
                     rounds: int, budget: int, xtol: float, expand: bool = False
                     ) -> tuple[np.ndarray, float, float]:
@@ -168,53 +181,70 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
     at most ``rounds`` of them and ``budget`` tracked runs, until the size falls below ``xtol`` or the
     objective is flat (:func:`_flat`); returns the final centre, value and size. With ``expand`` the first
     round's offsets grow geometrically (:func:`_fractions`) and the next size is the scale at which the
-    cheapest candidate lies. In one dimension, where the cheapest candidate's neighbour falls short of the
-    joint-limit margin only, the next round closes in on where the margin is met (:func:`_margin_bracket`);
-    else, after an evenly spaced round, it is centred on the parabola through the cheapest and its
-    neighbours (:func:`_vertex`), its size a further ``L`` times smaller."""
-    d, slack = len(centre), math.nan  # slack: the centre's margin slack
-    anchor = beyond = None  # a round around the margin's boundary: there, and the point past it
+    cheapest candidate lies. In one dimension the next round may be around a point (:func:`_line_focus`)."""
+    d, slack, focus = len(centre), math.nan, None  # slack: the centre's margin slack
+    parabolic = d == 1  # vertices tried: until one misses (the objective is no parabola there)
     for round_ in range(rounds):
-        lanes = min(REFINE_LANES, budget - objective.runs[confirm]) - (anchor is not None)
+        lanes = min(REFINE_LANES, budget - objective.runs[confirm]) - (focus is not None)
         L = lanes // (2 * d)
         if L < 1 or size < xtol:
             break
         geometric = expand and round_ == 0
         fractions = _fractions(L, geometric)
         offsets = np.concatenate([s * np.outer(fractions, axis) for axis in np.eye(d) for s in (-1.0, 1.0)])
-        U = centre + size * offsets if anchor is None else np.vstack([anchor + size * offsets, anchor])
+        at = centre if focus is None else focus.point
+        U = at + size * offsets if focus is None else np.vstack([at + size * offsets, at])
         values = objective(U, confirm)
         k = int(np.argmin(values))
         better, scale = values[k] < value, size * fractions[k % L]  # scale: the cheapest one's offset
-        if anchor is None and better and k % L == L - 1:  # at the pattern's edge: look further
-            centre, value, slack, size = U[k], float(values[k]), objective.slack[k], 2.0 * scale
+        if better and k < len(offsets) and k % L == L - 1:  # at the pattern's edge: look further (from a
+            # round around a point: with the plain pattern it stood in for, no more vertices)
+            centre, value, slack = U[k], float(values[k]), objective.slack[k]
+            size = 2.0 * scale if focus is None else focus.plain
+            parabolic, focus = parabolic and (focus is None or focus.beyond is not None), None
             continue
-        if anchor is None and better and d > 1:  # inside: the other directions may still improve
+        if focus is None and better and d > 1:  # inside: the other directions may still improve
             centre, value, slack = U[k], float(values[k]), objective.slack[k]
             size = scale if geometric else size
             continue
         # the centre, or on a line a point between two dearer ones: the minimum is within size / L
         samples, sampled = np.vstack([centre, U]), np.append(value, values)  # a tie: the centre
         slacks = np.append(slack, objective.slack)
-        if beyond is not None:
-            samples, sampled, slacks = (np.vstack([samples, beyond[0]]), np.append(sampled, beyond[1]),
-                                        np.append(slacks, beyond[2]))
+        if focus is not None and focus.beyond is not None:
+            u, v, sl = focus.beyond
+            samples, sampled, slacks = np.vstack([samples, u]), np.append(sampled, v), np.append(slacks, sl)
+        # a round around a point that found nothing cheaper; lying to one side of the centre, it gives way to
+        # the plain pattern it stood in for
+        missed = focus is not None and not better
+        retreat = missed and not U[:, 0].min() < centre[0] < U[:, 0].max()
+        parabolic = parabolic and not (missed and focus.beyond is None)
         if better:
             centre, value, slack = U[k], float(values[k]), objective.slack[k]
         # between the neighbours of the cheapest: a geometric round's bracket is its offset (the next
         # offset out is twice as far), the centre's its smallest offset
-        size = (scale if better else size * fractions[0]) if geometric else size / L
-        anchor = beyond = None
-        bracket = _margin_bracket(samples, sampled, slacks) if d == 1 else None
-        if bracket is not None:
-            anchor, n, width = bracket
-            beyond, size = (samples[n], sampled[n], slacks[n]), width / MARGIN_SPREAD
-        elif d == 1 and not geometric:
-            anchor = _vertex(samples, sampled, objective.penalty)
-            size = size if anchor is None else size / L
+        size = (focus.plain if retreat else (scale if better else size * fractions[0]) if geometric
+                else size / L)
+        if d == 1:
+            focus, size = _line_focus(samples, sampled, slacks, objective.penalty, size, L,
+                                      parabolic and not geometric)
         if _flat(samples, sampled, objective.penalty):
             break
     return centre, value, size
+
+
+def _line_focus(U: np.ndarray, values: np.ndarray, slacks: np.ndarray, penalty: float, size: float, L: int,
+                parabolic: bool) -> tuple[_Focus | None, float]:
+    """In one dimension, after a round (its points ``U``, ``values`` and margin ``slacks``), the next round
+    around a point and its size, where there is one: where the margin is met (:func:`_margin_bracket`,
+    :data:`MARGIN_SPREAD`), or (``parabolic``) the vertex of the parabola through the cheapest point and its
+    neighbours (:func:`_vertex`), its pattern ``L`` times smaller than the plain one (``size``); else
+    ``(None, size)``."""
+    bracket = _margin_bracket(U, values, slacks)
+    if bracket is not None:
+        point, n, width = bracket
+        return _Focus(point, size, (U[n], values[n], slacks[n])), width / MARGIN_SPREAD
+    vertex = _vertex(U, values, penalty) if parabolic else None
+    return (None, size) if vertex is None else (_Focus(vertex, size), size / L)
 
 
 def _margin_bracket(U: np.ndarray, values: np.ndarray, slacks: np.ndarray
@@ -227,12 +257,10 @@ def _margin_bracket(U: np.ndarray, values: np.ndarray, slacks: np.ndarray
     offset = U[:, 0] - U[best, 0]
     if not slacks[best] > 0:
         return None
-    for side in (offset < 0, offset > 0):
-        rows = np.flatnonzero(side)
-        n = rows[np.argmin(np.abs(offset[rows]))] if len(rows) else None
+    for n in _nearest(offset, np.arange(len(U))):
         if n is not None and slacks[n] < 0:
             share = slacks[best] / (slacks[best] - slacks[n])
-            return U[best] + share * (U[n] - U[best]), int(n), float(abs(offset[n]))
+            return U[best] + share * (U[n] - U[best]), n, float(abs(offset[n]))
     return None
 
 
@@ -241,12 +269,10 @@ def _vertex(U: np.ndarray, values: np.ndarray, penalty: float) -> np.ndarray | N
     nearest neighbours on either side, when both are feasible (``values`` below ``penalty``); else ``None``.
     It lies between the neighbours (the cheapest is in the middle, so the parabola opens upwards)."""
     best = int(np.argmin(values))
-    offset, near = U[:, 0] - U[best, 0], []
-    for side in (offset < 0, offset > 0):
-        rows = np.flatnonzero(side & (values < penalty))
-        if not len(rows):
-            return None
-        near.append(rows[np.argmin(np.abs(offset[rows]))])
+    offset = U[:, 0] - U[best, 0]
+    near = _nearest(offset, np.flatnonzero(values < penalty))
+    if None in near:
+        return None
     (a, c), fb = offset[near], values[best]
     fa, fc = values[near]
     denominator = c * (fb - fa) - a * (fb - fc)
@@ -265,21 +291,27 @@ def _fractions(L: int, geometric: bool) -> np.ndarray:
 
 def _flat(U: np.ndarray, values: np.ndarray, penalty: float) -> bool:
     """Whether the objective is flat to :data:`REFINE_FTOL` around the cheapest of the points ``U`` (rows)
-    of a round (the first of equally cheap ones): its nearest neighbours along every axis (on either side,
-    among the points that differ from it along that axis only) are dearer by at most that much where
-    feasible (``< penalty``; an infeasible one is left out), one at least feasible per axis. For an
-    objective convex along each axis no point between them on those axes is cheaper by more than that."""
+    of a round (the first of equally cheap ones): along every axis it has a neighbour on either side (among
+    the points that differ from it along that axis only), and the nearest ones are dearer by at most that
+    much where feasible (``< penalty``; an infeasible one is left out), one at least feasible per axis. For
+    an objective convex along each axis no point between them on those axes is cheaper by more than that."""
     best = int(np.argmin(values))
     offset = U - U[best]
     tol = REFINE_FTOL * max(1.0, abs(values[best]))
     for axis in range(U.shape[1]):
         line = np.flatnonzero((np.count_nonzero(offset, axis=1) == 1) & (offset[:, axis] != 0))
-        sides = [line[offset[line, axis] < 0], line[offset[line, axis] > 0]]
-        near = [side[np.argmin(np.abs(offset[side, axis]))] for side in sides if len(side)]
-        feasible = [values[i] for i in near if values[i] < penalty]
-        if not feasible or max(feasible) - values[best] > tol:
+        near = _nearest(offset[:, axis], line)
+        feasible = [values[i] for i in near if i is not None and values[i] < penalty]
+        if None in near or not feasible or max(feasible) - values[best] > tol:
             return False
     return True
+
+
+def _nearest(offset: np.ndarray, rows: np.ndarray) -> list[int | None]:
+    """Of the ``rows`` (indices), the one with the smallest negative ``offset`` and the one with the
+    smallest positive one (``None``: none on that side)."""
+    sides = (rows[offset[rows] < 0], rows[offset[rows] > 0])
+    return [int(side[np.argmin(np.abs(offset[side]))]) if len(side) else None for side in sides]
 
 
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,

@@ -121,6 +121,32 @@ def test_margin_bracket_interpolates_the_slack():
     assert _margin_bracket(U, values, slacks) is None
 
 
+class Curve(Quadratic):
+    """A one-dimensional objective ``fn(u)`` (no margin slack)."""
+
+    def __init__(self, fn):
+        super().__init__([0.0])
+        self.fn = fn
+
+    def __call__(self, U, confirm):
+        super().__call__(U, confirm)
+        return self.fn(U[:, 0])
+
+
+@pytest.mark.parametrize(("fn", "u_min", "most"), [
+    (lambda u: (u - 0.3) ** 4, 0.3, 3),  # flat-bottomed: the parabolas undershoot
+    (lambda u: np.cosh(3 * (u - 0.5)) - 1, 0.5, 5),
+    (lambda u: -np.cos(4 * (u - 0.17)), 0.17, 4),
+    (lambda u: np.where(u < -0.02, 3 * (-0.02 - u), 0.3 * (u + 0.02)), -0.02, 8),  # a kink: vertices miss
+    (lambda u: np.where(u > 0.07, 5 * (u - 0.07), (u - 0.07) ** 2), 0.07, 9),
+])
+def test_pattern_search_on_curves_ends_within_the_tolerance_of_the_minimum(fn, u_min, most):
+    f = Curve(fn)
+    centre, value, _ = _pattern_search(f, np.zeros(1), float(fn(np.zeros(1))[0]), REFINE_SIZE, False, 30, 600,
+                                       REFINE_XTOL, expand=True)
+    assert value - fn(np.array([u_min]))[0] <= REFINE_FTOL and f.rounds <= most
+
+
 def test_vertex_of_the_parabola_through_the_cheapest_and_its_neighbours():
     U = np.array([[0.0], [0.3], [-0.1], [0.7], [-0.5]])  # unevenly spaced
     values = 2.0 * (U[:, 0] - 0.05) ** 2 + 1.0
