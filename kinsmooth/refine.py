@@ -6,16 +6,21 @@ looks for the cheapest feasible ``u``: each round tracks a pattern of candidates
 far (along every null-space direction, at ``L`` fractions of the pattern's size on either side) as the lanes
 of one batched run (:func:`kinsmooth.batch_tracker.track_batch`); the centre moves to the cheapest candidate,
 the size doubles when that one is at the pattern's edge and shrinks by ``L`` when the centre stays the
-cheapest (in one dimension also when the cheapest lies between two dearer points). The first round's
-offsets double from one to the next (:data:`EXPANSION`), so that one round brackets a minimum at any
-scale from a sixteenth to eight times :data:`REFINE_SIZE` (the Panda circle's lies 0.24 away: one round
-where doubling the pattern took two more). In one dimension, where the cheapest candidate keeps the
-joint-limit margin and its neighbour falls short of that only, the minimum is usually where the margin is
-met (the paper's example): the next round's candidates close in on where the margin slack interpolates to
-zero (:data:`MARGIN_SPREAD`) instead of shrinking the pattern by ``L``; elsewhere the next round is centred
-on the vertex of the parabola through the cheapest candidate and its neighbours, ``L`` times smaller again
-(the Panda circle's: 3 rounds where shrinking took 5), until a vertex misses. The rounds end when the size
-falls below :data:`REFINE_XTOL` or the objective is flat to :data:`REFINE_FTOL` around the centre.
+cheapest (in one dimension also when the cheapest lies between two dearer points). In one dimension (a
+redundant arm with one degree of redundancy, the shipped examples' case) the rounds aim at the minimum:
+
+- the first round's offsets double from one to the next (:data:`EXPANSION`), so that one round brackets
+  a minimum at any scale from a sixteenth to eight times :data:`REFINE_SIZE` (the Panda circle's lies 0.24
+  away: one round where doubling the pattern took two more);
+- where the cheapest candidate keeps the joint-limit margin and its neighbour falls short of that only,
+  the minimum is usually where the margin is met (the paper's example): the next round's candidates close
+  in on where the margin slack interpolates to zero (:data:`MARGIN_SPREAD`);
+- elsewhere the next round is centred on the vertex of the parabola through the cheapest candidate and its
+  neighbours, ``L`` times smaller again (the Panda circle's: 3 rounds where shrinking took 5), until a
+  vertex misses.
+
+The rounds end when the size falls below :data:`REFINE_XTOL` or the objective is flat to
+:data:`REFINE_FTOL` around the centre.
 
 The rounds screen at a coarse step (:data:`SCREEN_FACTOR` times the run's, its Newton iteration to
 :data:`SCREEN_NEWTON_TOL`: a coarse run's cost differs from the run's step by an offset that hardly
@@ -60,7 +65,7 @@ REFINE_SIZE = 0.05
 #: boundary divided by this (on either side): the slack is smooth, so the interpolation is close (the
 #: paper's example: 1e-3 of that distance in the first such round).
 MARGIN_SPREAD = 32.0
-#: The first round's offsets grow by this factor from one to the next along each direction (around
+#: In one dimension, the first round's offsets grow by this factor from one to the next (around
 #: :data:`REFINE_SIZE`); at most 2, so that the offset of the cheapest one is the size of its bracket.
 EXPANSION = 2.0
 #: The pattern search stops when its size falls below this [rad or m] ...
@@ -179,24 +184,26 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
                     ) -> tuple[np.ndarray, float, float]:
     """Rounds of the batched pattern search from ``centre`` (objective ``value``) with pattern ``size``,
     at most ``rounds`` of them and ``budget`` tracked runs, until the size falls below ``xtol`` or the
-    objective is flat (:func:`_flat`); returns the final centre, value and size. With ``expand`` the first
-    round's offsets grow geometrically (:func:`_fractions`) and the next size is the scale at which the
-    cheapest candidate lies. In one dimension the next round may be around a point (:func:`_line_focus`)."""
+    objective is flat (:func:`_flat`); returns the final centre, value and size. In one dimension, with
+    ``expand`` the first round's offsets grow geometrically (:func:`_fractions`) and the next size is the
+    scale at which the cheapest candidate lies, and the next round may be around a point
+    (:func:`_line_focus`); in more, every round is the plain pattern."""
     d, slack, focus = len(centre), math.nan, None  # slack: the centre's margin slack
     parabolic = d == 1  # vertices tried: until one misses (the objective is no parabola there)
     for round_ in range(rounds):
         lanes = min(REFINE_LANES, budget - objective.runs[confirm]) - (focus is not None)
         L = lanes // (2 * d)
-        if L < 1 or size < xtol:
+        if L < 1 or (size if focus is None else focus.plain) < xtol:  # (a round around a point: try it)
             break
-        geometric = expand and round_ == 0
+        geometric = expand and round_ == 0 and d == 1
         fractions = _fractions(L, geometric)
         offsets = np.concatenate([s * np.outer(fractions, axis) for axis in np.eye(d) for s in (-1.0, 1.0)])
         at = centre if focus is None else focus.point
         U = at + size * offsets if focus is None else np.vstack([at + size * offsets, at])
         values = objective(U, confirm)
         k = int(np.argmin(values))
-        better, scale = values[k] < value, size * fractions[k % L]  # scale: the cheapest one's offset
+        better = values[k] < value
+        scale = size * fractions[k % L] if k < len(offsets) else 0.0  # the cheapest one's offset (or 0)
         if better and k < len(offsets) and k % L == L - 1:  # at the pattern's edge: look further (from a
             # round around a point: with the plain pattern it stood in for, no more vertices)
             centre, value, slack = U[k], float(values[k]), objective.slack[k]
@@ -205,7 +212,6 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
             continue
         if focus is None and better and d > 1:  # inside: the other directions may still improve
             centre, value, slack = U[k], float(values[k]), objective.slack[k]
-            size = scale if geometric else size
             continue
         # the centre, or on a line a point between two dearer ones: the minimum is within size / L
         samples, sampled = np.vstack([centre, U]), np.append(value, values)  # a tie: the centre
@@ -213,10 +219,12 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
         if focus is not None and focus.beyond is not None:
             u, v, sl = focus.beyond
             samples, sampled, slacks = np.vstack([samples, u]), np.append(sampled, v), np.append(slacks, sl)
-        # a round around a point that found nothing cheaper; lying to one side of the centre, it gives way to
-        # the plain pattern it stood in for
+        # a round around a point that found nothing cheaper: lying to one side of the centre, it gives way to
+        # the plain pattern it stood in for (unless a round around the margin's boundary follows, which then
+        # spreads over the whole bracket); one around a vertex ends the vertex rounds
         missed = focus is not None and not better
         retreat = missed and not U[:, 0].min() < centre[0] < U[:, 0].max()
+        spread = missed and focus.beyond is not None
         parabolic = parabolic and not (missed and focus.beyond is None)
         if better:
             centre, value, slack = U[k], float(values[k]), objective.slack[k]
@@ -226,23 +234,27 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
                 else size / L)
         if d == 1:
             focus, size = _line_focus(samples, sampled, slacks, objective.penalty, size, L,
-                                      parabolic and not geometric)
+                                      parabolic and not geometric, spread)
         if _flat(samples, sampled, objective.penalty):
             break
     return centre, value, size
 
 
 def _line_focus(U: np.ndarray, values: np.ndarray, slacks: np.ndarray, penalty: float, size: float, L: int,
-                parabolic: bool) -> tuple[_Focus | None, float]:
+                parabolic: bool, spread: bool = False) -> tuple[_Focus | None, float]:
     """In one dimension, after a round (its points ``U``, ``values`` and margin ``slacks``), the next round
     around a point and its size, where there is one: where the margin is met (:func:`_margin_bracket`,
-    :data:`MARGIN_SPREAD`), or (``parabolic``) the vertex of the parabola through the cheapest point and its
-    neighbours (:func:`_vertex`), its pattern ``L`` times smaller than the plain one (``size``); else
-    ``(None, size)``."""
+    :data:`MARGIN_SPREAD`; with ``spread``, after such a round whose candidates all fell short, the middle
+    of the bracket and all of it), or (``parabolic``) the vertex of the parabola through the cheapest point
+    and its neighbours (:func:`_vertex`), its pattern ``L`` times smaller than the plain one (``size``);
+    else ``(None, size)``."""
     bracket = _margin_bracket(U, values, slacks)
     if bracket is not None:
         point, n, width = bracket
-        return _Focus(point, size, (U[n], values[n], slacks[n])), width / MARGIN_SPREAD
+        beyond = (U[n], values[n], slacks[n])
+        if spread:  # the interpolation overshot: evenly over the bracket, inside its ends
+            return _Focus(0.5 * (U[int(np.argmin(values))] + U[n]), size, beyond), 0.5 * width * L / (L + 1)
+        return _Focus(point, size, beyond), width / MARGIN_SPREAD
     vertex = _vertex(U, values, penalty) if parabolic else None
     return (None, size) if vertex is None else (_Focus(vertex, size), size / L)
 
@@ -358,4 +370,4 @@ def _margin_slack(run: TrackResult, wanted: np.ndarray) -> float:
     [rad or m]: negative where it comes closer; NaN when no margin is wanted or none was recorded."""
     if run.limit_distance is None or not np.any(wanted > 0):
         return math.nan
-    return float(np.min(run.limit_distance[:, wanted > 0] - wanted[wanted > 0]))
+    return float(np.min(run.limit_distance - wanted))

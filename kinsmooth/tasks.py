@@ -78,10 +78,17 @@ class Task(ABC):
                 return hit
         if not math.isfinite(t):
             return tuple(a[0] for a in self.target_arrays(np.array([t])))
-        block = None if self._table is None else self._table.substeps(t, SUBSTEP_LEVELS)
+        step = None if self._table is None else self._table.step_of(t)
+        block = None if step is None else self._table.substeps(step, t, SUBSTEP_LEVELS)
         ts = np.array([t]) if block is None else np.append(block, t)
-        self._near = TargetTable(ts, self.target_arrays(ts))
+        self._near = TargetTable(ts, self.targets_in_step(ts, step))
         return self._near.at(t)
+
+    def targets_in_step(self, ts: np.ndarray, step: int | None) -> tuple[np.ndarray, ...]:
+        """:meth:`target_arrays` at parameters ``ts`` within the prepared grid's step ``step`` (``None``: off
+        the grid), consistent with the grid's targets there (a task whose coordinates have a sign to choose
+        takes the grid's)."""
+        return self.target_arrays(ts)
 
     def targets_along(self, ts: np.ndarray) -> np.ndarray:
         """The task coordinates the path asks at each of ``ts`` (rows): the prepared table's rows where
@@ -160,14 +167,16 @@ class TargetTable:
                 return self._rows[self._order[k]]
         return None
 
-    def substeps(self, t: float, levels: int) -> np.ndarray | None:
-        """The points of the grid step holding ``t`` at the multiples of ``2**-levels`` of it (its ends
-        left out) if ``t`` is one of them (where halved steps go, down to ``levels`` halvings), else
-        ``None``."""
-        n, parts = len(self._list), 2 ** levels
-        i = math.floor((t - self._t0) / self._dt) if self._dt != 0 else -1
-        if not 0 <= i < n - 1:
-            return None
+    def step_of(self, t: float) -> int | None:
+        """The index of the grid step holding ``t`` (from grid point ``i`` to ``i + 1``), ``None`` off the
+        grid (the grid a step grid)."""
+        i = math.floor((t - self._t0) / self._dt) if self._dt != 0 and math.isfinite(t) else -1
+        return i if 0 <= i < len(self._list) - 1 else None
+
+    def substeps(self, i: int, t: float, levels: int) -> np.ndarray | None:
+        """The points of grid step ``i`` at the multiples of ``2**-levels`` of it (its ends left out) if
+        ``t`` is one of them (where halved steps go, down to ``levels`` halvings), else ``None``."""
+        parts = 2 ** levels
         a, b = self._list[i], self._list[i + 1]
         j = (t - a) / (b - a) * parts
         if not (0.5 <= j <= parts - 0.5 and abs(j - round(j)) <= 1e-6):
@@ -233,6 +242,13 @@ class PoseTask(Task):
         quats *= 1.0 if quats[0] @ self._q_ref >= 0 else -1.0
         return (np.hstack([self.path.value(ts)[:, cols], quats]),
                 np.hstack([self.path.derivative(ts)[:, cols], omega]), rotations)
+
+    def targets_in_step(self, ts, step):
+        arrays = self.target_arrays(ts)
+        if step is not None:  # each quaternion on the side of the grid's at the step's start
+            quats = arrays[0][:, 3:]
+            quats[quats @ self._table.coordinates[step, 3:] < 0] *= -1.0
+        return arrays
 
     def terms(self, kin, target):
         point, rate, R_d = target

@@ -110,6 +110,43 @@ def test_rounds_close_in_on_the_margin_boundary_where_the_slack_crosses_zero():
     assert rounds[Margin] <= 3 < rounds[Quadratic]
 
 
+class CurvedMargin(Quadratic):
+    """A quadratic whose margin slack ``slack(bound - u)`` falls through zero at ``bound`` along a curve."""
+
+    def __init__(self, centre, bound, slack):
+        super().__init__(centre, bound=bound)
+        self.curve = slack
+
+    def __call__(self, U, confirm):
+        value = super().__call__(U, confirm)
+        self.slack = self.curve(self.bound - U[:, 0])
+        return value
+
+
+@pytest.mark.parametrize("slack", [
+    lambda x: 0.16 * x + 0.5 * x ** 2,  # curved: the interpolation falls short of the boundary
+    lambda x: np.tanh(10 * x) ** 3,  # flat where it crosses zero: the interpolation overshoots
+])
+def test_rounds_at_the_margin_boundary_end_within_the_tolerance(slack):
+    """Whatever the slack's shape, the search tries the point it closes in on and ends within REFINE_FTOL
+    of the constrained minimum, inside the screening's ten rounds."""
+    f = CurvedMargin([0.4], 0.3, slack)
+    centre, value, _ = _pattern_search(f, np.zeros(1), 0.16, REFINE_SIZE, False, 10, 160, REFINE_XTOL,
+                                       expand=True)
+    assert centre[0] <= 0.3 and value - 0.1 ** 2 <= REFINE_FTOL
+
+
+def test_more_dimensions_search_with_the_plain_pattern_only():
+    """The doubling first round and the rounds around a point are one-dimensional: in two the search is the
+    plain pattern search, expand or not."""
+    ends = []
+    for expand in (False, True):
+        f = Quadratic([0.02, -0.07])
+        ends.append((*_pattern_search(f, np.zeros(2), 0.0053, REFINE_SIZE, True, 40, 2000, REFINE_XTOL,
+                                      expand=expand), f.rounds))
+    assert np.array_equal(ends[0][0], ends[1][0]) and ends[0][1:] == ends[1][1:]
+
+
 def test_margin_bracket_interpolates_the_slack():
     U = np.array([[0.0], [0.1], [0.2], [-0.1]])
     values, slacks = np.array([1.0, 0.5, 9.0, 2.0]), np.array([0.3, 0.1, -0.3, 0.5])

@@ -165,3 +165,28 @@ def test_targets_where_halved_steps_go_are_computed_once_per_grid_step(ur5):
     position = make_task(ur5, path, "xyz")
     position.prepare(grid)
     assert np.isnan(position.target(np.nan)[0]).all()  # no grid step holds it: computed, not looked up
+
+
+def test_targets_where_halved_steps_go_keep_the_grids_quaternion_sign(ur5):
+    """On a path that turns a full revolution, the grid's quaternions keep one sign along the path (unlike
+    each point's own, taken on the side of the first orientation): the points between grid points take the
+    grid's side, so the targets along a lane gone alone change smoothly."""
+    from kinsmooth.tracker import step_grid
+
+    q = ur5.to_q(np.array([0.3, -1.2, 1.5, -1.9, -1.6, -2.0]))
+    placement = ur5.placement(q)
+    t = np.linspace(0.0, 1.0, 41)
+    turn = Rotation.from_rotvec(np.c_[0 * t, 0 * t, 2 * np.pi * t])
+    rotation = Rotation.from_matrix(placement.rotation) * turn
+    path = Path(t, np.hstack([np.tile(placement.translation, (len(t), 1)), rotation.as_quat()]),
+                ["x", "y", "z", "qx", "qy", "qz", "qw"])
+    task, fresh = make_task(ur5, path, "pose"), make_task(ur5, path, "pose")
+    grid = step_grid(path, 0.1)
+    task.prepare(grid)
+    between = [a + (b - a) * k / 16 for a, b in zip(grid[:-1], grid[1:], strict=True) for k in (1, 8, 15)]
+    ts = np.sort(np.concatenate([grid, between]))
+    quats = task.targets_along(ts)[:, 3:]
+    assert np.max(np.abs(np.diff(quats, axis=0))) < 0.2  # a step of 0.1 turns the frame by 0.63 rad at most
+    alone = fresh.targets_along(ts)[:, 3:]
+    assert np.max(np.abs(np.diff(alone, axis=0))) > 1.0  # each point alone flips where the turn passes pi
+    np.testing.assert_allclose(np.abs(np.sum(quats * alone, axis=1)), 1.0, atol=1e-12)  # the same rotations
