@@ -214,11 +214,7 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
             centre, value, slack = U[k], float(values[k]), objective.slack[k]
             continue
         # the centre, or on a line a point between two dearer ones: the minimum is within size / L
-        samples, sampled = np.vstack([centre, U]), np.append(value, values)  # a tie: the centre
-        slacks = np.append(slack, objective.slack)
-        if focus is not None and focus.beyond is not None:
-            u, v, sl = focus.beyond
-            samples, sampled, slacks = np.vstack([samples, u]), np.append(sampled, v), np.append(slacks, sl)
+        samples, sampled, slacks = _samples(centre, value, slack, U, values, objective.slack, focus)
         # a round around a point that found nothing cheaper: lying to one side of the centre, it gives way to
         # the plain pattern it stood in for (unless a round around the margin's boundary follows, which then
         # spreads over the whole bracket); one around a vertex ends the vertex rounds
@@ -238,6 +234,18 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
         if _flat(samples, sampled, objective.penalty):
             break
     return centre, value, size
+
+
+def _samples(centre: np.ndarray, value: float, slack: float, U: np.ndarray, values: np.ndarray,
+             slacks: np.ndarray, focus: _Focus | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The points a round's decisions read (rows), their values and margin slacks: the centre first (so
+    that a tie keeps it), the round's candidates, and the point past the margin's boundary if the round
+    was around it."""
+    points, sampled, slacked = np.vstack([centre, U]), np.append(value, values), np.append(slack, slacks)
+    if focus is not None and focus.beyond is not None:
+        u, v, s = focus.beyond
+        points, sampled, slacked = np.vstack([points, u]), np.append(sampled, v), np.append(slacked, s)
+    return points, sampled, slacked
 
 
 def _line_focus(U: np.ndarray, values: np.ndarray, slacks: np.ndarray, penalty: float, size: float, L: int,
