@@ -168,10 +168,13 @@ class TargetTable:
         return None
 
     def step_of(self, t: float) -> int | None:
-        """The index of the grid step holding ``t`` (from grid point ``i`` to ``i + 1``), ``None`` off the
-        grid (the grid a step grid)."""
+        """The index of the step grid's step holding ``t`` (from grid point ``i`` to ``i + 1``), ``None``
+        off the grid (or where the grid is no step grid there)."""
         i = math.floor((t - self._t0) / self._dt) if self._dt != 0 and math.isfinite(t) else -1
-        return i if 0 <= i < len(self._list) - 1 else None
+        if not 0 <= i < len(self._list) - 1:
+            return None
+        a, b = self._list[i], self._list[i + 1]
+        return i if min(a, b) <= t <= max(a, b) else None
 
     def substeps(self, i: int, t: float, levels: int) -> np.ndarray | None:
         """The points of grid step ``i`` at the multiples of ``2**-levels`` of it (its ends left out) if
