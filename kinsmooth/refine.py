@@ -123,13 +123,14 @@ class _Objective:
         self.best_cost, self.best = start.cost, None
         self.screen_bound = start.cost  # the cheapest start feasible at the coarse step (a start-only cost)
         self.runs = {True: 0, False: 0}  # tracked runs at the run's step (True) and screening (False)
+        self.slack = np.empty(0)  # per candidate of the last call: its run's margin slack (NaN: unknown)
 
     def __call__(self, U: np.ndarray, confirm: bool) -> np.ndarray:
         """The objective at the rows of ``U``, tracked at the run's step (``confirm``) or the coarse one."""
         t0, t_end = self.path.t_start, self.path.t_end
         X, residuals = inverse_kinematics_batch(self.robot, self.task, t0, self.start.q0 + U @ self.N.T)
         values = np.full(len(U), self.penalty + 1.0)
-        self.slack = np.full(len(U), np.nan)  # per candidate: its run's margin slack (NaN: none measured)
+        self.slack = np.full(len(U), np.nan)
         todo = []
         for k, (x, residual) in enumerate(zip(X, residuals, strict=True)):
             if residual > IK_ACCEPT or any(b.gap(self.robot.to_q(x)) <= 0 for b in self.options.barriers):
