@@ -6,9 +6,11 @@ naive peer a user would write instead: from 16 / 8 / 16 starts (IK at the first 
 Newton from random configurations), warm-started Pinocchio CLIK at every point of the same step grid as
 kinsmooth's runs (the path's default step),
 damped Newton to 1e-10 (pinocchio's inverse-kinematics example). Prints both wall times and the ratio
-kinsmooth / peer, then the wall time of ``kinsmooth --help`` (a fresh process).
+kinsmooth / peer, then the wall time of ``kinsmooth --help`` (a fresh process). The search and the peer
+are each run ``--repeat`` times, alternately, and the fastest run of each counts (the machine's speed drifts
+by up to 2x over minutes; alternating runs see the same drift).
 
-Run: ``python benchmarks/plan.py [--cases paper,ur5,panda] [--jobs N]``.
+Run: ``python benchmarks/plan.py [--cases paper,ur5,panda] [--jobs N] [--repeat N]``.
 """
 
 from __future__ import annotations
@@ -97,20 +99,36 @@ def timed(fn) -> tuple[float, float, object]:
     return time.perf_counter() - t0, cpu_seconds() - c0, out
 
 
+def best_of(repeat: int, *jobs):
+    """Each of ``jobs`` run ``repeat`` times, alternately (so that the machine's drift touches them alike):
+    per job, the :func:`timed` of its fastest run."""
+    best: list = [None] * len(jobs)
+    for _ in range(repeat):
+        for i, job in enumerate(jobs):
+            run = timed(job)
+            if best[i] is None or run[0] < best[i][0]:
+                best[i] = run
+    return best
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--jobs", type=int, default=None,
                         help="worker processes of the search (default: auto)")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="runs of each, alternating kinsmooth and the peer; the fastest of each counts "
+                        "(default 3)")
     args = parser.parse_args()
-    print("wall [s] (CPU [s]); the ratio is of wall times, in parentheses of CPU times")
+    print(f"wall [s] (CPU [s]), the fastest of {args.repeat} alternating runs; the ratio is of wall times, "
+          "in parentheses of CPU times")
     print(f"{'case':<8} {'kinsmooth':>16} {'peer':>14} {'ratio':>13}  details")
     for name in args.cases.split(","):
         robot_name, path_file, starts = CASES[name]
         robot, path = load(robot_name), Path.from_csv(ROOT / path_file)
-        ours, ours_cpu, result = timed(lambda robot=robot, path=path: plan(robot, path, jobs=args.jobs))
-        theirs, theirs_cpu, tracked = timed(lambda robot=robot, path=path, starts=starts: peer(robot, path,
-                                                                                              starts))
+        (ours, ours_cpu, result), (theirs, theirs_cpu, tracked) = best_of(
+            args.repeat, lambda robot=robot, path=path: plan(robot, path, jobs=args.jobs),
+            lambda robot=robot, path=path, starts=starts: peer(robot, path, starts))
         found = result.search
         spent = found.refinement.evaluations if found.refinement else 0
         screened = getattr(found.refinement, "screened", 0) if found.refinement else 0
