@@ -19,6 +19,7 @@ import os
 import re
 import sys
 import traceback
+import unicodedata
 from collections.abc import Sequence
 
 from . import __version__
@@ -91,11 +92,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return run_barriers(build_barriers_parser().parse_args(argv[1:]))
         return _run(build_parser().parse_args(argv))
     except InputError as exc:
-        print(f"kinsmooth: error: {exc}", file=sys.stderr)
+        print(f"kinsmooth: error: {_one_line(str(exc))}", file=sys.stderr)
         return EXIT_INPUT
-    except OSError as exc:
+    except OSError as exc:  # reading an input or writing an output
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"kinsmooth: error: cannot write {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"kinsmooth: error: {_one_line(where + str(exc.strerror or exc))}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("kinsmooth: interrupted", file=sys.stderr)
@@ -103,6 +104,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # a bug, not a verdict: never exit 1 (NOT SMOOTH) for it
         debug = "--debug" in argv or os.environ.get("KINSMOOTH_DEBUG", "") not in ("", "0")
         return _internal_error(exc, debug)
+
+
+def _one_line(text: str) -> str:
+    """``text`` with its control and format characters escaped (a name from the command line or an input
+    file may hold a newline or a terminal escape sequence): the message stays one line, shown as typed."""
+    return "".join(repr(c)[1:-1] if unicodedata.category(c)[0] == "C" else c for c in text)
 
 
 def _internal_error(exc: Exception, debug: bool) -> int:

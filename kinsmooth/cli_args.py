@@ -17,16 +17,18 @@ from .errors import OptionError
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
-def int_at_least(low: int, what: str = "") -> Callable[[str], int]:
-    """An integer >= ``low``; ``what`` says what it counts (in the message)."""
+def int_at_least(low: int, what: str = "", high: int | None = None) -> Callable[[str], int]:
+    """An integer >= ``low`` (and <= ``high``, if given); ``what`` says what it counts (in the message)."""
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             value = None
-        if value is None or value < low:
-            kind = "a positive integer" if low == 1 else f"an integer >= {low}"
-            raise argparse.ArgumentTypeError(f"must be {kind}{f' ({what})' if what else ''}, got '{text}'")
+        if value is None or value < low or (high is not None and value > high):
+            kind = (f"an integer from {low} to {high}" if high is not None
+                    else "a positive integer" if low == 1 else f"an integer >= {low}")
+            shown = text if len(text) <= 40 else text[:40] + "..."
+            raise argparse.ArgumentTypeError(f"must be {kind}{f' ({what})' if what else ''}, got '{shown}'")
         return value
 
     parse.__name__ = f"integer >= {low}"

@@ -7,6 +7,7 @@ import argparse
 import os
 import time
 from collections.abc import Iterable, Sequence
+from pathlib import Path as FilePath
 from typing import TYPE_CHECKING
 
 from .cli_args import port
@@ -55,14 +56,20 @@ def check_destinations(folders: Sequence[tuple[str, str | None, Sequence[str]]] 
                         files: Sequence[tuple[str, str | None]] = ()) -> None:
     """Refuse output destinations that cannot be written (or would replace a non-regular file), before any
     work is done; ``folders``: (option, folder, names of the files written there)."""
+    from .errors import OutputError
     from .show.outputs import check_file, check_folder
 
+    written: dict[FilePath, str] = {}  # each destination file, and the option that writes it
     for option, folder, names in folders:
         if folder:
             check_folder(option, folder, names)
+            written.update((FilePath(folder, name).resolve(), option) for name in names)
     for option, file in files:
         if file:
             check_file(option, file)
+            other = written.setdefault(FilePath(file).resolve(), option)
+            if other != option:
+                raise OutputError(f"{option} {file}: {other} writes that file too")
 
 
 def write_run(args: argparse.Namespace, run: TrackResult, report: dict,

@@ -45,7 +45,7 @@ def add_track_arguments(p: argparse.ArgumentParser) -> None:
                    help="interpolation of the waypoints: spline (C2 cubic) or linear (straight segments with "
                    "parabolic C1 corner blends, see --blend; the orientation keeps its rotation spline) "
                    "(default spline)")
-    p.add_argument("--blend", type=positive_float, default=DEFAULT_BLEND,
+    p.add_argument("--blend", type=positive_float, default=None,
                    help="with --interp linear: each corner blend starts this far from the waypoint along "
                    "either segment (at most half way) [m]; a 90-degree corner passes blend/4 from the "
                    f"waypoint polyline (default {DEFAULT_BLEND:g})")
@@ -78,11 +78,17 @@ def prepare(args: argparse.Namespace) -> tuple[Robot, Path, Task]:
     if args.plots:
         from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after
+    if args.replay:
+        from .show.replay import check_listen
+        check_listen(args.host, args.port)  # a server that cannot start is reported before the run
     args.path = resolve_example(args.path)
     robot = load_robot(args)
     path = Path.from_csv(args.path)
+    if args.blend is not None and args.interp != "linear":
+        raise OptionError("--blend sets the corner blends of --interp linear; it does not apply to "
+                          f"--interp {args.interp}")
     if args.interp != "spline":
-        path = path.with_interpolation(args.interp, args.blend)
+        path = path.with_interpolation(args.interp, DEFAULT_BLEND if args.blend is None else args.blend)
     if args.html or args.replay:
         from .show.replay_scene import check_meshes
         check_meshes(robot)  # a missing or escaping mesh is reported before the run, not after

@@ -14,7 +14,15 @@ from .cli_outputs import RUN_FILES, print_intersections, print_written, show, sh
 from .cli_reconfigure import run_reconfigure
 from .cli_run import header, print_run, rounded, settings, track_options
 from .cli_timing import time_run
-from .defaults import COSTS, DEFAULT_CANDIDATES, DEFAULT_CHECKPOINTS, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
+from .defaults import (
+    COSTS,
+    DEFAULT_CANDIDATES,
+    DEFAULT_CHECKPOINTS,
+    DEFAULT_COST,
+    DEFAULT_REFINE_EVALUATIONS,
+    MAX_CANDIDATES,
+    MAX_CHECKPOINTS,
+)
 from .errors import OptionError
 
 if TYPE_CHECKING:
@@ -24,12 +32,15 @@ if TYPE_CHECKING:
 
 
 def add_search_arguments(g: argparse._ArgumentGroup) -> None:
-    g.add_argument("--candidates", type=int_at_least(1, "candidate starts"), default=DEFAULT_CANDIDATES,
+    g.add_argument("--candidates", type=int_at_least(1, "candidate starts", MAX_CANDIDATES),
+                   default=DEFAULT_CANDIDATES,
                    help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
-    g.add_argument("--seed", type=int, default=0, help="seed of the random IK seeds (default 0)")
+    g.add_argument("--seed", type=int_at_least(0, "seed of the random IK seeds"), default=0,
+                   help="seed of the random IK seeds (default 0)")
     g.add_argument("--cost", type=one_of(COSTS, "cost"), default=DEFAULT_COST,
                    metavar="{" + ",".join(COSTS) + "}", help=f"cost of a run (default {DEFAULT_COST})")
-    g.add_argument("--checkpoints", type=int_at_least(2, "both path ends count"), default=DEFAULT_CHECKPOINTS,
+    g.add_argument("--checkpoints", type=int_at_least(2, "both path ends count", MAX_CHECKPOINTS),
+                   default=DEFAULT_CHECKPOINTS,
                    help=f"K of the checkpoints cost (default {DEFAULT_CHECKPOINTS})")
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
                    "(default: mid-range of the joint limits)")

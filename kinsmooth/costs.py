@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.integrate import trapezoid
 
-from .defaults import COSTS, DEFAULT_CHECKPOINTS
+from .defaults import COSTS, DEFAULT_CHECKPOINTS, MAX_CHECKPOINTS
 from .defaults import DEFAULT_COST as DEFAULT_COST  # re-exported: the default of make_cost and search
 from .errors import OptionError
 from .robot import Robot
@@ -85,8 +85,9 @@ class CheckpointCost(_NeutralDistance):
     name = "checkpoints"
 
     def __init__(self, neutral: Sequence[float], count: int = DEFAULT_CHECKPOINTS):
-        if count < 2:
-            raise OptionError(f"checkpoints must be an integer >= 2 (both path ends count), got {count}")
+        if not 2 <= count <= MAX_CHECKPOINTS:
+            raise OptionError(f"checkpoints must be an integer from 2 (both path ends count) to "
+                              f"{MAX_CHECKPOINTS}, got {count}")
         super().__init__(neutral)
         self.count = count
 

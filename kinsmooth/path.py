@@ -285,12 +285,15 @@ class Path:
         """The step |h| in t that moves the end-effector at most ``max_displacement`` [m] and turns it
         at most ``max_rotation`` [rad] per step, from the path's largest speeds (:meth:`speeds`); the
         whole range of t for a path that does not move; shortened to divide the range into equal steps."""
-        linear, angular = self.speeds()
-        rates = [r for r in (linear / max_displacement, angular / max_rotation) if r > 0]
-        span = abs(self.t_end - self.t_start)
-        if not rates:
-            return span
-        return span / np.ceil(span * max(rates) * (1 - 1e-6))
+        with np.errstate(over="ignore", invalid="ignore"):  # t steps of 1e-300: checked below
+            linear, angular = self.speeds()
+            rates = [r for r in (linear / max_displacement, angular / max_rotation) if r > 0]
+            span = abs(self.t_end - self.t_start)
+            step = span / np.ceil(span * max(rates) * (1 - 1e-6)) if rates else span
+        if not (np.isfinite(step) and step > 0):
+            raise PathFileError(f"{self.source}: the path moves too fast in t for floating point (t from "
+                                f"{self.t_start:g} to {self.t_end:g}); rescale t")
+        return float(step)
 
     def __repr__(self) -> str:
         return (f"Path({self.source!r}, t={self.t_start:g}..{self.t_end:g}, "

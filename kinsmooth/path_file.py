@@ -23,7 +23,10 @@ def read_path_file(file: str | FilePath) -> tuple[np.ndarray, np.ndarray, list[s
     if not path.is_file():
         raise PathFileError(f"{path}: no such path file")
     check_file_size(path, MAX_PATH_BYTES, "path")
-    rows = _csv_rows(path)
+    try:
+        rows = _csv_rows(path)
+    except OSError as exc:
+        raise PathFileError(f"{path}: cannot read the path file ({exc.strerror or exc})") from None
     if not rows:
         raise PathFileError(f"{path}: empty path file; expected a header such as 't,x,y'")
     header = [c.strip() for c in rows[0][1]]

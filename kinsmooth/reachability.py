@@ -16,6 +16,7 @@ import numpy as np
 from .errors import UnreachableWaypoint
 from .path import Path
 from .robot import Robot
+from .sampling import check_seed
 from .search import inverse_kinematics
 from .tasks import POSITION, Task
 
@@ -59,7 +60,12 @@ class Unreachable:
 
 
 def check_reachability(robot: Robot, path: Path, task: Task, seed: int = 0) -> Unreachable | None:
-    """The first waypoint with no IK solution inside the limits, or ``None`` if every one has one."""
+    """The first waypoint with no IK solution inside the limits, or ``None`` if every one has one.
+
+    Raises:
+        OptionError: a bad ``seed`` (:func:`kinsmooth.sampling.check_seed`).
+    """
+    check_seed(seed)
     task.prepare(path.t)  # the targets at the waypoints, computed once
     rng = np.random.default_rng(seed)
     lo, hi = robot.sampling_box()

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from .defaults import DEFAULT_CANDIDATES
+from .defaults import DEFAULT_CANDIDATES, MAX_CANDIDATES
 from .errors import OptionError, StartConfigurationError, UnreachableStart
 from .kinematics import FrameKinematics
 from .path import Path
@@ -29,6 +29,12 @@ IK_ACCEPT = 10 * IK_TOL
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
 DEDUP_TOL = 1e-4
+
+def check_seed(seed: int) -> None:
+    """Raise :class:`OptionError` unless ``seed`` (of the random IK seeds) is a non-negative integer."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise OptionError(f"seed must be a non-negative integer, got {seed!r}")
+
 
 def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
                        maxiter: int = IK_MAXITER, tol: float = IK_TOL) -> tuple[np.ndarray, float]:
@@ -171,11 +177,13 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     2 pi-shifted copy of a bounded joint reaches other joint limits).
 
     Raises:
-        OptionError: ``count`` < 1.
+        OptionError: ``count`` outside 1 to :data:`~kinsmooth.defaults.MAX_CANDIDATES`, a bad ``seed``
+            (:func:`check_seed`).
         UnreachableStart: no seed converged (the message names the point and the reach).
     """
-    if count < 1:
-        raise OptionError(f"candidates must be a positive integer, got {count}")
+    if not 1 <= count <= MAX_CANDIDATES:
+        raise OptionError(f"candidates must be an integer from 1 to {MAX_CANDIDATES}, got {count}")
+    check_seed(seed)
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     t0 = path.t_start

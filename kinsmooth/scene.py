@@ -10,8 +10,8 @@ A scene file is a mapping with one key, ``obstacles``: a list of mappings, each 
 - its pose in the robot's base frame: ``x, y, z`` [m] and ``roll, pitch, yaw`` [rad] (URDF convention
   ``R = Rz(yaw) Ry(pitch) Rx(roll)``), each defaulting to 0.
 
-Bad files raise :class:`~kinsmooth.errors.SceneFileError` with one line naming the file, the obstacle and
-the key.
+At most :data:`MAX_OBSTACLES` obstacles; every number within +-:data:`MAX_EXTENT`. Bad files raise
+:class:`~kinsmooth.errors.SceneFileError` with one line naming the file, the obstacle and the key.
 """
 
 from __future__ import annotations
@@ -28,8 +28,11 @@ from .errors import SceneFileError
 SIZE_KEYS = {"box": ("size_x", "size_y", "size_z"), "sphere": ("radius",), "cylinder": ("radius", "length"),
              "mesh": ("file",)}
 POSE_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
-#: Largest scene file read [bytes].
+#: Largest scene file read [bytes], most obstacles in it (the collision model's pairs are added one by one,
+#: each checked against those before: 1000 obstacles take about 2 s) and largest coordinate or size [m].
 MAX_SCENE_BYTES = 1 << 20
+MAX_OBSTACLES = 1000
+MAX_EXTENT = 1e6
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,15 @@ class Obstacle:
             return coal.Sphere(self.size[0])
         if self.type == "cylinder":
             return coal.Cylinder(*self.size)
-        mesh = coal.MeshLoader().load(self.file, np.full(3, self.scale))
-        mesh.buildConvexHull(True, "Qt")
+        try:
+            mesh = coal.MeshLoader().load(self.file, np.full(3, self.scale))
+            mesh.buildConvexHull(True, "Qt")
+        except (ValueError, RuntimeError) as exc:  # coal's account: a "message:" line among its context
+            lines = str(exc).splitlines()
+            why = next((line.split(":", 1)[1].strip() for line in lines if line.startswith("message:")),
+                       lines[0] if lines else type(exc).__name__)
+            raise SceneFileError(f"{self.file}: obstacle '{self.name}': not a mesh coal can use ({why})"
+                                 ) from None
         return mesh.convex
 
 
@@ -96,13 +106,17 @@ def load_scene(file: str | FilePath) -> Scene:
         raise SceneFileError(f"{path}: scene file larger than {MAX_SCENE_BYTES} bytes")
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+    except OSError as exc:
+        raise SceneFileError(f"{path}: cannot read the scene file ({exc.strerror or exc})") from None
+    except (yaml.YAMLError, UnicodeDecodeError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
         raise SceneFileError(f"{path}{where}: not a YAML file ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict) or set(data) != {"obstacles"} or not isinstance(data["obstacles"], list):
         raise SceneFileError(f"{path}: a scene file is a mapping with one key 'obstacles' (a list of "
                              "obstacles)")
+    if len(data["obstacles"]) > MAX_OBSTACLES:
+        raise SceneFileError(f"{path}: {len(data['obstacles'])} obstacles, more than {MAX_OBSTACLES}")
     obstacles = [_obstacle(path, i, raw) for i, raw in enumerate(data["obstacles"])]
     names = [o.name for o in obstacles]
     for i, name in enumerate(names):
@@ -115,16 +129,16 @@ def _obstacle(path: FilePath, index: int, raw) -> Obstacle:
     if not isinstance(raw, dict):
         raise SceneFileError(f"{path}: obstacle {index}: is not a mapping of keys")
     name = raw.get("name", None)
-    label = f"obstacle {index}" + (f" ('{name}')" if name is not None else "")
+    label = f"obstacle {index}" + (f" ({_shown(name)})" if name is not None else "")
 
     def fail(key: str, why: str) -> SceneFileError:
         return SceneFileError(f"{path}: {label}: key '{key}': {why}")
 
     kind = raw.get("type")
-    if kind not in SIZE_KEYS:
-        raise fail("type", f"must be one of {', '.join(SIZE_KEYS)}, got {kind!r}")
+    if not isinstance(kind, str) or kind not in SIZE_KEYS:
+        raise fail("type", f"must be one of {', '.join(SIZE_KEYS)}, got {_shown(kind)}")
     if name is not None and (not isinstance(name, str) or not name.strip()):
-        raise fail("name", f"must be a non-empty text, got {name!r}")
+        raise fail("name", f"must be a non-empty text, got {_shown(name)}")
     allowed = {"type", "name", *SIZE_KEYS[kind], *POSE_KEYS} | ({"scale"} if kind == "mesh" else set())
     for key in raw:
         if key not in allowed:
@@ -135,10 +149,11 @@ def _obstacle(path: FilePath, index: int, raw) -> Obstacle:
 
     def number(key: str, default: float | None = None, positive: bool = False) -> float:
         value = raw.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise fail(key, f"must be a finite number, got {value!r}")
+        numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not numeric or not abs(_float(value)) <= MAX_EXTENT:
+            raise fail(key, f"must be a finite number within +-{MAX_EXTENT:g}, got {_shown(value)}")
         if positive and not value > 0:
-            raise fail(key, f"must be a positive number, got {value!r}")
+            raise fail(key, f"must be a positive number, got {_shown(value)}")
         return float(value)
 
     pose = tuple(number(k, 0.0) for k in POSE_KEYS)
@@ -148,10 +163,24 @@ def _obstacle(path: FilePath, index: int, raw) -> Obstacle:
     return Obstacle(name, kind, (), pose, _mesh_file(path, raw["file"], fail), number("scale", 1.0, True))
 
 
+def _float(value: int | float) -> float:
+    """``value`` as a float; infinite where an integer is beyond float range."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf
+
+
+def _shown(value, limit: int = 40) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a scene file may hold a number of a thousand digits)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def _mesh_file(scene: FilePath, value, fail) -> str:
     """The mesh file, resolved next to the scene file and required to stay inside its folder."""
     if not isinstance(value, str) or not value.strip():
-        raise fail("file", f"must be a file name, got {value!r}")
+        raise fail("file", f"must be a file name, got {_shown(value)}")
     folder = scene.resolve().parent
     mesh = (folder / value).resolve()
     if not mesh.is_relative_to(folder):

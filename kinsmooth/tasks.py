@@ -55,6 +55,10 @@ class Task(ABC):
             raise PathFileError(f"{path.source}: task '{self.kind}' needs path columns "
                                 f"{self.accepted_columns or ','.join(required)}; the path has "
                                 f"{','.join(path.columns)} (missing {','.join(missing)})")
+        if self.dim > robot.nv:  # the task Jacobian is rank-deficient at every configuration
+            raise OptionError(f"task '{self.kind}' holds {self.dim} coordinates but the arm has {robot.nv} "
+                              f"joints ({', '.join(robot.joint_names)}): every configuration is singular for "
+                              f"it; choose a task of at most {robot.nv} coordinates")
         self.robot, self.path = robot, path
         self._table: TargetTable | None = None
         self._near: TargetTable | None = None  # the last targets computed off the table

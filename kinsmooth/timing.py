@@ -30,6 +30,10 @@ from .tracker import TrackResult
 #: A limit counts as active (binding) at a sample where its use is at least this fraction of it; the tool
 #: speed counts as reduced below this fraction of ``V``.
 ACTIVE = 0.99
+#: Most samples of a time law (at the default 250 Hz: 66 minutes).
+MAX_SAMPLES = 1_000_000
+#: Smallest joint acceleration limit accepted [rad/s^2 or m/s^2] (toppra finds no law far below it).
+MIN_JOINT_ACC = 1e-6
 
 
 @dataclass(frozen=True)
@@ -174,7 +178,8 @@ def acceleration_limits(robot: Robot, max_joint_acc: float | Sequence[float] | N
     registry's default for the arm.
 
     Raises:
-        OptionError: none given and no default, a value that is not positive, a list of the wrong length.
+        OptionError: none given and no default, a value below :data:`MIN_JOINT_ACC`, a list of the wrong
+            length.
     """
     if max_joint_acc is None:
         default = default_acceleration_limits(robot)
@@ -187,8 +192,9 @@ def acceleration_limits(robot: Robot, max_joint_acc: float | Sequence[float] | N
     if values.size not in (1, robot.nv):
         raise OptionError(f"max_joint_acc takes one value or {robot.nv} (one per joint: "
                           f"{', '.join(robot.joint_names)}), got {values.size}")
-    if not np.all(np.isfinite(values) & (values > 0)):
-        raise OptionError(f"max_joint_acc must be positive numbers, got {values.tolist()}")
+    if not np.all(np.isfinite(values) & (values >= MIN_JOINT_ACC)):
+        raise OptionError(f"max_joint_acc must be finite numbers of at least {MIN_JOINT_ACC:g}, got "
+                          f"{values.tolist()}")
     return np.broadcast_to(values, (robot.nv,)).copy()
 
 
@@ -222,7 +228,8 @@ def time_law(robot: Robot, path: Path, run: TrackResult, rate: float = DEFAULT_R
 
     Raises:
         OptionError: a rate, speed or limit that is not positive, a limit list of the wrong length, no
-            acceleration limits, a joint without a velocity limit, a run without a step.
+            acceleration limits, a joint without a velocity limit, a run without a step, a law of more than
+            :data:`MAX_SAMPLES` samples.
         TimingError: toppra found no law.
     """
     rate, tool_speed = check_rate(rate), check_tool_speed(tool_speed)
@@ -307,7 +314,12 @@ def _sample(spline, s: np.ndarray, sd: np.ndarray, rate: float):
     duration = float(grid_time[-1])
     if not np.isfinite(duration):
         raise TimingError("toppra's law has an infinite duration")
-    time = np.arange(int(np.ceil(duration * rate - 1e-9)) + 1) / rate
+    samples = np.ceil(duration * rate - 1e-9) + 1
+    if samples > MAX_SAMPLES:
+        raise OptionError(f"the time law lasts {duration:.4g} s: {samples:.3g} samples at {rate:g} Hz, "
+                          f"more than {MAX_SAMPLES:,}; lower the rate, or raise the tool speed or the joint "
+                          "limits")
+    time = np.arange(int(samples)) / rate
     clipped = np.minimum(time, duration)
     i = np.clip(np.searchsorted(grid_time, clipped, side="right") - 1, 0, len(ds) - 1)
     dt = clipped - grid_time[i]

@@ -48,6 +48,8 @@ def parse_urdf(path: FilePath) -> ET.Element:
     except ET.ParseError as exc:
         line, col = exc.position
         raise URDFError(f"{path}:{line}:{col}: malformed URDF (not well-formed XML)") from None
+    except OSError as exc:
+        raise URDFError(f"{path}: cannot read the URDF file ({exc.strerror or exc})") from None
     if root.tag != "robot":
         raise URDFError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
     check_joint_count(path, sum(j.get("type") != "fixed" for j in root.iter("joint")))

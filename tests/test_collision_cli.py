@@ -84,6 +84,14 @@ def test_clearance_stops_earlier(tmp_path):
      "obstacle 1 ('a'): key 'name': the name is used twice"),
     ("boxes: []", "a scene file is a mapping with one key 'obstacles'"),
     ("obstacles: [unclosed", "not a YAML file"),
+    ("obstacles: [{type: [box], radius: 1}]", "obstacle 0: key 'type': must be one of box, sphere, cylinder, "
+     "mesh, got ['box']"),
+    ("obstacles: [{type: sphere, radius: 1" + "0" * 400 + "}]",
+     "obstacle 0: key 'radius': must be a finite number within +-1e+06, got 1000000000"),
+    ("obstacles: [{type: sphere, radius: 0.1, x: 1.0e+300}]",
+     "obstacle 0: key 'x': must be a finite number within +-1e+06, got 1e+300"),
+    ("obstacles: [" + ", ".join(["{type: sphere, radius: 0.1}"] * 1001) + "]",
+     "1001 obstacles, more than 1000"),
 ])
 def test_bad_scene_files_are_one_line_errors(tmp_path, capsys, text, message):
     scene = tmp_path / "scene.yaml"
@@ -93,6 +101,17 @@ def test_bad_scene_files_are_one_line_errors(tmp_path, capsys, text, message):
     code = main([*PAPER, "--scene", str(scene), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and str(scene) in err and message in err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00garbage" * 100, b"solid a\nfacet normal 0 0 1\nendsolid a\n"])
+def test_unusable_mesh_obstacle_is_a_one_line_error(tmp_path, capsys, content):
+    (tmp_path / "part.stl").write_bytes(content)
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("obstacles: [{type: mesh, file: part.stl, x: 3}]")
+    code = main([*PAPER, "--scene", str(scene), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "part.stl: obstacle 'mesh0': not a mesh coal can use" in err
     assert not (tmp_path / "out").exists()
 
 

@@ -63,7 +63,8 @@ def test_costs_of_a_tracked_run(planar3r):
 @pytest.mark.parametrize("name, neutral, count, match", [
     ("nope", None, 5, "unknown cost 'nope'; choose one of start, checkpoints, path, margin"),
     ("start", [0.0, 0.0], 5, "neutral takes 3 finite numbers"),
-    ("checkpoints", None, 1, "checkpoints must be an integer >= 2"),
+    ("checkpoints", None, 1, "checkpoints must be an integer from 2"),
+    ("checkpoints", None, 10_001, r"checkpoints must be an integer from 2 .* to 10000, got 10001"),
 ])
 def test_make_cost_rejects_bad_options(planar3r, name, neutral, count, match):
     with pytest.raises(OptionError, match=match):

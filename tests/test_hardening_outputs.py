@@ -118,6 +118,30 @@ def test_unwritable_destinations_are_reported_before_the_work(tmp_path, capsys):
         assert status == 2 and captured.out == "" and "is not a folder" in captured.err
 
 
+def test_two_options_writing_one_file_are_refused_before_the_work(tmp_path, capsys):
+    out = tmp_path / "out"
+    status = main([*RUN, "--start", TABLE5, "--out", str(out), "--html", str(out / "report.json")])
+    captured = capsys.readouterr()
+    assert status == 2 and f"--html {out / 'report.json'}: --out writes that file too" in captured.err
+    assert captured.out == "" and not out.exists()
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/mem"), reason="needs Linux /proc/self/mem")
+@pytest.mark.parametrize("option, kind", [("--path", "path"), ("--urdf", "URDF"), ("--scene", "scene")])
+def test_an_unreadable_input_is_named(capsys, option, kind):
+    args = {"--urdf": str(PLANAR3R), "--path": str(PAPER_PATH), option: "/proc/self/mem"}
+    status = main([*(a for kv in args.items() for a in kv), "--start", TABLE5, "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2 and err == (f"kinsmooth: error: /proc/self/mem: cannot read the {kind} file "
+                                   "(Input/output error)\n")
+
+
+def test_control_characters_in_a_message_are_escaped(capsys):
+    status = main([*RUN, "--start", TABLE5, "--frame", "ee\nsecond line\x1b[31m"])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "frame 'ee\\nsecond line\\x1b[31m' not found" in err
+
+
 def _dead_pid() -> int:
     proc = subprocess.Popen(["true"])
     proc.wait()

@@ -146,6 +146,16 @@ def test_host_option_is_documented():
     assert "--host" in text and "127.0.0.1" in text
 
 
+@pytest.mark.parametrize("host", ["no.such.host.invalid", "8.8.8.8"])
+def test_a_host_the_viewer_cannot_listen_on_is_refused_before_the_run(tmp_path, capsys, host):
+    out = tmp_path / "out"
+    status = main(["--urdf", str(PLANAR3R), "--path", str(PAPER_PATH), "--start", ",".join(map(str, TABLE5)),
+                   "--out", str(out), "--replay", "--host", host])
+    captured = capsys.readouterr()
+    assert status == 2 and captured.err.startswith(f"kinsmooth: error: cannot listen on host '{host}'")
+    assert captured.err.count("\n") == 1 and captured.out == "" and not out.exists()
+
+
 def test_missing_mesh_is_found_before_the_run_and_nothing_is_written(tmp_path, capsys):
     urdf = tmp_path / "arm.urdf"
     mesh = '<geometry><mesh filename="meshes/tip.stl"/></geometry>'

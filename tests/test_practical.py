@@ -140,6 +140,38 @@ def test_cli_interp_prints_the_deviation(tmp_path, capsys):
                 in capsys.readouterr().out)
 
 
+def test_blend_without_linear_interpolation_is_refused(tmp_path, capsys):
+    file = write(tmp_path, "corner.csv", "t,x,y\n0,1.5,0.2\n1,1.6,0.2\n2,1.6,0.3\n")
+    urdf = str(ROOT / "robots" / "planar2r.urdf")
+    assert main(["--urdf", urdf, "--path", str(file), "--blend", "0.01"]) == 2
+    assert capsys.readouterr().err == ("kinsmooth: error: --blend sets the corner blends of --interp linear; "
+                                       "it does not apply to --interp spline\n")
+
+
+def test_a_path_too_fast_in_t_for_floating_point_is_one_line(tmp_path, capsys):
+    file = write(tmp_path, "fast.csv", "t,x,y,z\n0,0.4,0,0.3\n1e-300,0.4,0.1,0.3\n")
+    assert main(["--robot", "ur5", "--path", str(file)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == (f"kinsmooth: error: {file}: the path moves too fast in t for floating point (t "
+                            "from 0 to 1e-300); rescale t\n") and captured.out == ""
+
+
+def test_a_task_with_more_coordinates_than_joints_is_refused(tmp_path, capsys):
+    file = write(tmp_path, "line.csv", "t,x,y,z\n0,1.5,0.2,0\n1,1.6,0.2,0\n")
+    assert main(["--urdf", str(ROOT / "robots" / "planar2r.urdf"), "--path", str(file)]) == 2
+    assert "task 'xyz' holds 3 coordinates but the arm has 2 joints" in capsys.readouterr().err
+
+
+def test_bad_seed_is_an_option_error(planar3r, paper_path):
+    from kinsmooth.errors import OptionError
+
+    for seed in (-1, 1.5, True):
+        with pytest.raises(OptionError, match="seed must be a non-negative integer"):
+            sample_starts(planar3r, paper_path, count=4, seed=seed)
+        with pytest.raises(OptionError, match="seed must be a non-negative integer"):
+            check_reachability(planar3r, paper_path, make_task(planar3r, paper_path), seed=seed)
+
+
 # -- 6 and 9: sampled starts -------------------------------------------------------------------------
 def test_continuous_joints_are_sampled_once_and_printed_as_the_files_hold_them(tmp_path, capsys):
     robot = load_robot("kinova")

@@ -91,7 +91,7 @@ def test_specs(planar3r):
     q = planar3r.to_q([0.3, -0.2, 0.5])
     J = planar3r.placement_and_jacobian(q)[1][:2]
     np.testing.assert_allclose(mixed(q, J), mixed.terms[0][1](q, J) + 0.5 * mixed.terms[1][1](q, J))
-    for bad in ("limit", "limits=0", "limits=x", "limits,limits", "limits=nan"):
+    for bad in ("limit", "limits=0", "limits=x", "limits,limits", "limits=nan", "limits=1e308"):
         with pytest.raises(OptionError, match="^redundancy: "):
             make_self_motion(bad, planar3r, "xy")
 

@@ -293,7 +293,10 @@ def test_cli_reports_an_unreachable_waypoint_before_the_search(tmp_path, capsys)
     (["--neutral", "0,0"], "--neutral takes 3 numbers"),
     (["--cost", "comfort"], "--cost: unknown cost 'comfort'"),
     (["--jobs", "0"], "--jobs: must be a positive integer"),
-    (["--candidates", "0"], "--candidates: must be a positive integer"),
+    (["--candidates", "0"], "--candidates: must be an integer from 1 to 2048"),
+    (["--candidates", "300000000"], "--candidates: must be an integer from 1 to 2048"),
+    (["--seed", "-1"], "--seed: must be an integer >= 0"),
+    (["--checkpoints", "100000000"], "--checkpoints: must be an integer from 2 to 10000"),
 ])
 def test_cli_rejects_bad_search_options(capsys, extra, needle):
     assert main(["--urdf", str(PLANAR), "--path", str(PAPER_PATH)] + extra) == 2

@@ -9,6 +9,7 @@ import pytest
 from conftest import random_coordinates
 from scipy.spatial.transform import Rotation
 
+from kinsmooth.errors import OptionError
 from kinsmooth.path import Path
 from kinsmooth.registry import load_robot, registry
 from kinsmooth.tasks import make_task
@@ -40,10 +41,19 @@ def test_derivatives_with_a_prismatic_joint(kind):
     check_derivatives(load_robot("panda", frame="panda_leftfinger"), kind)
 
 
+#: Coordinates each task holds.
+TASK_DIMS = {"xyz": 3, "pose": 6, "axis": 5}
+
+
 def check_derivatives(robot, kind):
     """G against central differences through pinocchio.integrate, g_t against differences in t."""
     rng = np.random.default_rng(3)
     q0 = robot.to_q(random_coordinates(robot, rng))
+    if TASK_DIMS[kind] > robot.nv:  # singular at every configuration: refused
+        with pytest.raises(OptionError, match=f"task '{kind}' holds {TASK_DIMS[kind]} coordinates but the "
+                                              f"arm has {robot.nv} joints"):
+            make_task(robot, moving_path(robot, q0), kind)
+        return
     task = make_task(robot, moving_path(robot, q0), kind)
     q = pin.integrate(robot.model, q0, 0.1 * rng.normal(size=robot.nv))  # off the path: g != 0
     t = 0.3

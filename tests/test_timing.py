@@ -209,8 +209,10 @@ def _no_velocity_urdf(tmp_path) -> str:
     (["--rate", "-250"], "--rate: must be a positive"),
     (["--tool-speed", "0"], "--tool-speed: must be a positive"),
     (["--tool-speed", "-0.01"], "--tool-speed: must be a positive"),
-    (["--max-joint-acc", "-5"], "--max-joint-acc must be positive"),
-    (["--max-joint-acc", "5,0,5"], "--max-joint-acc must be positive"),
+    (["--max-joint-acc", "-5"], "--max-joint-acc must be finite numbers of at least 1e-06"),
+    (["--max-joint-acc", "5,0,5"], "--max-joint-acc must be finite numbers of at least 1e-06"),
+    (["--max-joint-acc", "1e-12"], "--max-joint-acc must be finite numbers of at least 1e-06"),
+    (["--rate", "1e9", "--max-joint-acc", "5"], "samples at 1e+09 Hz, more than 1,000,000; lower the rate"),
     (["--max-joint-acc", "5,5"], "--max-joint-acc takes one value or 3"),
     (["--rate", "100"], "no default joint acceleration limits; give --max-joint-acc"),
 ])

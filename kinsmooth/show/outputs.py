@@ -123,7 +123,7 @@ def write_file(file: str | os.PathLike, data: str | bytes, option: str = "output
     """Write one file atomically (its folder is created if needed); only a regular file is replaced.
 
     Raises:
-        OutputError: the destination holds something other than a regular file.
+        OutputError: the destination holds something other than a regular file, or cannot be written.
     """
     file = FilePath(file)
     check_file(option, file)
@@ -135,6 +135,9 @@ def write_file(file: str | os.PathLike, data: str | bytes, option: str = "output
         _write(tmp, data)
         check_file(option, file)
         os.replace(tmp, file)
+    except OSError as exc:  # a full disk, say: the message names the file asked for, not the temporary one
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"cannot write {file}: {exc.strerror or exc}") from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

@@ -18,6 +18,7 @@ import contextlib
 import io
 import json
 import os
+import socket
 import threading
 import webbrowser
 from collections.abc import Sequence
@@ -119,6 +120,7 @@ class LiveReplay:
     """
 
     def __init__(self, port: int | None = None, host: str = "127.0.0.1"):
+        check_listen(host, port)
         started, failure = threading.Event(), []
 
         def serve():
@@ -157,6 +159,18 @@ class LiveReplay:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def check_listen(host: str, port: int | None = None) -> None:
+    """Raise :class:`ReplayError` unless this machine can listen on ``host`` (at ``port``, if given): meshcat,
+    asked for a free port on an address it cannot bind, tries port after port without end."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port or 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as probe:
+            probe.bind(address)
+    except (OSError, UnicodeError) as exc:
+        where = f"host '{host}'" + (f" port {port}" if port else "")
+        raise ReplayError(f"cannot listen on {where}: {getattr(exc, 'strerror', None) or exc}") from None
 
 
 def _bridge_class():
