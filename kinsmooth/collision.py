@@ -53,7 +53,8 @@ def collision_geometry(robot: Robot, srdf: str | None = None) -> tuple[pin.Model
     from .registry import share_dir
 
     full = pin.buildModelFromUrdf(robot.source)
-    dirs = list(robot.package_dirs)
+    # a relative mesh path resolves next to the URDF, as the visual meshes' do
+    dirs = [str(FilePath(robot.source).resolve().parent), *robot.package_dirs]
     try:
         dirs.append(str(share_dir()))  # package://example-robot-data/... meshes
     except URDFError:

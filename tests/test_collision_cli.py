@@ -115,6 +115,23 @@ def test_unusable_mesh_obstacle_is_a_one_line_error(tmp_path, capsys, content):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_relative_collision_mesh_resolves_next_to_the_urdf(tmp_path, monkeypatch, capsys):
+    corners = [(0, 0, 0), (0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)]  # a tetrahedron
+
+    def facet(face):
+        vertices = "".join("vertex {} {} {}\n".format(*corners[i]) for i in face)
+        return f"facet normal 0 0 0\nouter loop\n{vertices}endloop\nendfacet\n"
+
+    facets = "".join(facet(face) for face in ((0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)))
+    (tmp_path / "tip.stl").write_text(f"solid tip\n{facets}endsolid tip\n")
+    collision = '<link name="link3"><collision><geometry><mesh filename="tip.stl"/></geometry></collision>'
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text((ROOT / "robots" / "planar3r.urdf").read_text().replace('<link name="link3">', collision))
+    monkeypatch.chdir(ROOT)  # elsewhere than the URDF's folder
+    code = main(["--urdf", str(urdf), *PAPER[2:], "--self-collision", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+
+
 def test_robot_without_collision_geometry_says_so_in_one_line(tmp_path, capsys):
     base = [*PAPER, "--quiet"]
     code = main([*base, "--self-collision"])
