@@ -27,7 +27,7 @@ from pathlib import Path as FilePath
 import numpy as np
 import pinocchio as pin
 
-from .errors import CollisionModelError
+from .errors import CollisionModelError, cpp_reason
 from .robot import Robot, chain_lock, frame_id_of
 from .scene import Scene
 
@@ -63,7 +63,7 @@ def collision_geometry(robot: Robot, srdf: str | None = None) -> tuple[pin.Model
         geom = pin.buildGeomFromUrdf(full, robot.source, pin.GeometryType.COLLISION, package_dirs=dirs)
     except (RuntimeError, ValueError) as exc:
         raise CollisionModelError(f"{robot.source}: cannot load the collision geometry "
-                                  f"({_first_line(exc)}); package:// paths are looked up in: "
+                                  f"({cpp_reason(exc)}); package:// paths are looked up in: "
                                   f"{', '.join(dirs) or 'no folder'}") from None
     geom.addAllCollisionPairs()
     if srdf is not None:
@@ -72,19 +72,19 @@ def collision_geometry(robot: Robot, srdf: str | None = None) -> tuple[pin.Model
         try:
             pin.removeCollisionPairs(full, geom, str(srdf))
         except (RuntimeError, ValueError) as exc:
-            raise CollisionModelError(f"{srdf}: malformed SRDF ({_first_line(exc)})") from None
+            raise CollisionModelError(f"{srdf}: malformed SRDF ({cpp_reason(exc)})") from None
     locked, reference = chain_lock(full, frame_id_of(full, robot.frame_name), robot.locked)
     if locked:
         full, geom = pin.buildReducedModel(full, geom, locked, reference)
     for obj in geom.geometryObjects:
         if hasattr(obj.geometry, "buildConvexHull"):  # a mesh: checked by its convex hull
-            obj.geometry.buildConvexHull(True, "Qt")
+            try:
+                obj.geometry.buildConvexHull(True, "Qt")
+            except (RuntimeError, ValueError) as exc:
+                raise CollisionModelError(f"{robot.source}: collision mesh of '{obj.name}': no convex hull "
+                                          f"({cpp_reason(exc)})") from None
             obj.geometry = obj.geometry.convex
     return full, geom
-
-
-def _first_line(exc: Exception) -> str:
-    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
 
 
 class CollisionBarrier:

@@ -119,3 +119,11 @@ class SceneFileError(InputError):
 
 class CollisionModelError(InputError):
     """The robot's collision geometry or its SRDF cannot be loaded."""
+
+
+def cpp_reason(exc: BaseException) -> str:
+    """The line of an exception from Pinocchio or coal worth showing: theirs carry ``From file:``, ``in
+    function:`` and ``at line:`` lines before ``message: WHY``; another exception's first line."""
+    lines = str(exc).strip().splitlines()
+    why = next((line.split(":", 1)[1].strip() for line in lines if line.startswith("message:")), None)
+    return why or (lines[0] if lines else type(exc).__name__)

@@ -22,7 +22,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from .errors import SceneFileError
+from .errors import SceneFileError, cpp_reason
 
 #: Size keys of each obstacle type (all required, except a mesh's ``scale``).
 SIZE_KEYS = {"box": ("size_x", "size_y", "size_z"), "sphere": ("radius",), "cylinder": ("radius", "length"),
@@ -74,12 +74,9 @@ class Obstacle:
         try:
             mesh = coal.MeshLoader().load(self.file, np.full(3, self.scale))
             mesh.buildConvexHull(True, "Qt")
-        except (ValueError, RuntimeError) as exc:  # coal's account: a "message:" line among its context
-            lines = str(exc).splitlines()
-            why = next((line.split(":", 1)[1].strip() for line in lines if line.startswith("message:")),
-                       lines[0] if lines else type(exc).__name__)
-            raise SceneFileError(f"{self.file}: obstacle '{self.name}': not a mesh coal can use ({why})"
-                                 ) from None
+        except (ValueError, RuntimeError) as exc:
+            raise SceneFileError(f"{self.file}: obstacle '{self.name}': not a mesh coal can use "
+                                 f"({cpp_reason(exc)})") from None
         return mesh.convex
 
 

@@ -156,6 +156,19 @@ def test_a_host_the_viewer_cannot_listen_on_is_refused_before_the_run(tmp_path, 
     assert captured.err.count("\n") == 1 and captured.out == "" and not out.exists()
 
 
+def test_a_mesh_that_does_not_load_is_found_before_the_run_and_nothing_is_written(tmp_path, capsys):
+    (tmp_path / "tip.stl").write_bytes(b"\x00garbage" * 128)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(PLANAR3R.read_text().replace(SPHERE, '<geometry><mesh filename="tip.stl"/></geometry>'))
+    out, html = tmp_path / "out", tmp_path / "replay.html"
+    status = main(["--urdf", str(urdf), "--path", str(PAPER_PATH), "--start", ",".join(map(str, TABLE5)),
+                   "--out", str(out), "--html", str(html)])
+    captured = capsys.readouterr()
+    assert status == 2 and captured.err == (f"kinsmooth: error: {urdf}: cannot load the visual meshes (Could "
+                                            f"not load resource {tmp_path / 'tip.stl'})\n")
+    assert captured.out == "" and not out.exists() and not html.exists()
+
+
 def test_missing_mesh_is_found_before_the_run_and_nothing_is_written(tmp_path, capsys):
     urdf = tmp_path / "arm.urdf"
     mesh = '<geometry><mesh filename="meshes/tip.stl"/></geometry>'

@@ -9,6 +9,7 @@ spheres), the obstacles and a collision's closest points; the chosen run is the 
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -22,7 +23,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-from ..errors import ReplayError, URDFError
+from ..errors import ReplayError, URDFError, cpp_reason
 from ..meshes import safe_visuals
 from ..path import Path
 from ..registry import share_dir
@@ -43,8 +44,23 @@ TRIAL_COLORS = tuple(int(c[1:], 16) for c in PLOT_TRIAL_COLORS)  # as in the plo
 
 
 
+#: The last visual geometry loaded, by its robot's key (:func:`_visual_key`): :func:`check_meshes` loads it
+#: before a run, the replay after it.
+_LOADED: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
+
+
+def _visual_key(robot: Robot) -> tuple:
+    """What the visual geometry of ``robot`` depends on (its URDF file and that file's version included)."""
+    version = os.stat(robot.source).st_mtime_ns if robot.source and os.path.isfile(robot.source) else None
+    return (robot.source, version, robot.frame_name, tuple(sorted(robot.locked.items())),
+            tuple(robot.package_dirs))
+
+
 def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
     """The robot's model and visual geometry, reduced like ``robot.model`` (same locked joints)."""
+    key = _visual_key(robot)
+    if key in _LOADED:
+        return _LOADED[key]
     text, warnings = _visuals(robot)
     for warning in warnings:
         print(f"kinsmooth: warning: {warning}", file=sys.stderr)
@@ -53,8 +69,7 @@ def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
         with quiet_stderr():
             geom = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=[])
     except (RuntimeError, ValueError) as exc:
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ReplayError(f"{robot.source}: cannot load the visual meshes ({reason})") from None
+        raise ReplayError(f"{robot.source}: cannot load the visual meshes ({cpp_reason(exc)})") from None
     locked, reference = chain_lock(full, frame_id_of(full, robot.frame_name), robot.locked)
     if locked:
         full, geom = pin.buildReducedModel(full, geom, locked, reference)
@@ -63,6 +78,8 @@ def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
         name = re.sub(r"[^A-Za-z0-9_.-]", "_", obj.name)
         obj.name = name if name not in seen else f"{name}_{k}"  # still unique once made safe
         seen.add(obj.name)
+    _LOADED.clear()
+    _LOADED[key] = full, geom
     return full, geom
 
 
@@ -76,12 +93,13 @@ def _visuals(robot: Robot) -> tuple[str, list[str]]:
 
 def check_meshes(robot: Robot) -> None:
     """Check, before a run, that the replay can be built: the robot comes from a URDF and every mesh it
-    needs inside its folder exists (meshes outside are left out with a warning when the replay is built).
+    needs inside its folder exists and loads (meshes outside are left out with a warning); the loaded
+    geometry is kept for the replay.
 
     Raises:
-        ReplayError: no URDF file, or a mesh is missing.
+        ReplayError: no URDF file, or a mesh is missing or cannot be loaded.
     """
-    _visuals(robot)
+    _visual_model(robot)
 
 
 def _example_robot_data_dirs() -> list[str]:
