@@ -165,9 +165,9 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
     robot, m = task.robot, task.dim
     free = list(barrier.free)
     lo, up = free_box(robot, free)
-    arcs = _closed_form(task, barrier, lo, up, max(2, min(budget, 400))) if closed_form else None
-    if arcs is not None:
-        return BarrierSample(barrier, *arcs, ordered=len(free) == 1, swept=free[0])
+    sample = closed_form_barrier(task, barrier, budget) if closed_form else None
+    if sample is not None:
+        return sample
     task.prepare(np.array([task.path.t_start]))
     rng = np.random.default_rng(seed)
 
@@ -184,14 +184,30 @@ def sample_barrier(task: Task, barrier: BarrierSet, budget: int = 20000, seed: i
     return BarrierSample(barrier, joints, points, ordered=len(free) == 1)
 
 
-def _closed_form(task: Task, barrier: BarrierSet, lo: np.ndarray, up: np.ndarray, n: int
-                 ) -> tuple[np.ndarray, np.ndarray] | None:
+def closed_form_barrier(task: Task, barrier: BarrierSet, budget: int = 20000) -> BarrierSample | None:
     """The barrier's singular arcs in closed form for an xy task on a planar arm of revolute joints
-    (:mod:`kinsmooth.planar_arcs`), ``n`` points per arc; ``None`` where that does not apply."""
+    (:mod:`kinsmooth.planar_arcs`), ``min(budget, 400)`` points per arc; ``None`` where that does not
+    apply."""
     if task.kind != "xy" or (signs := revolute_axis_signs(task.robot)) is None:
         return None
+    free = list(barrier.free)
+    lo, up = free_box(task.robot, free)
     held = barrier.configuration(task.robot, lo)
-    return singular_arcs(task.robot, signs, held, barrier.free, lo, up, n)
+    arcs = singular_arcs(task.robot, signs, held, free, lo, up, max(2, min(budget, 400)))
+    return None if arcs is None else BarrierSample(barrier, *arcs, ordered=len(free) == 1, swept=free[0])
+
+
+def closed_form_map(task: Task, max_held: int | None = None, budget: int = 20000
+                    ) -> list[BarrierSample] | None:
+    """:func:`barrier_map` where every barrier set has its closed form (:func:`closed_form_barrier`: cheap
+    and complete), else ``None``."""
+    samples = []
+    for barrier in barrier_sets(task.robot, max_held):
+        sample = closed_form_barrier(task, barrier, budget)
+        if sample is None:
+            return None
+        samples.append(sample)
+    return samples
 
 
 class _FreeJacobian:

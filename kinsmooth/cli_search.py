@@ -63,8 +63,8 @@ def add_search_arguments(g: argparse._ArgumentGroup) -> None:
                    help="IK samples per sample point of --reconfigure (default 8)")
     g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
-                   "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks, "
-                   "whose barrier map is cheap and complete (default auto)")
+                   "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks "
+                   "on arms whose barrier map has a closed form, cheap and complete (default auto)")
 
 
 def run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
@@ -208,13 +208,19 @@ def _barrier_intersections(task: Task, mode: str, quiet: bool,
         announce()
         if mode == "off" or (mode == "auto" and task.kind != "xy"):
             return []
-        from .barrier_map import barrier_map
+        from .barrier_map import barrier_map, closed_form_map
         from .intersections import path_intersections
 
+        samples = closed_form_map(task) if mode == "auto" else None
+        if mode == "auto" and samples is None:
+            if not quiet:
+                print("kinsmooth: the barrier map of this arm has no closed form: no Eq. 15 check (sampling "
+                      "it can take minutes: --barrier-check on)", file=sys.stderr)
+            return []
         if not quiet:
             print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
                   flush=True)
-        intersections = path_intersections(task, barrier_map(task))
+        intersections = path_intersections(task, samples if samples is not None else barrier_map(task))
         if not quiet:
             print_intersections(intersections, task.robot)
         return intersections
