@@ -37,7 +37,8 @@ Progress = Callable[[int, int, int], None]
 def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POSTURE_TOL
                    ) -> list[tuple[int, list[tuple[int, np.ndarray]]]]:
     """Group starts that are the same posture: equal up to multiples of 2 pi on revolute joints whose
-    range is wider than 2 pi (they make the same motion), within ``tol`` [rad or m] elsewhere.
+    range is wider than 2 pi (they make the same motion), within ``tol`` [rad or m] elsewhere, and the
+    representative's shifted copy inside the joint limits.
 
     Returns:
         ``(representative, [(index, shift), ...])`` per group, in the order of ``starts``; the shift
@@ -49,7 +50,11 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
         for rep, members in groups:
             d = x - np.asarray(starts[rep], dtype=float)
             turns = np.where(wide, np.round(d / (2 * np.pi)), 0.0)
-            if np.max(np.abs(d - 2 * np.pi * turns)) <= tol:
+            # a start at a limit: the representative's copy may lie outside it by the shift's rounding, and
+            # would stop at once where the start does not
+            copy = np.asarray(starts[rep], dtype=float) + 2 * np.pi * turns
+            inside = np.all((copy >= robot.lower) & (copy <= robot.upper))
+            if inside and np.max(np.abs(d - 2 * np.pi * turns)) <= tol:
                 members.append((i, 2 * np.pi * turns))
                 break
         else:

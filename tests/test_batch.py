@@ -92,6 +92,16 @@ def test_2pi_copies_are_one_run_shifted():
         assert derived[1].event.t_star == pytest.approx(direct.event.t_star, abs=1e-9)
 
 
+def test_a_copy_past_a_limit_by_the_shifts_rounding_is_its_own_posture():
+    robot = load_robot("ur5")
+    rep = np.array([robot.upper[0] - 2 * np.pi + 1e-13, -1.6, 1.5, -1.5, -1.6, 0.0])
+    at_limit = rep.copy()
+    at_limit[0] = robot.upper[0]  # about 2 pi: rep + 2 pi lies 1e-13 past it
+    inside = rep + np.array([-2 * np.pi, 0, 0, 0, 0, 0])
+    groups = posture_groups(robot, [rep, at_limit, inside])
+    assert [[i for i, _ in members] for _, members in groups] == [[0, 2], [1]]
+
+
 def test_jobs_do_not_change_the_report(tmp_path, capsys):
     reports = []
     for jobs in ("1", "2"):
