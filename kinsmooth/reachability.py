@@ -38,7 +38,7 @@ class Unreachable:
         t: its path parameter.
         closest: the joint coordinates that came closest [rad or m].
         position_error: their position error [m]; ``orientation_error``: their orientation error [rad]
-            (0 for a position task).
+            (0 for a position task); ``oriented``: whether the task holds an orientation.
     """
 
     index: int
@@ -47,12 +47,14 @@ class Unreachable:
     closest: np.ndarray
     position_error: float
     orientation_error: float
+    oriented: bool = True
 
     @property
     def message(self) -> str:
+        error = (f"closest pose error {self.position_error:.3g} m / {self.orientation_error:.3g} rad"
+                 if self.oriented else f"closest position error {self.position_error:.3g} m")
         return (f"waypoint {self.index} (line {self.line}, t = {self.t:g}) has no inverse kinematics "
-                f"solution inside the joint limits (closest pose error {self.position_error:.3g} m / "
-                f"{self.orientation_error:.3g} rad)")
+                f"solution inside the joint limits ({error})")
 
     def to_dict(self) -> dict:
         return {"index": self.index, "line": self.line, "t": self.t, "closest": self.closest.tolist(),
@@ -92,7 +94,7 @@ def _unreachable(robot: Robot, path: Path, task: Task, k: int, t: float, x: np.n
     npos = sum(c in POSITION for c in task.components)
     lines = getattr(path, "_lines", range(1, len(path.t) + 1))
     return Unreachable(k, lines[k], t, robot.coordinates(robot.to_q(x)), float(np.linalg.norm(g[:npos])),
-                       float(np.linalg.norm(g[npos:])))
+                       float(np.linalg.norm(g[npos:])), oriented=npos < task.dim)
 
 
 def require_reachable(robot: Robot, path: Path, task: Task, seed: int = 0) -> None:

@@ -57,6 +57,15 @@ def test_an_unreachable_waypoint_is_reported_before_the_search(tmp_path, capsys)
     assert report["waypoint"]["position_error"] >= np.linalg.norm(point) - reach
 
 
+def test_an_unreachable_waypoint_of_a_position_task_has_no_orientation_error(tmp_path, capsys):
+    rows = "".join(f"{t / 10:g},{0.4 + 0.08 * t:g},0,0.3\n" for t in range(11))
+    file = write(tmp_path, "far.csv", "t,x,y,z\n" + rows)
+    assert main(["--robot", "ur5", "--path", str(file), "--quiet"]) == 1
+    text = capsys.readouterr().out
+    assert "has no inverse kinematics solution inside the joint limits (closest position error " in text
+    assert " rad)" not in text
+
+
 def test_reachable_paths_pass_and_plan_raises_for_an_unreachable_one(tmp_path):
     robot = load_robot("ur5")
     for file in (SEAM, PATHS / "ur5_line.csv", PATHS / "ur5_tool_axis.csv"):
