@@ -109,8 +109,8 @@ def run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -
         _print_search(args, robot, path, result)
     if result.chosen is None:
         print(f"NOT SMOOTH: none of the {_starts(result)} candidate starts tracks the whole path; the "
-              f"furthest, #{chosen.index} from {rounded(run.joints[0], 4)}, {trial_message(chosen, robot)}"
-              f"{_tried(result)}")
+              f"furthest, trial #{chosen.index} from {rounded(run.joints[0], 4)}, "
+              f"{trial_message(chosen, robot)}{_tried(result)}")
     else:
         print(f"OK: start {rounded(run.joints[0], 6)} (cost {result.chosen.cost:.6g}) "
               f"{describe(run, robot)}")
