@@ -84,8 +84,12 @@ class Parser(argparse.ArgumentParser):
 
 def floats(text: str, option: str) -> list[float]:
     """The finite numbers of a comma-separated option value (``option`` names it in the message)."""
+    items = text.replace(" ", "").split(",")
+    if "" in items and items != [""]:
+        raise OptionError(f"{option} takes comma-separated numbers; value {items.index('') + 1} of "
+                          f"'{text}' is empty")
     try:
-        values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+        values = [float(v) for v in items if v != ""]
     except ValueError:
         raise OptionError(f"{option} takes comma-separated numbers, got '{text}'") from None
     if not values or not all(math.isfinite(v) for v in values):

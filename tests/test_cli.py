@@ -75,6 +75,8 @@ CASES = {
     "non-monotonic": (lambda d: arm(d, "t,x,y\n0,1,2\n1,1,2\n0.5,1,2\n"), "strictly monotonic"),
     "start length": (lambda d: BASE + ["--start", "0.8,0.7"], "has 2 values, the arm has 3 joints"),
     "start text": (lambda d: BASE + ["--start", "0.8,x,0.1"], "--start takes comma-separated numbers"),
+    "start gap": (lambda d: BASE + ["--start", "0.8,,0.1,0.2"],
+                  "--start takes comma-separated numbers; value 2 of '0.8,,0.1,0.2' is empty"),
     "start nan": (lambda d: BASE + ["--start", "0.8,nan,0.1"], "finite numbers"),
     "start outside limits": (lambda d: BASE + ["--start", "0.8030,1.2,-0.5946"],
                              "joint 'joint2' = 1.2 is outside its limits"),
