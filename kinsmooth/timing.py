@@ -34,6 +34,8 @@ ACTIVE = 0.99
 MAX_SAMPLES = 1_000_000
 #: Smallest joint acceleration limit accepted [rad/s^2 or m/s^2] (toppra finds no law far below it).
 MIN_JOINT_ACC = 1e-6
+#: Times the sampled law is slowed, at most, to bring a sample that passes a limit back inside it.
+LIMIT_PASSES = 3
 
 
 @dataclass(frozen=True)
@@ -247,6 +249,16 @@ def time_law(robot: Robot, path: Path, run: TrackResult, rate: float = DEFAULT_R
         xmax = (tool_speed / np.maximum(per_s, 1e-12)) ** 2
     sd = _path_velocity(spline, s, vmax, amax, xmax)
     time, pos, q, qd, qdd, duration = _sample(spline, s, sd, rate)
+    # toppra holds the limits at the gridpoints; between them a sample may pass one by a few 1e-6: the law
+    # slowed uniformly by that much (velocities scale with 1/k, accelerations with 1/k^2), the samples
+    # (at other points of the path then) checked again
+    slow = 1.0
+    for _ in range(LIMIT_PASSES):
+        k = max(np.max(np.abs(qd) / vmax), np.sqrt(np.max(np.abs(qdd) / amax)))
+        if k <= 1:
+            break
+        slow *= k * (1 + 1e-9)  # (and by the rounding of the scaling)
+        time, pos, q, qd, qdd, duration = _sample(spline, s, sd / slow, rate)
     t = run.t[0] + np.sign(run.t[-1] - run.t[0]) * pos
     tips, speed = np.empty((len(q), 3)), np.empty(len(q))
     for k, (x, v) in enumerate(zip(q, qd, strict=True)):

@@ -270,3 +270,15 @@ def test_timing_figure_draws_the_limits(welding):
             np.testing.assert_array_equal(curves[0].get_ydata(), values[:, 0])
     finally:
         pyplot().close(fig)
+
+
+def test_no_sample_passes_a_limit(tmp_path):
+    """Toppra holds the limits at the gridpoints; on this circle a sample between them passed the
+    acceleration limit by 1.5e-6 before the law was slowed by that much."""
+    t = np.linspace(0.0, 1.0, 41)
+    rows = np.c_[t, 0.7 + 0.15 * np.cos(2 * np.pi * t), 0.15 * np.sin(2 * np.pi * t), np.full_like(t, 0.4)]
+    file = tmp_path / "circle.csv"
+    np.savetxt(file, rows, delimiter=",", header="t,x,y,z", comments="")
+    timed = plan("ur10", str(file), candidates=8).timed(tool_speed=2.0)
+    assert timed.acceleration_ratio.max() <= 1 and timed.velocity_ratio.max() <= 1
+    assert timed.acceleration_ratio.max() >= 1 - 1e-6  # the law is still time-optimal there
