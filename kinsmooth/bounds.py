@@ -27,6 +27,23 @@ MAX_PATH_VALUE = 1e9
 #: Smallest step relative to the float spacing of ``t`` on the path: below this the step grid points
 #: ``t0 + k h`` are not resolved by double precision (e.g. ``t`` near 1e300 with ``h`` = 0.0005).
 MIN_STEP_ULPS = 2**20
+#: Most candidate starts of a search (64 batches of trials; the default is 64 candidates).
+MAX_CANDIDATES = 2048
+#: Most checkpoints of the ``checkpoints`` cost (the default is 5).
+MAX_CHECKPOINTS = 10_000
+#: Most samples of a time law (at the default 250 Hz: 66 minutes).
+MAX_TIME_SAMPLES = 1_000_000
+#: Smallest joint acceleration limit of a time law [rad/s^2 or m/s^2] (toppra finds no law far below it).
+MIN_JOINT_ACC = 1e-6
+#: Largest weight of a redundancy resolution's term (its gain times this already outruns any path; far
+#: above it the term overflows).
+MAX_REDUNDANCY_WEIGHT = 1e6
+#: Most obstacles in a scene file (the collision model's pairs are added one by one, each checked against
+#: those before: 1000 obstacles take about 2 s) and largest |number| in it [m or rad].
+MAX_OBSTACLES = 1000
+MAX_SCENE_VALUE = 1e6
+#: Most Jacobians evaluated per barrier set by ``kinsmooth barriers --budget`` (the default is 20,000).
+MAX_BARRIER_BUDGET = 1_000_000
 
 
 def check_step_count(t_start: float, t_end: float, step: float) -> int:

@@ -106,10 +106,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _internal_error(exc, debug)
 
 
+#: Unicode categories escaped in messages: control, format, surrogate, private, unassigned, line and
+#: paragraph separators.
+_ESCAPED = {"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"}
+
+
 def _one_line(text: str) -> str:
     """``text`` with its control and format characters escaped (a name from the command line or an input
     file may hold a newline or a terminal escape sequence): the message stays one line, shown as typed."""
-    return "".join(repr(c)[1:-1] if unicodedata.category(c)[0] == "C" else c for c in text)
+    return "".join(repr(c)[1:-1] if unicodedata.category(c) in _ESCAPED else c for c in text)
 
 
 def _internal_error(exc: Exception, debug: bool) -> int:

@@ -58,10 +58,7 @@ def non_negative_float(text: str) -> float:
 
 def port(text: str) -> int:
     """A TCP port number."""
-    value = int_at_least(1)(text)
-    if value > 65535:
-        raise argparse.ArgumentTypeError(f"must be a TCP port number (1-65535), got '{text}'")
-    return value
+    return int_at_least(1, "a TCP port number", 65535)(text)
 
 
 def one_of(names: Sequence[str], what: str) -> Callable[[str], str]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from .bounds import MAX_BARRIER_BUDGET
 from .cli_args import EXIT_OK, Parser, add_debug_argument, int_at_least
 from .cli_outputs import BARRIER_FILES, check_destinations, print_intersections, print_written
 from .cli_robot import add_robot_arguments, load_robot
@@ -19,7 +20,7 @@ def build_barriers_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", help="task kind: xy or xyz (default: from the path, else xy for a planar arm)")
     p.add_argument("--max-held", type=int_at_least(0), help="most joints held at limits at once (default: "
                    "all for up to 3 joints, else 1)")
-    p.add_argument("--budget", type=int_at_least(100), default=20000,
+    p.add_argument("--budget", type=int_at_least(100, "Jacobians", MAX_BARRIER_BUDGET), default=20000,
                    help="Jacobians evaluated per barrier set")
     p.add_argument("--out", required=True, help="folder for barriers.png, barriers.csv, barriers.json")
     add_debug_argument(p)

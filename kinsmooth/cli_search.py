@@ -9,20 +9,13 @@ from collections import Counter
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from .bounds import MAX_CANDIDATES, MAX_CHECKPOINTS
 from .cli_args import EXIT_NOT_SMOOTH, EXIT_OK, floats, int_at_least, one_of
 from .cli_outputs import RUN_FILES, print_intersections, print_written, show, show_timing, write_run
 from .cli_reconfigure import run_reconfigure
 from .cli_run import header, print_run, rounded, settings, track_options
 from .cli_timing import time_run
-from .defaults import (
-    COSTS,
-    DEFAULT_CANDIDATES,
-    DEFAULT_CHECKPOINTS,
-    DEFAULT_COST,
-    DEFAULT_REFINE_EVALUATIONS,
-    MAX_CANDIDATES,
-    MAX_CHECKPOINTS,
-)
+from .defaults import COSTS, DEFAULT_CANDIDATES, DEFAULT_CHECKPOINTS, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
 from .errors import OptionError
 
 if TYPE_CHECKING:
@@ -64,7 +57,7 @@ def add_search_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
                    "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks "
-                   "on arms whose barrier map has a closed form, cheap and complete (default auto)")
+                   "where the barrier map is cheap: in closed form, or for up to 3 joints (default auto)")
 
 
 def run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -> int:
@@ -200,27 +193,37 @@ def _header_once(args: argparse.Namespace, robot: Robot, path: Path, task: Task)
     return once
 
 
+#: With ``--barrier-check auto``, a barrier map without a closed form is sampled for arms of up to this
+#: many joints (about a second: 2 s for 4 joints, minutes for 20).
+AUTO_SAMPLED_JOINTS = 3
+
+
 def _barrier_intersections(task: Task, mode: str, quiet: bool,
                            announce: Callable[[], None]) -> Callable[[], list]:
     """Path-barrier intersections for the search's Eq. 15 test (``mode``: auto, on or off), computed when
-    the search asks for them (once its candidates are found), after ``announce`` (the run header)."""
+    the search asks for them (once its candidates are found), after ``announce`` (the run header). With
+    ``auto`` the map is computed where it is cheap: in closed form, or sampled for up to
+    :data:`AUTO_SAMPLED_JOINTS` joints; else a note says the check is off."""
     def compute() -> list:
         announce()
         if mode == "off" or (mode == "auto" and task.kind != "xy"):
             return []
         from .barrier_map import barrier_map, closed_form_map
+
+        samples = closed_form_map(task)
+        if samples is None and (mode == "on" or task.robot.nv <= AUTO_SAMPLED_JOINTS):
+            samples = barrier_map(task)
+        if samples is None:  # the note even with --quiet: the verdicts below are without Eq. 15
+            print(f"kinsmooth: no Eq. 15 check: the barrier map of this {task.robot.nv}-joint arm has no "
+                  "closed form, and sampling it can take minutes (--barrier-check on samples it)",
+                  file=sys.stderr)
+            return []
         from .intersections import path_intersections
 
-        samples = closed_form_map(task) if mode == "auto" else None
-        if mode == "auto" and samples is None:
-            if not quiet:
-                print("kinsmooth: the barrier map of this arm has no closed form: no Eq. 15 check (sampling "
-                      "it can take minutes: --barrier-check on)", file=sys.stderr)
-            return []
         if not quiet:
             print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
                   flush=True)
-        intersections = path_intersections(task, samples if samples is not None else barrier_map(task))
+        intersections = path_intersections(task, samples)
         if not quiet:
             print_intersections(intersections, task.robot)
         return intersections

@@ -54,7 +54,7 @@ def collision_geometry(robot: Robot, srdf: str | None = None) -> tuple[pin.Model
 
     full = pin.buildModelFromUrdf(robot.source)
     # a relative mesh path resolves next to the URDF, as the visual meshes' do
-    dirs = [str(FilePath(robot.source).resolve().parent), *robot.package_dirs]
+    dirs = [*robot.package_dirs, str(FilePath(robot.source).resolve().parent)]
     try:
         dirs.append(str(share_dir()))  # package://example-robot-data/... meshes
     except URDFError:

@@ -19,7 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.integrate import trapezoid
 
-from .defaults import COSTS, DEFAULT_CHECKPOINTS, MAX_CHECKPOINTS
+from .bounds import MAX_CHECKPOINTS
+from .defaults import COSTS, DEFAULT_CHECKPOINTS
 from .defaults import DEFAULT_COST as DEFAULT_COST  # re-exported: the default of make_cost and search
 from .errors import OptionError
 from .robot import Robot

@@ -18,12 +18,10 @@ TOOL_AXES = ("x", "y", "z")
 #: Costs of a run the start search can minimise, and the default one.
 COSTS = ("start", "checkpoints", "path", "margin", "clearance")
 DEFAULT_COST = "checkpoints"
-#: Default and largest number of checkpoints of the ``checkpoints`` cost (both ends of the path included).
+#: Default number of checkpoints of the ``checkpoints`` cost (both ends of the path included).
 DEFAULT_CHECKPOINTS = 5
-MAX_CHECKPOINTS = 10_000
-#: Default and largest number of candidate starts (the largest: 64 batches of trials).
+#: Default number of candidate starts.
 DEFAULT_CANDIDATES = 64
-MAX_CANDIDATES = 2048
 #: Default budget of tracked runs for the refinement.
 DEFAULT_REFINE_EVALUATIONS = 60
 

@@ -33,6 +33,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from .bounds import MAX_REDUNDANCY_WEIGHT
 from .errors import OptionError
 from .robot import Robot
 
@@ -173,19 +174,14 @@ class WeightedSum:
 TERMS = ("limits", "barrier", "manipulability")
 
 
-#: Largest weight of a term (its gain times this already outruns any path; far above it the term
-#: overflows).
-MAX_WEIGHT = 1e6
-
-
 def parse_spec(spec: str | None) -> list[tuple[float, str]]:
     """The ``(weight, term)`` pairs of a spec (empty for ``min-norm`` or ``None``).
 
     ``spec`` is ``min-norm`` or comma-separated ``TERM[=WEIGHT]`` with TERM in :data:`TERMS`.
 
     Raises:
-        ValueError: an unknown term, a weight that is not a positive number up to :data:`MAX_WEIGHT`, a
-            repeated term.
+        ValueError: an unknown term, a weight that is not a positive number up to
+            :data:`~kinsmooth.bounds.MAX_REDUNDANCY_WEIGHT`, a repeated term.
     """
     text = (spec or MIN_NORM).strip()
     if text == MIN_NORM:
@@ -203,9 +199,9 @@ def parse_spec(spec: str | None) -> list[tuple[float, str]]:
             weight = float(value) if value else 1.0
         except ValueError:
             weight = float("nan")
-        if not 0 < weight <= MAX_WEIGHT:
+        if not 0 < weight <= MAX_REDUNDANCY_WEIGHT:
             raise ValueError(f"the weight of {name!r} in {text!r} must be a positive number up to "
-                             f"{MAX_WEIGHT:g}, got {value!r}")
+                             f"{MAX_REDUNDANCY_WEIGHT:g}, got {value!r}")
         terms.append((weight, name))
     return terms
 

@@ -22,6 +22,7 @@ from .errors import (
     OptionError,
     StartConfigurationError,
     URDFError,
+    cpp_reason,
 )
 from .urdf_check import parse_urdf, parser_reason, quiet_stderr
 
@@ -295,8 +296,7 @@ def load_model(urdf: str | FilePath) -> pin.Model:
         with quiet_stderr() as captured:
             return pin.buildModelFromUrdf(str(urdf))
     except (RuntimeError, ValueError) as exc:
-        fallback = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise URDFError(f"{urdf}: malformed URDF: {parser_reason(captured[0], fallback)}") from None
+        raise URDFError(f"{urdf}: malformed URDF: {parser_reason(captured[0], cpp_reason(exc))}") from None
 
 
 def _joint_infos(model: pin.Model) -> list[JointInfo]:

@@ -12,7 +12,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from .defaults import DEFAULT_CANDIDATES, MAX_CANDIDATES
+from .bounds import MAX_CANDIDATES
+from .defaults import DEFAULT_CANDIDATES
 from .errors import OptionError, StartConfigurationError, UnreachableStart
 from .kinematics import FrameKinematics
 from .path import Path
@@ -29,6 +30,7 @@ IK_ACCEPT = 10 * IK_TOL
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
 DEDUP_TOL = 1e-4
+
 
 def check_seed(seed: int) -> None:
     """Raise :class:`OptionError` unless ``seed`` (of the random IK seeds) is a non-negative integer."""
@@ -177,7 +179,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     2 pi-shifted copy of a bounded joint reaches other joint limits).
 
     Raises:
-        OptionError: ``count`` outside 1 to :data:`~kinsmooth.defaults.MAX_CANDIDATES`, a bad ``seed``
+        OptionError: ``count`` outside 1 to :data:`~kinsmooth.bounds.MAX_CANDIDATES`, a bad ``seed``
             (:func:`check_seed`).
         UnreachableStart: no seed converged (the message names the point and the reach).
     """

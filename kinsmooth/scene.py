@@ -10,7 +10,8 @@ A scene file is a mapping with one key, ``obstacles``: a list of mappings, each 
 - its pose in the robot's base frame: ``x, y, z`` [m] and ``roll, pitch, yaw`` [rad] (URDF convention
   ``R = Rz(yaw) Ry(pitch) Rx(roll)``), each defaulting to 0.
 
-At most :data:`MAX_OBSTACLES` obstacles; every number within +-:data:`MAX_EXTENT`. Bad files raise
+At most :data:`~kinsmooth.bounds.MAX_OBSTACLES` obstacles; every number within
++-:data:`~kinsmooth.bounds.MAX_SCENE_VALUE`. Bad files raise
 :class:`~kinsmooth.errors.SceneFileError` with one line naming the file, the obstacle and the key.
 """
 
@@ -22,17 +23,15 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from .bounds import MAX_OBSTACLES, MAX_SCENE_VALUE
 from .errors import SceneFileError, cpp_reason
 
 #: Size keys of each obstacle type (all required, except a mesh's ``scale``).
 SIZE_KEYS = {"box": ("size_x", "size_y", "size_z"), "sphere": ("radius",), "cylinder": ("radius", "length"),
              "mesh": ("file",)}
 POSE_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
-#: Largest scene file read [bytes], most obstacles in it (the collision model's pairs are added one by one,
-#: each checked against those before: 1000 obstacles take about 2 s) and largest coordinate or size [m].
+#: Largest scene file read [bytes].
 MAX_SCENE_BYTES = 1 << 20
-MAX_OBSTACLES = 1000
-MAX_EXTENT = 1e6
 
 
 @dataclass(frozen=True)
@@ -105,6 +104,8 @@ def load_scene(file: str | FilePath) -> Scene:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise SceneFileError(f"{path}: cannot read the scene file ({exc.strerror or exc})") from None
+    except RecursionError:
+        raise SceneFileError(f"{path}: not a YAML file (nested too deep)") from None
     except (yaml.YAMLError, UnicodeDecodeError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
@@ -147,8 +148,8 @@ def _obstacle(path: FilePath, index: int, raw) -> Obstacle:
     def number(key: str, default: float | None = None, positive: bool = False) -> float:
         value = raw.get(key, default)
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not numeric or not abs(_float(value)) <= MAX_EXTENT:
-            raise fail(key, f"must be a finite number within +-{MAX_EXTENT:g}, got {_shown(value)}")
+        if not numeric or not abs(_float(value)) <= MAX_SCENE_VALUE:
+            raise fail(key, f"must be a finite number within +-{MAX_SCENE_VALUE:g}, got {_shown(value)}")
         if positive and not value > 0:
             raise fail(key, f"must be a positive number, got {_shown(value)}")
         return float(value)

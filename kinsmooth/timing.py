@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .bounds import MAX_TIME_SAMPLES, MIN_JOINT_ACC
 from .defaults import DEFAULT_RATE
 from .errors import OptionError, TimingError
 from .path import Path
@@ -30,10 +31,6 @@ from .tracker import TrackResult
 #: A limit counts as active (binding) at a sample where its use is at least this fraction of it; the tool
 #: speed counts as reduced below this fraction of ``V``.
 ACTIVE = 0.99
-#: Most samples of a time law (at the default 250 Hz: 66 minutes).
-MAX_SAMPLES = 1_000_000
-#: Smallest joint acceleration limit accepted [rad/s^2 or m/s^2] (toppra finds no law far below it).
-MIN_JOINT_ACC = 1e-6
 #: Times the sampled law is slowed, at most, to bring a sample that passes a limit back inside it.
 LIMIT_PASSES = 3
 
@@ -180,8 +177,8 @@ def acceleration_limits(robot: Robot, max_joint_acc: float | Sequence[float] | N
     registry's default for the arm.
 
     Raises:
-        OptionError: none given and no default, a value below :data:`MIN_JOINT_ACC`, a list of the wrong
-            length.
+        OptionError: none given and no default, a value below :data:`~kinsmooth.bounds.MIN_JOINT_ACC`, a
+            list of the wrong length.
     """
     if max_joint_acc is None:
         default = default_acceleration_limits(robot)
@@ -231,7 +228,7 @@ def time_law(robot: Robot, path: Path, run: TrackResult, rate: float = DEFAULT_R
     Raises:
         OptionError: a rate, speed or limit that is not positive, a limit list of the wrong length, no
             acceleration limits, a joint without a velocity limit, a run without a step, a law of more than
-            :data:`MAX_SAMPLES` samples.
+            :data:`~kinsmooth.bounds.MAX_TIME_SAMPLES` samples.
         TimingError: toppra found no law.
     """
     rate, tool_speed = check_rate(rate), check_tool_speed(tool_speed)
@@ -250,14 +247,13 @@ def time_law(robot: Robot, path: Path, run: TrackResult, rate: float = DEFAULT_R
     sd = _path_velocity(spline, s, vmax, amax, xmax)
     time, pos, q, qd, qdd, duration = _sample(spline, s, sd, rate)
     # toppra holds the limits at the gridpoints; between them a sample may pass one by a few 1e-6: the law
-    # slowed uniformly by that much (velocities scale with 1/k, accelerations with 1/k^2), the samples
-    # (at other points of the path then) checked again
-    slow = 1.0
-    for _ in range(LIMIT_PASSES):
-        k = max(np.max(np.abs(qd) / vmax), np.sqrt(np.max(np.abs(qdd) / amax)))
-        if k <= 1:
-            break
-        slow *= k * (1 + 1e-9)  # (and by the rounding of the scaling)
+    # slowed uniformly by that much (velocities scale with 1 / slow, accelerations with 1 / slow^2), the
+    # samples (at other points of the path then) checked again
+    slow, passes = 1.0, 0
+    while (excess := max(np.max(np.abs(qd) / vmax), np.sqrt(np.max(np.abs(qdd) / amax)))) > 1:
+        if passes == LIMIT_PASSES:
+            raise TimingError(f"the sampled law still passes a limit after slowing it by {slow - 1:.3g}")
+        slow, passes = slow * excess * (1 + 1e-6), passes + 1  # a little more: the samples move
         time, pos, q, qd, qdd, duration = _sample(spline, s, sd / slow, rate)
     t = run.t[0] + np.sign(run.t[-1] - run.t[0]) * pos
     tips, speed = np.empty((len(q), 3)), np.empty(len(q))
@@ -327,10 +323,10 @@ def _sample(spline, s: np.ndarray, sd: np.ndarray, rate: float):
     if not np.isfinite(duration):
         raise TimingError("toppra's law has an infinite duration")
     samples = np.ceil(duration * rate - 1e-9) + 1
-    if samples > MAX_SAMPLES:
-        raise OptionError(f"the time law lasts {duration:.4g} s: {samples:.3g} samples at {rate:g} Hz, "
-                          f"more than {MAX_SAMPLES:,}; lower the rate, or raise the tool speed or the joint "
-                          "limits")
+    if samples > MAX_TIME_SAMPLES:
+        raise OptionError(f"the time law lasts {duration:.4g} s: {int(samples):,} samples at {rate:g} Hz, "
+                          f"more than {MAX_TIME_SAMPLES:,}; lower the rate, or raise the tool speed or the "
+                          "joint limits")
     time = np.arange(int(samples)) / rate
     clipped = np.minimum(time, duration)
     i = np.clip(np.searchsorted(grid_time, clipped, side="right") - 1, 0, len(ds) - 1)

@@ -57,6 +57,8 @@ def test_missing_matplotlib_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch
 def test_bad_budget_is_an_input_error(tmp_path, capsys):
     assert main(["barriers", "--urdf", URDF, "--budget", "5", "--out", str(tmp_path)]) == 2
     assert "--budget" in capsys.readouterr().err
+    assert main(["barriers", "--urdf", URDF, "--budget", "100000000000", "--out", str(tmp_path)]) == 2
+    assert "--budget: must be an integer from 100 to 1000000 (Jacobians)" in capsys.readouterr().err
 
 
 def test_track_report_has_the_located_event(tmp_path):

@@ -92,6 +92,7 @@ def test_clearance_stops_earlier(tmp_path):
      "obstacle 0: key 'x': must be a finite number within +-1e+06, got 1e+300"),
     ("obstacles: [" + ", ".join(["{type: sphere, radius: 0.1}"] * 1001) + "]",
      "1001 obstacles, more than 1000"),
+    ("obstacles: " + "[" * 20000 + "]" * 20000, "not a YAML file (nested too deep)"),
 ])
 def test_bad_scene_files_are_one_line_errors(tmp_path, capsys, text, message):
     scene = tmp_path / "scene.yaml"

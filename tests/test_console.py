@@ -26,17 +26,19 @@ def test_the_run_header_comes_before_the_barrier_check_lines(capsys):
 
 def test_auto_barrier_check_skips_an_arm_without_a_closed_form_map(tmp_path, capsys):
     """The tip on the last joint's axis: no closed form for the barrier sets that move it (sampling the map
-    took 2 s for 4 joints, minutes for 20); ``auto`` says so and tracks without the check."""
+    took 2 s for 4 joints, minutes for 20); ``auto`` says so, even with --quiet, and tracks without the
+    check."""
     joint = ('<joint name="j{0}" type="revolute"><parent link="l{0}"/><child link="l{1}"/>'
              '<origin xyz="1.25 0 0"/><axis xyz="0 0 1"/>'
              '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
     links = "".join(f'<link name="l{i + 1}"/>' + joint.format(i, i + 1) for i in range(4))
     (tmp_path / "arm.urdf").write_text(f'<robot name="chain"><link name="l0"/>{links}</robot>')
     (tmp_path / "line.csv").write_text("t,x,y\n0,4.2,0.5\n1,4.2,0.6\n")
-    args = ["--urdf", str(tmp_path / "arm.urdf"), "--path", str(tmp_path / "line.csv"), "--candidates", "4"]
+    args = ["--urdf", str(tmp_path / "arm.urdf"), "--path", str(tmp_path / "line.csv"), "--candidates", "4",
+            "--quiet"]
     assert main(args) == 0
     captured = capsys.readouterr()
-    assert "the barrier map of this arm has no closed form: no Eq. 15 check" in captured.err
+    assert "no Eq. 15 check: the barrier map of this 4-joint arm has no closed form" in captured.err
     assert "computing the barrier map" not in captured.err
 
 

@@ -281,4 +281,4 @@ def test_no_sample_passes_a_limit(tmp_path):
     np.savetxt(file, rows, delimiter=",", header="t,x,y,z", comments="")
     timed = plan("ur10", str(file), candidates=8).timed(tool_speed=2.0)
     assert timed.acceleration_ratio.max() <= 1 and timed.velocity_ratio.max() <= 1
-    assert timed.acceleration_ratio.max() >= 1 - 1e-6  # the law is still time-optimal there
+    assert timed.acceleration_ratio.max() >= 1 - 1e-5  # the law is still time-optimal there

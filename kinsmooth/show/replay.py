@@ -167,6 +167,8 @@ def check_listen(host: str, port: int | None = None) -> None:
     try:
         family, kind, proto, _, address = socket.getaddrinfo(host, port or 0, type=socket.SOCK_STREAM)[0]
         with socket.socket(family, kind, proto) as probe:
+            if os.name == "posix":  # as tornado binds: a port in TIME_WAIT after a viewer closed is free
+                probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             probe.bind(address)
     except (OSError, UnicodeError) as exc:
         where = f"host '{host}'" + (f" port {port}" if port else "")

@@ -43,7 +43,6 @@ OBSTACLE_COLOR, CONTACT_COLOR = 0x8C6D46, 0xFF00FF
 TRIAL_COLORS = tuple(int(c[1:], 16) for c in PLOT_TRIAL_COLORS)  # as in the plots
 
 
-
 #: The last visual geometry loaded, by its robot's key (:func:`_visual_key`): :func:`check_meshes` loads it
 #: before a run, the replay after it.
 _LOADED: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
