@@ -82,6 +82,8 @@ class Parser(argparse.ArgumentParser):
 def floats(text: str, option: str) -> list[float]:
     """The finite numbers of a comma-separated option value (``option`` names it in the message)."""
     items = text.replace(" ", "").split(",")
+    if len(items) > 1 and items[-1] == "":  # a trailing comma
+        items.pop()
     if "" in items and items != [""]:
         raise OptionError(f"{option} takes comma-separated numbers; value {items.index('') + 1} of "
                           f"'{text}' is empty")

@@ -59,6 +59,10 @@ class Task(ABC):
             raise OptionError(f"task '{self.kind}' holds {self.dim} coordinates but the arm has {robot.nv} "
                               f"joints ({', '.join(robot.joint_names)}): every configuration is singular for "
                               f"it; choose a task of at most {robot.nv} coordinates")
+        if self.kind != "xy" and robot.is_planar():  # so is it for z, and for a tilt of the tool
+            raise OptionError(f"task '{self.kind}' needs motion out of the xy plane, and robot "
+                              f"'{robot.name}' moves in it only: every configuration is singular for it; "
+                              "use the xy task (a path of columns t,x,y)")
         self.robot, self.path = robot, path
         self._table: TargetTable | None = None
         self._near: TargetTable | None = None  # the last targets computed off the table

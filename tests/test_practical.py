@@ -9,6 +9,7 @@ from conftest import ROOT
 
 from kinsmooth import Path, UnreachableWaypoint, plan
 from kinsmooth.cli import main
+from kinsmooth.errors import OptionError
 from kinsmooth.path import DEFAULT_MAX_DISPLACEMENT, DEFAULT_MAX_ROTATION
 from kinsmooth.reachability import check_reachability
 from kinsmooth.registry import load_robot
@@ -171,9 +172,21 @@ def test_a_task_with_more_coordinates_than_joints_is_refused(tmp_path, capsys):
     assert "task 'xyz' holds 3 coordinates but the arm has 2 joints" in capsys.readouterr().err
 
 
-def test_bad_seed_is_an_option_error(planar3r, paper_path):
-    from kinsmooth.errors import OptionError
+def test_a_planar_arm_refuses_a_task_out_of_its_plane(tmp_path, capsys):
+    file = write(tmp_path, "line.csv", "t,x,y,z\n0,3.3,5.7,0\n1,3.2,5.5,0\n")
+    with pytest.raises(OptionError, match="task 'xyz' needs motion out of the xy plane, and robot 'planar3r' "
+                                          "moves in it only"):
+        make_task(Robot.from_urdf(ROOT / "robots" / "planar3r.urdf"), Path.from_csv(file))
+    assert main(["--urdf", str(ROOT / "robots" / "planar3r.urdf"), "--path", str(file)]) == 2
+    assert "use the xy task (a path of columns t,x,y)" in capsys.readouterr().err
 
+
+def test_a_trailing_comma_in_a_number_list_is_accepted():
+    urdf, path = str(ROOT / "robots" / "planar3r.urdf"), str(ROOT / "paths" / "paper_line.csv")
+    assert main(["--urdf", urdf, "--path", path, "--start", "0.7615,0.5989,0.2234,", "--quiet"]) == 0
+
+
+def test_bad_seed_is_an_option_error(planar3r, paper_path):
     for seed in (-1, 1.5, True):
         with pytest.raises(OptionError, match="seed must be a non-negative integer"):
             sample_starts(planar3r, paper_path, count=4, seed=seed)
