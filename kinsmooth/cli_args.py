@@ -12,7 +12,7 @@ import math
 import re
 from collections.abc import Callable, Sequence
 
-from .errors import OptionError
+from .errors import OptionError, shortened
 
 EXIT_OK, EXIT_NOT_SMOOTH, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -27,8 +27,8 @@ def int_at_least(low: int, what: str = "", high: int | None = None) -> Callable[
         if value is None or value < low or (high is not None and value > high):
             kind = (f"an integer from {low} to {high}" if high is not None
                     else "a positive integer" if low == 1 else f"an integer >= {low}")
-            shown = text if len(text) <= 40 else text[:40] + "..."
-            raise argparse.ArgumentTypeError(f"must be {kind}{f' ({what})' if what else ''}, got '{shown}'")
+            raise argparse.ArgumentTypeError(f"must be {kind}{f' ({what})' if what else ''}, "
+                                             f"got '{shortened(text)}'")
         return value
 
     parse.__name__ = f"integer >= {low}"

@@ -210,8 +210,8 @@ def _barrier_intersections(task: Task, mode: str, quiet: bool,
             return []
         from .barrier_map import barrier_map, closed_form_map
 
-        samples = closed_form_map(task)
-        if samples is None and (mode == "on" or task.robot.nv <= AUTO_SAMPLED_JOINTS):
+        samples = barrier_map(task) if mode == "on" else closed_form_map(task)
+        if samples is None and task.robot.nv <= AUTO_SAMPLED_JOINTS:
             samples = barrier_map(task)
         if samples is None:  # the note even with --quiet: the verdicts below are without Eq. 15
             print(f"kinsmooth: no Eq. 15 check: the barrier map of this {task.robot.nv}-joint arm has no "

@@ -121,6 +121,12 @@ class CollisionModelError(InputError):
     """The robot's collision geometry or its SRDF cannot be loaded."""
 
 
+def shortened(text: str, limit: int = 40) -> str:
+    """``text`` cut to at most ``limit`` characters, ``...`` marking the cut (a value echoed in a message
+    may be a thousand characters long)."""
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def cpp_reason(exc: BaseException) -> str:
     """The line of an exception from Pinocchio or coal worth showing: theirs carry ``From file:``, ``in
     function:`` and ``at line:`` lines before ``message: WHY``; another exception's first line."""

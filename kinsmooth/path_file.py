@@ -9,7 +9,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from .bounds import MAX_PATH_BYTES, check_file_size
-from .errors import PathFileError
+from .errors import PathFileError, shortened
 
 
 def read_path_file(file: str | FilePath) -> tuple[np.ndarray, np.ndarray, list[str], list[int]]:
@@ -56,8 +56,7 @@ def read_path_file(file: str | FilePath) -> tuple[np.ndarray, np.ndarray, list[s
 
 def _shown(cell: str, limit: int = 40) -> str:
     """A cell for a one-line message: stripped, shortened, line breaks and control characters escaped."""
-    cell = cell.strip()
-    cell = cell if len(cell) <= limit else cell[:limit - 3] + "..."
+    cell = shortened(cell.strip(), limit)
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in cell)
 
 

@@ -24,7 +24,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from .bounds import MAX_OBSTACLES, MAX_SCENE_VALUE
-from .errors import SceneFileError, cpp_reason
+from .errors import SceneFileError, cpp_reason, shortened
 
 #: Size keys of each obstacle type (all required, except a mesh's ``scale``).
 SIZE_KEYS = {"box": ("size_x", "size_y", "size_z"), "sphere": ("radius",), "cylinder": ("radius", "length"),
@@ -169,10 +169,10 @@ def _float(value: int | float) -> float:
         return math.inf
 
 
-def _shown(value, limit: int = 40) -> str:
-    """``repr(value)``, cut to ``limit`` characters (a scene file may hold a number of a thousand digits)."""
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "..."
+def _shown(value) -> str:
+    """``repr(value)`` for a one-line message, shortened (a scene file may hold a number of a thousand
+    digits)."""
+    return shortened(repr(value))
 
 
 def _mesh_file(scene: FilePath, value, fail) -> str:

@@ -48,11 +48,12 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
     groups: list[tuple[int, list[tuple[int, np.ndarray]]]] = []
     for i, x in enumerate(np.asarray(s, dtype=float) for s in starts):
         for rep, members in groups:
-            d = x - np.asarray(starts[rep], dtype=float)
+            base = np.asarray(starts[rep], dtype=float)
+            d = x - base
             turns = np.where(wide, np.round(d / (2 * np.pi)), 0.0)
             # a start at a limit: the representative's copy may lie outside it by the shift's rounding, and
             # would stop at once where the start does not
-            copy = np.asarray(starts[rep], dtype=float) + 2 * np.pi * turns
+            copy = base + 2 * np.pi * turns
             inside = np.all((copy >= robot.lower) & (copy <= robot.upper))
             if inside and np.max(np.abs(d - 2 * np.pi * turns)) <= tol:
                 members.append((i, 2 * np.pi * turns))
