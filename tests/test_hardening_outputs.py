@@ -118,6 +118,36 @@ def test_unwritable_destinations_are_reported_before_the_work(tmp_path, capsys):
         assert status == 2 and captured.out == "" and "is not a folder" in captured.err
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_a_folder_that_takes_no_files_is_reported_before_the_work(tmp_path, capsys):
+    # root passes access() on /proc, where no file can be created: --out must not be written first
+    out = tmp_path / "out"
+    status = main([*RUN, "--start", TABLE5, "--out", str(out), "--html", "/proc/replay.html"])
+    captured = capsys.readouterr()
+    assert status == 2 and captured.out == "" and not out.exists()
+    reason = "cannot create files in /proc" if os.geteuid() == 0 else "folder /proc is not writable"
+    assert captured.err == f"kinsmooth: error: --html /proc/replay.html: {reason}" + (
+        " (No such file or directory)\n" if os.geteuid() == 0 else "\n")
+
+
+def test_a_full_file_system_is_reported_before_the_work(tmp_path, capsys, monkeypatch):
+    real = os.statvfs
+
+    def full(path):  # the file system of tmp_path/full has no block left
+        st = real(path)
+        if os.fspath(path) != os.fspath(tmp_path / "full"):
+            return st
+        return os.statvfs_result((st.f_bsize, st.f_frsize, st.f_blocks, 0, 0, *st[5:]))
+
+    (tmp_path / "full").mkdir()
+    monkeypatch.setattr(os, "statvfs", full)
+    out = tmp_path / "out"
+    status = main([*RUN, "--start", TABLE5, "--out", str(out), "--html", str(tmp_path / "full" / "r.html")])
+    captured = capsys.readouterr()
+    assert status == 2 and captured.out == "" and not out.exists()
+    assert f"--html {tmp_path / 'full' / 'r.html'}: the file system of {tmp_path / 'full'} is full" in captured.err
+
+
 def test_two_options_writing_one_file_are_refused_before_the_work(tmp_path, capsys):
     out = tmp_path / "out"
     status = main([*RUN, "--start", TABLE5, "--out", str(out), "--html", str(out / "report.json")])

@@ -48,6 +48,14 @@ def _check_parent(option: str, target: FilePath) -> None:
         raise OutputError(f"{option} {target}: {ancestor} exists and is not a folder")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise OutputError(f"{option} {target}: folder {ancestor} is not writable")
+    try:  # what access() cannot tell (/proc, a read-only or full file system, root's writes)
+        os.rmdir(_hidden_tmp(ancestor, target.name, directory=True))
+        full = os.statvfs(ancestor).f_bavail == 0
+    except OSError as exc:
+        raise OutputError(f"{option} {target}: cannot create files in {ancestor} "
+                          f"({exc.strerror or exc})") from None
+    if full:
+        raise OutputError(f"{option} {target}: the file system of {ancestor} is full")
 
 
 def check_file(option: str, file: str | os.PathLike) -> None:
@@ -130,16 +138,19 @@ def write_file(file: str | os.PathLike, data: str | bytes, option: str = "output
     file.parent.mkdir(parents=True, exist_ok=True)
     for entry in _stale(file.parent, file.name):
         entry.unlink(missing_ok=True)
-    tmp = _hidden_tmp(file.parent, file.name)
+    tmp = None
     try:
+        tmp = _hidden_tmp(file.parent, file.name)
         _write(tmp, data)
         check_file(option, file)
         os.replace(tmp, file)
     except OSError as exc:  # a full disk, say: the message names the file asked for, not the temporary one
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise OutputError(f"cannot write {file}: {exc.strerror or exc}") from None
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise
     return file
 
