@@ -145,7 +145,8 @@ def test_a_full_file_system_is_reported_before_the_work(tmp_path, capsys, monkey
     status = main([*RUN, "--start", TABLE5, "--out", str(out), "--html", str(tmp_path / "full" / "r.html")])
     captured = capsys.readouterr()
     assert status == 2 and captured.out == "" and not out.exists()
-    assert f"--html {tmp_path / 'full' / 'r.html'}: the file system of {tmp_path / 'full'} is full" in captured.err
+    full_html = tmp_path / "full" / "r.html"
+    assert f"--html {full_html}: the file system of {full_html.parent} is full" in captured.err
 
 
 def test_two_options_writing_one_file_are_refused_before_the_work(tmp_path, capsys):
