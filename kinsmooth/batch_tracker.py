@@ -15,12 +15,13 @@ import numpy as np
 
 from .dae import BatchLobattoIIIA, SolverState
 from .flow import BatchTrackingDAE
-from .lanes import Lanes, RunTrace, StepView, join, record_step, splice
+from .lanes import Lanes, StepView, join, record_step, splice
 from .options import TrackOptions
 from .path import Path
 from .records import TrackResult
 from .robot import Robot
 from .tasks import Task, make_task
+from .trace import RunTrace
 from .tracker import check_start, step_grid, track_on, track_shifted
 
 
@@ -93,7 +94,8 @@ class _Batch:
     def _record(self) -> None:
         solver = self.solver
         record_step(self.trace, self.lanes, solver.t, solver.lanes, self.problem.point(solver.t, solver.y),
-                    solver.z, solver.stage_z, solver.residual, solver.newton_iterations)
+                    solver.z, solver.stage_z, solver.residual, solver.newton_iterations,
+                    solver.newton_inverse)
 
     def _cross(self) -> None:
         """Stop the lanes that met a barrier in the last step; drop the rows left without a lane."""

@@ -6,8 +6,8 @@ pi-periodic). After every accepted step :class:`Lanes` records the barrier monit
 as arrays (limit distances, the smallest singular value of the task Jacobian and of the Jacobian of the
 joints not held at a limit, the extra barriers' gaps), flags with array tests the lanes that met a barrier
 in the step, and locates each flagged lane's crossing within the step by root finding on the step's dense
-output. :class:`RunTrace` keeps the solver rows' accepted steps. Both store per-step arrays by epoch (a
-run of steps with the same members). A row whose batched Newton iteration fails goes on alone (its
+output (its per-step arrays by epoch, :class:`kinsmooth.trace.Series`, as the solver rows' trace,
+:class:`kinsmooth.trace.RunTrace`). A row whose batched Newton iteration fails goes on alone (its
 lanes :meth:`Lanes.split` off) and, once steady again, comes back (:meth:`Lanes.admit`); its runs are
 the batched rows with the lone part spliced in (:func:`splice`).
 """
@@ -21,81 +21,14 @@ import numpy as np
 
 from .dae import StepInterpolant, locate
 from .kinematics import FrameKinematics
-from .monitors import coupled_sigma_min, crossability, limit_distances, path_motion, sigma_min, sigma_min_rows
+from .monitors import coupled_sigma_min, crossability, limit_distances, path_motion
 from .options import BarrierKind, TrackOptions
 from .path import Path
 from .records import Event, TrackResult
 from .robot import Robot
+from .singular import sigma_min, sigma_min_bound_rows, sigma_min_rows
 from .tasks import Task
-
-
-class _Series:
-    """Per-step arrays of some fields, one row per member (sorted ids); stored by epoch (a run of steps
-    with the same ids array: a new one whenever members leave or come back)."""
-
-    def __init__(self, fields: int):
-        self._fields = fields
-        self._epochs: list[tuple[np.ndarray, int, list | tuple]] = []  # (ids, first step, steps)
-        self._count = 0  # steps appended
-
-    def append(self, ids: np.ndarray, *values: np.ndarray) -> None:
-        if not self._epochs or self._epochs[-1][0] is not ids:
-            self._epochs.append((ids, self._count, []))
-        self._epochs[-1][2].append(values)
-        self._count += 1
-
-    def of(self, member: int) -> list[np.ndarray]:
-        """Each field's rows of the member over the steps it was in (call once the run is over)."""
-        parts: list[list[np.ndarray]] = [[] for _ in range(self._fields)]
-        for e, (ids, first, steps) in enumerate(self._epochs):
-            pos = _position(ids, member)
-            if pos is None:
-                continue
-            if isinstance(steps, list):
-                steps = tuple(np.array(field) for field in zip(*steps, strict=True))  # np.stack: 2x slower
-                self._epochs[e] = ids, first, steps
-            for part, field in zip(parts, steps, strict=True):
-                part.append(field[:, pos])
-        return [np.concatenate(part) for part in parts]
-
-    def steps(self, member: int) -> np.ndarray:
-        """The indices (in the order appended, from 0) of the steps the member was in."""
-        ends = [first for _, first, _ in self._epochs[1:]] + [self._count]
-        return np.concatenate([np.arange(first, end)
-                               for (ids, first, _), end in zip(self._epochs, ends, strict=True)
-                               if _position(ids, member) is not None])
-
-
-def _position(ids: np.ndarray, member: int) -> int | None:
-    """Where ``member`` is in the sorted ``ids`` (``None``: not there)."""
-    pos = int(np.searchsorted(ids, member))
-    return pos if pos < len(ids) and ids[pos] == member else None
-
-
-class RunTrace:
-    """The accepted steps of a solver's rows (row 0: the start): ``t`` per step; per row ``q``, ``z``,
-    the stage ``Z_s``, the residual, the Newton iterations and the end-effector placement."""
-
-    FIELDS = ("q", "z", "stage_z", "residual", "newton_iterations", "p", "R")
-
-    def __init__(self):
-        self.t: list[float] = []
-        self._series = _Series(len(self.FIELDS))
-
-    def append(self, t: float, ids: np.ndarray, kin: FrameKinematics, z: np.ndarray, stage_z: np.ndarray,
-               residual: np.ndarray, iterations: np.ndarray) -> None:
-        self._series.append(ids, kin.q, z, stage_z, residual, iterations, kin.p, kin.R)
-        self.t.append(t)
-
-    def arrays(self, row: int, task: Task, targets: np.ndarray) -> dict:
-        """The trace of solver row ``row`` as :class:`TrackResult` fields; ``targets``: the task
-        coordinates the path asks at every ``t`` of the run."""
-        s = dict(zip(self.FIELDS, self._series.of(row), strict=True))
-        k = self._series.steps(row)  # its rows of the trace
-        return {"t": np.array(self.t)[k], "q": s["q"], "joints": task.robot.coordinates_along(s["q"]),
-                "z": s["z"], "stage_z": s["stage_z"], "residual": s["residual"],
-                "newton_iterations": s["newton_iterations"],
-                "achieved": task.achieved_rows(s["p"], s["R"], targets[k]), "target": targets[k]}
+from .trace import RunTrace, Series
 
 
 class _Step:
@@ -110,12 +43,14 @@ class _Step:
 
 
 def record_step(trace: RunTrace, lanes: Lanes, t: float, ids: np.ndarray, point, z: np.ndarray,
-                stage_z: np.ndarray | None, residual: np.ndarray, iterations: np.ndarray) -> None:
+                stage_z: np.ndarray | None, residual: np.ndarray, iterations: np.ndarray,
+                gram_inverse: np.ndarray) -> None:
     """Record an accepted step of the solver rows ``ids`` at ``t`` (``point``: the tracking DAE's
-    :class:`~kinsmooth.flow.TaskPoint` there; ``stage_z`` ``None`` before the first step)."""
+    :class:`~kinsmooth.flow.TaskPoint` there; ``stage_z`` ``None`` before the first step;
+    ``gram_inverse``: per row ``(G G^T)^-1``, the solver's Newton matrix inverse there)."""
     trace.append(t, ids, point.kin, z, np.full_like(z, np.nan) if stage_z is None else stage_z, residual,
                  iterations)
-    lanes.record(ids, point.kin, point.G)
+    lanes.record(ids, point.kin, point.G, gram_inverse)
 
 
 class StepView:
@@ -142,7 +77,7 @@ class Lanes:
         self.stop = np.full(L, -1)  # the number of trace rows when the lane stopped; -1: it did not
         self.events: list[Event | None] = [None] * L
         self.messages = [""] * L
-        self.series = _Series(4 if options.monitors else 2)  # distance, gaps (, sigma, coupled)
+        self.series = Series(4 if options.monitors else 2)  # distance, gaps (, G, coupled)
         self._sigma_first, self._sigma_last = np.full(L, np.nan), np.full(L, np.nan)
         self._coupled_last = np.full(L, np.nan)
         self._held_last = np.zeros((L, robot.nv), dtype=bool)
@@ -187,9 +122,9 @@ class Lanes:
         return back
 
     # -- monitors -----------------------------------------------------------------------------------------
-    def record(self, ids: np.ndarray, kin: FrameKinematics, G: np.ndarray) -> None:
-        """Store the monitors of an accepted step of the solver rows ``ids`` (sorted; their snapshot ``kin``
-        and task Jacobians ``G``) for every active lane."""
+    def record(self, ids: np.ndarray, kin: FrameKinematics, G: np.ndarray, gram_inverse: np.ndarray) -> None:
+        """Store the monitors of an accepted step of the solver rows ``ids`` (sorted; their snapshot ``kin``,
+        task Jacobians ``G`` and ``(G G^T)^-1``) for every active lane."""
         lanes, options, robot = self.active, self.options, self.robot
         if self._members is None or self._members[0] is not ids or self._members[1] is not lanes:
             at = np.searchsorted(ids, self.row[lanes])
@@ -212,17 +147,18 @@ class Lanes:
         else:
             step.gaps = no_gaps
         if options.monitors:
-            sigma = sigma_min_rows(G) if same else sigma_min_rows(G)[at]
+            sigma = self._sigma_or_bound(G, gram_inverse)
+            sigma, G = (sigma, G) if same else (sigma[at], G[at])
             quiet = quiet and sigma.min() >= options.singular_tol
             step.sigma, step.coupled = sigma, no_coupled  # NaN: no joint held
             if near or self._held_any:
                 step.coupled = np.full(len(lanes), np.nan)
                 step.held = distance <= options.limit_tol
                 for k in np.flatnonzero(step.held.any(axis=1)):
-                    step.coupled[k] = coupled_sigma_min(G[at[k]], np.flatnonzero(step.held[k]))
+                    step.coupled[k] = coupled_sigma_min(G[k], np.flatnonzero(step.held[k]))
             if not quiet:  # what the crossing tests compare with
                 step.before = (self._sigma_last[lanes], self._held_last[lanes], self._coupled_last[lanes])
-            self.series.append(lanes, distance, step.gaps, sigma, step.coupled)
+            self.series.append(lanes, distance, step.gaps, G, step.coupled)
             if not self._started:  # the first record: the start
                 self._sigma_first[lanes] = sigma
             self._sigma_last[lanes], self._coupled_last[lanes] = sigma, step.coupled
@@ -232,6 +168,18 @@ class Lanes:
             self.series.append(lanes, distance, step.gaps)
         step.quiet = quiet
         self._step, self._started = step, True
+
+    def _sigma_or_bound(self, G: np.ndarray, gram_inverse: np.ndarray) -> np.ndarray:
+        """Per row, the smallest singular value of ``G``, or a lower bound of it where that is at least the
+        singular tolerance (:func:`~kinsmooth.singular.sigma_min_bound_rows`: the crossing tests need no
+        more, and the runs compute the values from their stored Jacobians when read); exact at the start."""
+        if not self._started:
+            return sigma_min_rows(G)
+        sigma = sigma_min_bound_rows(gram_inverse)
+        low = ~(sigma >= self.options.singular_tol)  # NaN too
+        if low.any():
+            sigma[low] = sigma_min_rows(G[low])
+        return sigma
 
     def cross(self, where: Callable[[], StepView], rows: int) -> bool:
         """Stop the lanes that met a barrier in the last step recorded, their events located (``where``:
@@ -265,8 +213,9 @@ class Lanes:
         for lane in self.active:
             text = message
             if self.options.monitors:
+                last = sigma_min(self.task.evaluate(self.q(lane, view.Y[0]), view.t)[1])
                 text += (f"; there the task Jacobian's smallest singular value is "
-                         f"{self._sigma_last[lane]:.3g} (singular below {self.options.singular_tol:g}, "
+                         f"{last:.3g} (singular below {self.options.singular_tol:g}, "
                          f"{self._sigma_first[lane]:.3g} at the start)")
             self.stop[lane], self.messages[lane] = rows, text
             self.events[lane] = Event(BarrierKind.NEWTON_FAILURE, None, None, int(view.n_steps[0]), view.t,
@@ -359,8 +308,8 @@ class Lanes:
             arrays["q"] = self.robot.integrate_rows(arrays["q"], self.shift[lane])
         monitors = {}
         if self.options.monitors:
-            distance, gaps, sigma, coupled = self.series.of(lane)
-            monitors = {"sigma_min": sigma, "limit_distance": distance, "coupled_sigma_min": coupled}
+            distance, gaps, G, coupled = self.series.of(lane)
+            monitors = {"task_jacobian": G, "limit_distance": distance, "coupled_sigma_min": coupled}
         else:
             distance, gaps = self.series.of(lane)
         event = self.events[lane]
@@ -373,8 +322,8 @@ class Lanes:
 
 
 #: The per-row fields of a :class:`TrackResult` (their first axis: the rows of the run).
-ROW_FIELDS = ("t", "q", "z", "stage_z", "achieved", "target", "residual", "newton_iterations", "sigma_min",
-              "limit_distance", "coupled_sigma_min")
+ROW_FIELDS = ("t", "q", "z", "stage_z", "achieved", "target", "residual", "newton_iterations",
+              "task_jacobian", "limit_distance", "coupled_sigma_min")
 
 
 def join(robot: Robot, before: TrackResult, after: TrackResult) -> TrackResult:

@@ -10,17 +10,16 @@ calls it after every step.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dsyev as _dsyev
 from scipy.optimize import linprog, lsq_linear, minimize
 
 from .defaults import DEFAULT_LIMIT_TOL, DEFAULT_SINGULAR_TOL
 from .kinematics import FrameKinematics
 from .robot import Robot
+from .singular import sigma_min
 from .tasks import Task
 
 #: Smallest margin of a strictly feasible first-order motion, relative to the path speed.
@@ -29,42 +28,6 @@ STRICT_MARGIN = 1e-7
 LOWER, UPPER = -1, 1
 
 # -- monitors ------------------------------------------------------------------------------------------
-def sigma_min(G: np.ndarray) -> float:
-    """Smallest singular value of an m x k Jacobian (0 when k < m), from the eigenvalues of ``G G^T``."""
-    m, k = G.shape
-    if k < m:
-        return 0.0
-    A = G.dot(G.T)  # ndarray.dot: about half the per-call cost of @ on small arrays
-    if m == 1:
-        lam = float(A[0, 0])
-    elif m == 2:
-        (a, b), (_, c) = A.tolist()
-        lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
-    else:  # LAPACK's dsyev directly: a third of numpy's eigvalsh's per-call cost on one small matrix
-        w, _, info = _dsyev(A, compute_v=0)
-        lam = float(w[0]) if info == 0 else math.nan  # info != 0: no convergence (a NaN entry)
-    return math.sqrt(max(lam, 0.0))  # NaN stays NaN
-
-
-def sigma_min_rows(G: np.ndarray) -> np.ndarray:
-    """:func:`sigma_min` of each Jacobian of a stack (K, m, k), batched (K,)."""
-    K, m, k = G.shape
-    if K == 1:
-        return np.array([sigma_min(G[0])])
-    if m == 1 or k < m:
-        return np.array([sigma_min(g) for g in G], dtype=float)
-    A = G @ np.swapaxes(G, 1, 2)
-    if m == 2:  # the closed form, row by row
-        a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
-        lam = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
-    else:
-        try:
-            lam = np.linalg.eigvalsh(A)[:, 0]
-        except np.linalg.LinAlgError:  # a matrix with a NaN entry: NaN for it, as sigma_min gives
-            return np.array([sigma_min(g) for g in G])
-    return np.sqrt(np.maximum(lam, 0.0))
-
-
 def limit_distances(robot: Robot, x: np.ndarray) -> np.ndarray:
     """Signed distance of each joint coordinate to its nearer limit [rad or m]; negative outside, inf if
     the joint has no limits."""

@@ -9,6 +9,7 @@ import numpy as np
 
 from .options import BarrierKind, TrackOptions
 from .path import covered_fraction
+from .singular import sigma_min_rows
 
 #: How a tracked run ended (the barrier kinds; ``interrupted`` is only a trial's status).
 TrackStatus = BarrierKind
@@ -75,7 +76,8 @@ class TrackResult:
         t_start, t_end_path: the path's parameter range.
         counters: solver work (``nfev``, ``njev``, ``nlu``, ``halvings``).
         options: the options of the run (``tolerances`` gives the thresholds written to ``report.json``).
-        sigma_min: smallest singular value of the task Jacobian per step (``None`` without monitors).
+        task_jacobian: the task Jacobian ``G`` per step (rows (m, nv); ``None`` without monitors);
+            :attr:`sigma_min`, its smallest singular value per step, is computed from it when first read.
         limit_distance: signed distance of each joint to its nearer limit per step [rad or m].
         coupled_sigma_min: smallest singular value of the Jacobian of the joints not held at a limit
             (NaN where no joint is held).
@@ -101,10 +103,18 @@ class TrackResult:
     t_end_path: float
     counters: dict = field(default_factory=dict)
     options: TrackOptions = field(default_factory=TrackOptions)
-    sigma_min: np.ndarray | None = None
+    task_jacobian: np.ndarray | None = None
     limit_distance: np.ndarray | None = None
     coupled_sigma_min: np.ndarray | None = None
     barrier_gaps: dict[str, np.ndarray] = field(default_factory=dict)
+    _sigma_min: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def sigma_min(self) -> np.ndarray | None:
+        """Smallest singular value of the task Jacobian per step (``None`` without monitors)."""
+        if self._sigma_min is None and self.task_jacobian is not None:
+            self._sigma_min = sigma_min_rows(self.task_jacobian)
+        return self._sigma_min
 
     @property
     def limit_margin(self) -> np.ndarray | None:

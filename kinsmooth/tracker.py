@@ -25,12 +25,13 @@ from .bounds import check_step_count
 from .dae import LobattoIIIA, SolverState, StepStatus
 from .errors import OptionError, StartConfigurationError
 from .flow import TrackingDAE
-from .lanes import Lanes, RunTrace, StepView, record_step
+from .lanes import Lanes, StepView, record_step
 from .options import DEFAULT_STEP, START_TOLERANCE, TrackOptions
 from .path import Path
 from .records import Event, TrackResult, TrackStatus
 from .robot import Robot
 from .tasks import Task, make_task
+from .trace import RunTrace
 
 __all__ = ["DEFAULT_STEP", "START_TOLERANCE", "TrackStatus", "Event", "TrackResult", "TrackingDAE",
            "check_start", "track", "track_shifted", "track_on", "step_grid"]
@@ -165,7 +166,7 @@ def _run(robot: Robot, path: Path, task: Task, options: TrackOptions, lanes: Lan
     def record() -> None:
         record_step(trace, lanes, solver.t, row, dae.point(solver.t, solver.y), solver.z[None],
                     None if solver.stage_z is None else solver.stage_z[None], np.array([solver.residual]),
-                    np.array([solver.newton_iterations]))
+                    np.array([solver.newton_iterations]), solver.newton_inverse[None])
 
     def view() -> StepView:
         return StepView(solver.t, np.array([solver.n_steps]), solver.y[None], lambda _: solver.dense_output())

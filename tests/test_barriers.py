@@ -13,7 +13,8 @@ import pytest
 from kinsmooth import Path, Robot, track
 from kinsmooth.barrier_map import barrier_map, barrier_sets, sample_barrier
 from kinsmooth.intersections import arrives_in, check_intersections, path_intersections
-from kinsmooth.monitors import LOWER, UPPER, coupled_sigma_min, crossability, sigma_min, sigma_min_rows
+from kinsmooth.monitors import LOWER, UPPER, coupled_sigma_min, crossability
+from kinsmooth.singular import sigma_min, sigma_min_bound_rows, sigma_min_rows
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -60,6 +61,18 @@ def test_sigma_min_agrees_with_the_svd():
         G[0, 0] = np.nan
         assert np.isnan(sigma_min(G))
         assert np.isnan(sigma_min_rows(np.stack([G, G]))).all()  # batched too (eigvalsh raises on NaN)
+
+
+def test_the_cheap_bound_of_sigma_min_lies_between_it_over_the_fourth_root_of_m_and_it():
+    # the lanes test the singular tolerance against 1 / sqrt(||(G G^T)^-1||_inf) and compute sigma_min
+    # itself only below it: the bound must never exceed sigma_min, and is tight within m ** 0.25
+    rng = np.random.default_rng(7)
+    for m, k in ((1, 3), (2, 3), (3, 6), (5, 6), (6, 7)):
+        G = rng.normal(size=(200, m, k)) * rng.uniform(1e-3, 1.0, size=(200, 1, k))
+        sigma = np.linalg.svd(G, compute_uv=False)[:, -1]
+        bound = sigma_min_bound_rows(np.linalg.inv(G @ np.swapaxes(G, 1, 2)))
+        assert np.all(bound <= sigma * (1 + 1e-9)) and np.all(bound >= sigma / m ** 0.25 * (1 - 1e-9))
+    assert np.isnan(sigma_min_bound_rows(np.full((1, 6, 6), np.nan))).all()
 
 
 def test_barrier_sets_of_the_3r(planar3r):

@@ -97,6 +97,12 @@ class BatchLobattoIIIA:
         self.finished = self.t == self.t_bound
 
     @property
+    def newton_inverse(self) -> np.ndarray:
+        """``(g_y f_z)^-1`` at the current point, per row (NaN where singular): the next step's reduced
+        Newton matrix, inverted."""
+        return self._S_inv
+
+    @property
     def running(self) -> bool:
         return not self.finished and len(self.lanes) > 0
 

@@ -212,6 +212,12 @@ class LobattoIIIA:
             self.status = StepStatus.FINISHED
 
     @property
+    def newton_inverse(self) -> np.ndarray:
+        """``(g_y f_z)^-1`` at the current point (NaN where singular): the next step's reduced Newton
+        matrix, inverted."""
+        return self._S_inv
+
+    @property
     def steady(self) -> bool:
         """On a grid point with a predictor of full grid steps only (its state fits a batched solver on the
         same grid whose last steps were full: :meth:`kinsmooth.dae.BatchLobattoIIIA.admit`)."""

@@ -1,0 +1,57 @@
+"""Smallest singular values of Jacobians, one or a stack (the singularity monitor and its bound).
+
+NumPy and LAPACK only: the run records (:class:`kinsmooth.records.TrackResult`) compute their monitor from
+the stored Jacobians on demand with it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg.lapack import dsyev as _dsyev
+
+
+def sigma_min(G: np.ndarray) -> float:
+    """Smallest singular value of an m x k Jacobian (0 when k < m), from the eigenvalues of ``G G^T``."""
+    m, k = G.shape
+    if k < m:
+        return 0.0
+    A = G.dot(G.T)  # ndarray.dot: about half the per-call cost of @ on small arrays
+    if m == 1:
+        lam = float(A[0, 0])
+    elif m == 2:
+        (a, b), (_, c) = A.tolist()
+        lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
+    else:  # LAPACK's dsyev directly: a third of numpy's eigvalsh's per-call cost on one small matrix
+        w, _, info = _dsyev(A, compute_v=0)
+        lam = float(w[0]) if info == 0 else math.nan  # info != 0: no convergence (a NaN entry)
+    return math.sqrt(max(lam, 0.0))  # NaN stays NaN
+
+
+def sigma_min_rows(G: np.ndarray) -> np.ndarray:
+    """:func:`sigma_min` of each Jacobian of a stack (K, m, k), batched (K,)."""
+    K, m, k = G.shape
+    if K == 1:
+        return np.array([sigma_min(G[0])])
+    if m == 1 or k < m:
+        return np.array([sigma_min(g) for g in G], dtype=float)
+    A = G @ np.swapaxes(G, 1, 2)
+    if m == 2:  # the closed form, row by row
+        a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
+        lam = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
+    else:
+        try:
+            lam = np.linalg.eigvalsh(A)[:, 0]
+        except np.linalg.LinAlgError:  # a matrix with a NaN entry: NaN for it, as sigma_min gives
+            return np.array([sigma_min(g) for g in G])
+    return np.sqrt(np.maximum(lam, 0.0))
+
+
+def sigma_min_bound_rows(S_inv: np.ndarray) -> np.ndarray:
+    """A lower bound of the smallest singular value of each Jacobian ``G`` of a stack, from the inverses
+    of ``G G^T`` (K, m, m): one over the root of the largest absolute row sum (the largest eigenvalue of
+    ``(G G^T)^-1`` is at most that norm), at least the value divided by ``m ** 0.25``; NaN where an inverse
+    has a NaN entry (a singular ``G G^T``)."""
+    with np.errstate(divide="ignore"):
+        return 1.0 / np.sqrt(np.abs(S_inv).sum(axis=2).max(axis=1))
