@@ -21,7 +21,7 @@ class TaskPoint:
     def __init__(self, task: Task, t: float, Y: np.ndarray):
         self.t, self.Y = t, Y
         self.kin = FrameKinematics.of(task.robot, Y)
-        self.g, self.G, self.g_t = task.terms(self.kin, task.target(t))
+        self.g, self.G, self.g_t = task.tracking_terms(self.kin, task.target(t))
         self._Pw: np.ndarray | None = None
 
     def null_motion(self, self_motion, direction: float) -> np.ndarray:

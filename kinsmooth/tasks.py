@@ -26,6 +26,7 @@ from .errors import OptionError, PathFileError
 from .kinematics import FrameKinematics
 from .path import AXIS, EULER, QUATERNION, Path, continuous_quaternions
 from .robot import Robot
+from .targets import TargetTable
 
 POSITION = ("x", "y", "z")
 #: A target asked at a point where halved steps go (a multiple of 2**-k of a grid step, k up to this) is
@@ -122,6 +123,12 @@ class Task(ABC):
         """At the rows of the snapshot ``kin``, for one target (:meth:`target`): the residuals ``g``
         (K, m), their Jacobians ``G`` (K, m, nv) along tangent vectors and ``g_t`` (K, m)."""
 
+    def tracking_terms(self, kin: FrameKinematics, target: tuple[np.ndarray, ...]
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`terms` where a tracking run evaluates them: within its Newton tolerance of the path (a
+        task may compute them there another way that agrees to rounding, and costs less)."""
+        return self.terms(kin, target)
+
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Residual ``g(q, t)`` (m,) and Jacobian ``G`` (m, nv) along tangent vectors."""
         g, G, _ = self.terms(FrameKinematics.of(self.robot, q), self.target(t))
@@ -143,65 +150,6 @@ class Task(ABC):
         """Task coordinates (K, len(components)) of the end-effector placements ``p`` (K, 3) [m], ``R``
         (K, 3, 3), each comparable with the row of ``targets`` (the task coordinates asked there, or
         ``None``)."""
-
-
-class TargetTable:
-    """Targets precomputed at a grid of path parameters, found by the index of the parameter: its position
-    on the grid when the grid is a step grid (a constant step from its first point, the last step possibly
-    shorter), else by a binary search."""
-
-    #: A parameter within this many float spacings of a grid point is that grid point.
-    ULPS = 4
-
-    def __init__(self, ts: np.ndarray, arrays: tuple[np.ndarray, ...]):
-        self._list, self._rows = ts.tolist(), list(zip(*arrays, strict=True))
-        self._ts, self.coordinates = ts.copy(), arrays[0]  # per row: the task coordinates (first target)
-        self._order = np.argsort(ts, kind="stable")
-        self._sorted = ts[self._order]
-        self._t0 = self._list[0]
-        self._dt = self._list[1] - self._t0 if len(ts) > 1 else 0.0  # signed: the path's direction
-
-    def at(self, t: float) -> tuple[np.ndarray, ...] | None:
-        """The targets at ``t`` if ``t`` is a grid point, else ``None``."""
-        if not math.isfinite(t):
-            return None
-        ts, n = self._list, len(self._list)
-        i = round((t - self._t0) / self._dt) if self._dt != 0 else 0
-        if 0 <= i < n and ts[i] == t:
-            return self._rows[i]
-        j, tol = int(np.searchsorted(self._sorted, t)), self.ULPS * np.spacing(abs(t))
-        for k in (j, j - 1, j + 1):
-            if 0 <= k < n and abs(self._sorted[k] - t) <= tol:
-                return self._rows[self._order[k]]
-        return None
-
-    def step_of(self, t: float) -> int | None:
-        """The index of the step grid's step holding ``t`` (from grid point ``i`` to ``i + 1``), ``None``
-        off the grid (or where the grid is no step grid there)."""
-        i = math.floor((t - self._t0) / self._dt) if self._dt != 0 and math.isfinite(t) else -1
-        if not 0 <= i < len(self._list) - 1:
-            return None
-        a, b = self._list[i], self._list[i + 1]
-        return i if min(a, b) <= t <= max(a, b) else None
-
-    def substeps(self, i: int, t: float, levels: int) -> np.ndarray | None:
-        """The points of grid step ``i`` at the multiples of ``2**-levels`` of it (its ends left out) if
-        ``t`` is one of them (where halved steps go, down to ``levels`` halvings), else ``None``."""
-        parts = 2 ** levels
-        a, b = self._list[i], self._list[i + 1]
-        j = (t - a) / (b - a) * parts
-        if not (0.5 <= j <= parts - 0.5 and abs(j - round(j)) <= 1e-6):
-            return None
-        return a + (b - a) * (np.arange(1, parts) / parts)
-
-    def indices(self, ts: np.ndarray) -> np.ndarray:
-        """The rows of the parameters ``ts`` that are exactly grid points by their position on a step
-        grid, -1 for the others (which :meth:`at` may still find)."""
-        n = len(self._list)
-        with np.errstate(invalid="ignore", over="ignore"):
-            i = np.rint((ts - self._t0) / self._dt) if self._dt != 0 else np.zeros(len(ts))
-        i = np.where(np.isfinite(i) & (i >= 0) & (i < n), i, -1).astype(int)
-        return np.where((i >= 0) & (self._ts[np.maximum(i, 0)] == ts), i, -1)
 
 
 class PositionTask(Task):
@@ -262,10 +210,32 @@ class PoseTask(Task):
         return arrays
 
     def terms(self, kin, target):
-        point, rate, R_d = target
-        R, J = kin.R, kin.J
-        e, Jlog = _log3_rows(R_d.T @ R)  # the orientation error log3(E), E = R_d^T R [rad]
-        M = Jlog @ np.swapaxes(R, 1, 2)  # Jlog3(E) R^T
+        R = kin.R
+        e, Jlog = _log3_rows(target[2].T @ R)  # the orientation error log3(E), E = R_d^T R [rad]
+        return self._terms(kin, target, e, Jlog @ np.swapaxes(R, 1, 2))  # Jlog3(E) R^T
+
+    def tracking_terms(self, kin, target):
+        """For :data:`NUMPY_ROWS` rows or more, the orientation error ``sin(theta) u = vee(E - E^T) / 2``
+        with the Jacobian ``(tr(E) I - E^T) R^T J_w / 2`` in place of ``theta u = log3(E)`` and
+        ``Jlog3(E) R^T J_w``: both pairs agree to second order in ``theta``, which a tracking run keeps below
+        its Newton tolerance (to rounding, then), and NumPy computes them for every row at once where
+        ``log3`` and ``Jlog3`` cost two Pinocchio calls a row. (Far from the path ``sin(theta) u`` measures
+        no error: it vanishes at ``theta = pi``.)"""
+        if len(kin) < NUMPY_ROWS:
+            return self.terms(kin, target)
+        R, R_d = kin.R, target[2]
+        E = R_d.T @ R
+        E_T, R_T = np.swapaxes(E, 1, 2), np.swapaxes(R, 1, 2)
+        e = 0.5 * (E - E_T)[:, [2, 0, 1], [1, 2, 0]]
+        M = 0.5 * (np.trace(E, axis1=1, axis2=2)[:, None, None] * R_T - E_T @ R_T)
+        return self._terms(kin, target, e, M)
+
+    @staticmethod
+    def _terms(kin, target, e, M):
+        """``g``, ``G``, ``g_t`` from the orientation error ``e`` (K, 3) and its Jacobian along the world
+        angular velocity ``M`` (K, 3, 3)."""
+        point, rate, _ = target
+        J = kin.J
         g = np.concatenate([kin.p - point[:3], e], axis=1)
         G = np.concatenate([J[:, :3], M @ J[:, 3:]], axis=1)
         g_t = np.concatenate([(-rate[:3])[None].repeat(len(kin), 0), -M @ rate[3:]], axis=1)
@@ -348,6 +318,8 @@ def _log3_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r, J
 
 
+#: Rows from which the pose task's tracking terms are NumPy's for all rows (fewer: Pinocchio's per row).
+NUMPY_ROWS = 4
 #: The axis task's basis needs a world axis that no desired tool axis comes closer to than acos(this).
 MAX_BASIS_ALIGNMENT = 0.99
 #: ``1 + a_d.a`` below this: the tool axis is reversed and the axis error is infinite.
