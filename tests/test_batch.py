@@ -188,12 +188,15 @@ def test_2pi_copies_stopping_before_their_row_goes_on_alone_keep_the_runs_work()
 
 
 def test_rows_that_went_on_alone_come_back_into_the_batch_as_single_runs_do():
-    # the Panda circle's default search: starts 35 and 38 need halved steps at t = 0.19, go on alone there
-    # and, steady again, come back into the batch the other starts kept going; lane by lane, track()
+    # the Panda circle's default candidates at three times the default step: starts 35 and 38 need halved
+    # steps, go on alone there and, steady again, come back into the batch the other starts kept going;
+    # lane by lane, track()
     robot, path = load_robot("panda"), Path.from_csv(ROOT / "paths" / "panda_circle.csv")
     starts = [sample_starts(robot, path, None, 64)[k] for k in (35, 38, 0, 1)]
-    batched = track_batch(robot, path, starts, [np.zeros((1, 7))] * len(starts))
+    step = 3 * TrackOptions().for_path(path).step
+    batched = track_batch(robot, path, starts, [np.zeros((1, 7))] * len(starts),
+                          options=TrackOptions(step=step))
     for start, (run,) in zip(starts, batched, strict=True):
-        single = track(robot, path, start)
+        single = track(robot, path, start, step=step)
         assert_same_run(run, single)
     assert [run.counters["halvings"] > 0 for (run,) in batched] == [True, True, False, False]

@@ -246,7 +246,9 @@ class BatchLobattoIIIA:
             ddY = X @ f_z_T[sel] - r
             dY[sel] = dY_s + ddY
             Z[sel] = Z_s + dZ
-            size = np.maximum(np.abs(ddY).max(axis=(1, 2)), abs(h) * np.abs(dZ).max(axis=(1, 2)))
+            size = np.abs(ddY).max(axis=(1, 2))
+            if not self.z_correction:
+                size = np.maximum(size, abs(h) * np.abs(dZ).max(axis=(1, 2)))
             diverged = ~np.isfinite(size) | (size > NEWTON_DIVERGENCE * previous[sel])
             done = size <= self.newton_tol
             iterations[sel] = iteration

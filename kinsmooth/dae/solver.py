@@ -16,7 +16,9 @@ from scipy.linalg.lapack import dgesv as _gesv
 from .problem import IndexTwoDAE
 from .tableau import LOBATTO_IIIA_2, Tableau
 
-#: Newton stops when the largest correction of y, and of h*z, is at most this [units of y].
+#: Newton stops when the largest correction of y is at most this [units of y]; without ``z_correction``
+#: that of h*z too (with it, the step's z is solved anew from the hidden constraint at the new point: the
+#: stage Z matters only through y, whose correction the test bounds).
 NEWTON_TOL = 1e-10
 #: Newton iterations allowed per step before the step fails.
 NEWTON_MAXITER = 10
@@ -340,7 +342,7 @@ class LobattoIIIA:
             ddY = X.dot(f_z_T) - r
             dY += ddY
             Z += dZ
-            size = max(_max_abs(ddY), abs(h) * _max_abs(dZ))
+            size = _max_abs(ddY) if self.z_correction else max(_max_abs(ddY), abs(h) * _max_abs(dZ))
             if not math.isfinite(size) or size > NEWTON_DIVERGENCE * previous:
                 return (f"Newton diverged in the step to t = {t_new:.6g} "
                         f"(correction {size:.3g} after {iteration} iterations)")
