@@ -52,6 +52,5 @@ def sigma_min_bound_rows(S_inv: np.ndarray) -> np.ndarray:
     """A lower bound of the smallest singular value of each Jacobian ``G`` of a stack, from the inverses
     of ``G G^T`` (K, m, m): one over the root of the largest absolute row sum (the largest eigenvalue of
     ``(G G^T)^-1`` is at most that norm), at least the value divided by ``m ** 0.25``; NaN where an inverse
-    has a NaN entry (a singular ``G G^T``)."""
-    with np.errstate(divide="ignore"):
-        return 1.0 / np.sqrt(np.abs(S_inv).sum(axis=2).max(axis=1))
+    has a NaN entry (a singular ``G G^T``; an inverse is never 0, so nothing divides by 0)."""
+    return 1.0 / np.sqrt(np.abs(S_inv).sum(axis=2).max(axis=1))
