@@ -175,9 +175,9 @@ class Lanes:
         more, and the runs compute the values from their stored Jacobians when read); exact at the start."""
         if not self._started:
             return sigma_min_rows(G)
-        sigma = sigma_min_bound_rows(gram_inverse)
-        low = ~(sigma >= self.options.singular_tol)  # NaN too
-        if low.any():
+        sigma, tol = sigma_min_bound_rows(gram_inverse), self.options.singular_tol
+        if not sigma.min() >= tol:  # a row below it (or NaN): its value itself
+            low = ~(sigma >= tol)
             sigma[low] = sigma_min_rows(G[low])
         return sigma
 
