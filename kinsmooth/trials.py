@@ -45,19 +45,19 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
         (exact multiples of 2 pi) takes the representative to that start, 0 for the representative.
     """
     wide = np.array([j.angular and not j.continuous and j.upper - j.lower > 2 * np.pi for j in robot.joints])
+    X = np.array([np.asarray(s, dtype=float) for s in starts]).reshape(len(starts), robot.nv)
     groups: list[tuple[int, list[tuple[int, np.ndarray]]]] = []
-    for i, x in enumerate(np.asarray(s, dtype=float) for s in starts):
-        for rep, members in groups:
-            base = np.asarray(starts[rep], dtype=float)
-            d = x - base
-            turns = np.where(wide, np.round(d / (2 * np.pi)), 0.0)
-            # a start at a limit: the representative's copy may lie outside it by the shift's rounding, and
-            # would stop at once where the start does not
-            copy = base + 2 * np.pi * turns
-            inside = np.all((copy >= robot.lower) & (copy <= robot.upper))
-            if inside and np.max(np.abs(d - 2 * np.pi * turns)) <= tol:
-                members.append((i, 2 * np.pi * turns))
-                break
+    for i, x in enumerate(X):  # against every representative so far at once; the first that matches
+        base = X[[rep for rep, _ in groups]]
+        d = x - base
+        turns = np.where(wide, np.round(d / (2 * np.pi)), 0.0)
+        # a start at a limit: the representative's copy may lie outside it by the shift's rounding, and
+        # would stop at once where the start does not
+        copy = base + 2 * np.pi * turns
+        inside = np.all((copy >= robot.lower) & (copy <= robot.upper), axis=1)
+        match = np.flatnonzero(inside & (np.max(np.abs(d - 2 * np.pi * turns), axis=1, initial=0.0) <= tol))
+        if len(match):
+            groups[match[0]][1].append((i, 2 * np.pi * turns[match[0]]))
         else:
             groups.append((i, [(i, np.zeros(robot.nv))]))
     return groups
