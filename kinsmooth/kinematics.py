@@ -38,3 +38,28 @@ class FrameKinematics:
 
     def __len__(self) -> int:
         return len(self.q)
+
+
+def quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) of rotation matrices (K, 3, 3): the arithmetic of SciPy's
+    ``Rotation.from_matrix(R).as_quat()`` (the same values), without its checks of the matrices, which cost
+    twice the conversion (Pinocchio's rotations are orthonormal to rounding)."""
+    K = len(R)
+    d = np.empty((K, 4))  # the diagonal and the trace: the largest picks the best-conditioned formula
+    d[:, :3] = np.diagonal(R, axis1=1, axis2=2)
+    d[:, 3] = d[:, :3].sum(axis=1)
+    choice = d.argmax(axis=1)
+    q = np.empty((K, 4))
+    rows = np.flatnonzero(choice != 3)
+    i = choice[rows]
+    j, k = (i + 1) % 3, (i + 2) % 3
+    q[rows, i] = 1 - d[rows, 3] + 2 * R[rows, i, i]
+    q[rows, j] = R[rows, j, i] + R[rows, i, j]
+    q[rows, k] = R[rows, k, i] + R[rows, i, k]
+    q[rows, 3] = R[rows, k, j] - R[rows, j, k]
+    rows = np.flatnonzero(choice == 3)
+    q[rows, 0] = R[rows, 2, 1] - R[rows, 1, 2]
+    q[rows, 1] = R[rows, 0, 2] - R[rows, 2, 0]
+    q[rows, 2] = R[rows, 1, 0] - R[rows, 0, 1]
+    q[rows, 3] = 1 + d[rows, 3]
+    return q / np.linalg.norm(q, axis=1)[:, None]

@@ -19,11 +19,10 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
 from .defaults import TASK_KINDS, TOOL_AXES
 from .errors import OptionError, PathFileError
-from .kinematics import FrameKinematics
+from .kinematics import FrameKinematics, quaternions
 from .path import AXIS, EULER, QUATERNION, Path, continuous_quaternions
 from .robot import Robot
 from .targets import TargetTable
@@ -188,7 +187,7 @@ class PoseTask(Task):
 
     def __init__(self, robot: Robot, path: Path):
         super().__init__(robot, path)
-        self._q_ref = Rotation.from_matrix(path.rotation(path.t_start)).as_quat()
+        self._q_ref = quaternions(np.asarray(path.rotation(path.t_start)).reshape(1, 3, 3))[0]
 
     def required_columns(self, path: Path) -> Sequence[str]:
         return (*POSITION, *(EULER if path.has(*EULER) else QUATERNION))
@@ -242,7 +241,7 @@ class PoseTask(Task):
         return g, G, g_t
 
     def achieved_rows(self, p, R, targets=None):
-        quats = Rotation.from_matrix(R).as_quat()  # (x, y, z, w)
+        quats = quaternions(R)  # (x, y, z, w)
         ref = self._q_ref if targets is None else targets[:, 3:]
         sign = np.where(np.sum(quats * ref, axis=-1) >= 0, 1.0, -1.0)
         return np.concatenate([p, quats * sign[:, None]], axis=1)

@@ -116,3 +116,20 @@ def test_malformed_urdf_names_line(tmp_path):
         Robot.from_urdf(bad)
     with pytest.raises(URDFError, match="no such URDF"):
         Robot.from_urdf(tmp_path / "missing.urdf")
+
+
+def test_quaternions_of_rotations_are_scipys_in_every_branch():
+    from scipy.spatial.transform import Rotation
+
+    from kinsmooth.kinematics import quaternions
+
+    rng = np.random.default_rng(4)
+    axes = rng.normal(size=(400, 3))
+    # angles near 0 (the trace is largest) and near pi about each axis (a diagonal entry is)
+    angles = np.r_[rng.uniform(0, 0.5, 100), np.pi - rng.uniform(0, 0.1, 300)]
+    R = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1)[:, None] * angles[:, None]).as_matrix()
+    R[100:200] = Rotation.from_rotvec(np.c_[np.pi - angles[100:200], 0 * angles[100:200], 0 * angles[100:200]]
+                                      ).as_matrix()
+    q = quaternions(R)
+    assert np.array_equal(q, Rotation.from_matrix(R).as_quat())
+    assert set(np.argmax(np.abs(q), axis=1)) == {0, 1, 2, 3}  # each of the four formulas taken
