@@ -3,8 +3,9 @@
 A *lane* is one start of a run: a row of the solver (a start making its own motion), or that row shifted
 by multiples of 2 pi on revolute joints (it then makes the row's motion, shifted: the kinematics is 2
 pi-periodic). After every accepted step :class:`Lanes` records the barrier monitors of every active lane
-as arrays (limit distances, the smallest singular value of the task Jacobian and of the Jacobian of the
-joints not held at a limit, the extra barriers' gaps), flags with array tests the lanes that met a barrier
+as arrays (limit distances, the smallest singular value of the task Jacobian, or a lower bound of it
+where that clears the singular tolerance, and of the Jacobian of the joints not held at a limit, the extra
+barriers' gaps), flags with array tests the lanes that met a barrier
 in the step, and locates each flagged lane's crossing within the step by root finding on the step's dense
 output (its per-step arrays by epoch, :class:`kinsmooth.trace.Series`, as the solver rows' trace,
 :class:`kinsmooth.trace.RunTrace`). A row whose batched Newton iteration fails goes on alone (its
