@@ -225,9 +225,9 @@ class PoseTask(Task):
         R, R_d = kin.R, target[2]
         E = R_d.T @ R
         E_T, R_T = np.swapaxes(E, 1, 2), np.swapaxes(R, 1, 2)
-        e = 0.5 * (E - E_T)[:, [2, 0, 1], [1, 2, 0]]
-        M = 0.5 * (np.trace(E, axis1=1, axis2=2)[:, None, None] * R_T - E_T @ R_T)
-        return self._terms(kin, target, e, M)
+        e = 0.5 * np.take((E - E_T).reshape(len(E), 9), _VEE, axis=1)  # entries (2, 1), (0, 2), (1, 0)
+        trace = E[:, 0, 0] + E[:, 1, 1] + E[:, 2, 2]
+        return self._terms(kin, target, e, 0.5 * (trace[:, None, None] * R_T - E_T @ R_T))
 
     @staticmethod
     def _terms(kin, target, e, M):
@@ -319,6 +319,8 @@ def _log3_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 #: Rows from which the pose task's tracking terms are NumPy's for all rows (fewer: Pinocchio's per row).
 NUMPY_ROWS = 4
+#: The entries of a flattened 3 x 3 skew-symmetric matrix that make its axial vector.
+_VEE = np.array([7, 2, 3])
 #: The axis task's basis needs a world axis that no desired tool axis comes closer to than acos(this).
 MAX_BASIS_ALIGNMENT = 0.99
 #: ``1 + a_d.a`` below this: the tool axis is reversed and the axis error is infinite.
