@@ -27,7 +27,7 @@ from .options import BarrierKind, TrackOptions
 from .path import Path
 from .records import Event, TrackResult
 from .robot import Robot
-from .singular import sigma_min, sigma_min_bound_rows, sigma_min_rows
+from .singular import gram_lower, sigma_min, sigma_min_bound_rows, sigma_min_rows
 from .tasks import Task
 from .trace import RunTrace, Series
 
@@ -78,7 +78,7 @@ class Lanes:
         self.stop = np.full(L, -1)  # the number of trace rows when the lane stopped; -1: it did not
         self.events: list[Event | None] = [None] * L
         self.messages = [""] * L
-        self.series = Series(4 if options.monitors else 2)  # distance, gaps (, G, coupled)
+        self.series = Series(4 if options.monitors else 2)  # distance, gaps (, G G^T, coupled)
         self._sigma_first, self._sigma_last = np.full(L, np.nan), np.full(L, np.nan)
         self._coupled_last = np.full(L, np.nan)
         self._held_last = np.zeros((L, robot.nv), dtype=bool)
@@ -159,7 +159,7 @@ class Lanes:
                     step.coupled[k] = coupled_sigma_min(G[k], np.flatnonzero(step.held[k]))
             if not quiet:  # what the crossing tests compare with
                 step.before = (self._sigma_last[lanes], self._held_last[lanes], self._coupled_last[lanes])
-            self.series.append(lanes, distance, step.gaps, G, step.coupled)
+            self.series.append(lanes, distance, step.gaps, gram_lower(G), step.coupled)
             if not self._started:  # the first record: the start
                 self._sigma_first[lanes] = sigma
             self._sigma_last[lanes], self._coupled_last[lanes] = sigma, step.coupled
@@ -309,8 +309,8 @@ class Lanes:
             arrays["q"] = self.robot.integrate_rows(arrays["q"], self.shift[lane])
         monitors = {}
         if self.options.monitors:
-            distance, gaps, G, coupled = self.series.of(lane)
-            monitors = {"task_jacobian": G, "limit_distance": distance, "coupled_sigma_min": coupled}
+            distance, gaps, gram, coupled = self.series.of(lane)
+            monitors = {"task_gram": gram, "limit_distance": distance, "coupled_sigma_min": coupled}
         else:
             distance, gaps = self.series.of(lane)
         event = self.events[lane]
@@ -324,7 +324,7 @@ class Lanes:
 
 #: The per-row fields of a :class:`TrackResult` (their first axis: the rows of the run).
 ROW_FIELDS = ("t", "q", "z", "stage_z", "achieved", "target", "residual", "newton_iterations",
-              "task_jacobian", "limit_distance", "coupled_sigma_min")
+              "task_gram", "limit_distance", "coupled_sigma_min")
 
 
 def join(robot: Robot, before: TrackResult, after: TrackResult) -> TrackResult:

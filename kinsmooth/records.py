@@ -9,7 +9,7 @@ import numpy as np
 
 from .options import BarrierKind, TrackOptions
 from .path import covered_fraction
-from .singular import sigma_min_rows
+from .singular import sigma_min_lower
 
 #: How a tracked run ended (the barrier kinds; ``interrupted`` is only a trial's status).
 TrackStatus = BarrierKind
@@ -76,8 +76,9 @@ class TrackResult:
         t_start, t_end_path: the path's parameter range.
         counters: solver work (``nfev``, ``njev``, ``nlu``, ``halvings``).
         options: the options of the run (``tolerances`` gives the thresholds written to ``report.json``).
-        task_jacobian: the task Jacobian ``G`` per step (rows (m, nv); ``None`` without monitors);
-            :attr:`sigma_min`, its smallest singular value per step, is computed from it when first read.
+        task_gram: the Gram matrix ``G G^T`` of the task Jacobian per step, its lower triangle row by row
+            (rows of m (m + 1) / 2; ``None`` without monitors); :attr:`sigma_min`, the smallest singular
+            value of ``G`` per step, is computed from it when first read.
         limit_distance: signed distance of each joint to its nearer limit per step [rad or m].
         coupled_sigma_min: smallest singular value of the Jacobian of the joints not held at a limit
             (NaN where no joint is held).
@@ -103,7 +104,7 @@ class TrackResult:
     t_end_path: float
     counters: dict = field(default_factory=dict)
     options: TrackOptions = field(default_factory=TrackOptions)
-    task_jacobian: np.ndarray | None = None
+    task_gram: np.ndarray | None = None
     limit_distance: np.ndarray | None = None
     coupled_sigma_min: np.ndarray | None = None
     barrier_gaps: dict[str, np.ndarray] = field(default_factory=dict)
@@ -112,8 +113,8 @@ class TrackResult:
     @property
     def sigma_min(self) -> np.ndarray | None:
         """Smallest singular value of the task Jacobian per step (``None`` without monitors)."""
-        if self._sigma_min is None and self.task_jacobian is not None:
-            self._sigma_min = sigma_min_rows(self.task_jacobian)
+        if self._sigma_min is None and self.task_gram is not None:
+            self._sigma_min = sigma_min_lower(self.task_gram)
         return self._sigma_min
 
     @property

@@ -6,6 +6,7 @@ the stored Jacobians on demand with it.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -36,16 +37,55 @@ def sigma_min_rows(G: np.ndarray) -> np.ndarray:
         return np.array([sigma_min(G[0])])
     if m == 1 or k < m:
         return np.array([sigma_min(g) for g in G], dtype=float)
-    A = G @ np.swapaxes(G, 1, 2)
-    if m == 2:  # the closed form, row by row
-        a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
+    return sigma_min_grams(G @ np.swapaxes(G, 1, 2))
+
+
+def sigma_min_grams(A: np.ndarray) -> np.ndarray:
+    """The smallest singular value of each Jacobian ``G`` of a stack from its Gram matrix ``G G^T``
+    (K, m, m; only the lower triangle is read): the root of its smallest eigenvalue (closed form for m <= 2),
+    NaN where that does not converge (a NaN entry)."""
+    m = A.shape[1]
+    if m == 1:
+        lam = A[:, 0, 0]
+    elif m == 2:  # the closed form, row by row
+        a, b, c = A[:, 0, 0], A[:, 1, 0], A[:, 1, 1]
         lam = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
     else:
         try:
             lam = np.linalg.eigvalsh(A)[:, 0]
         except np.linalg.LinAlgError:  # a matrix with a NaN entry: NaN for it, as sigma_min gives
-            return np.array([sigma_min(g) for g in G])
+            lam = np.array([_lowest_eigenvalue(a) for a in A])
     return np.sqrt(np.maximum(lam, 0.0))
+
+
+def _lowest_eigenvalue(A: np.ndarray) -> float:
+    try:
+        return float(np.linalg.eigvalsh(A)[0])
+    except np.linalg.LinAlgError:
+        return math.nan
+
+
+def gram_lower(G: np.ndarray) -> np.ndarray:
+    """The lower triangles (row by row, the diagonal included) of the Gram matrices ``G G^T`` of a stack
+    of Jacobians (K, m, k): (K, m (m + 1) / 2), half the entries of ``G`` to keep per step."""
+    K, m, _ = G.shape
+    return (G @ np.swapaxes(G, 1, 2)).reshape(K, m * m)[:, _lower_entries(m)]
+
+
+def sigma_min_lower(L: np.ndarray) -> np.ndarray:
+    """:func:`sigma_min_grams` of the Gram matrices whose lower triangles are the rows of ``L``
+    (:func:`gram_lower`)."""
+    K, n = L.shape
+    m = round((math.sqrt(8 * n + 1) - 1) / 2)
+    A = np.zeros((K, m * m))
+    A[:, _lower_entries(m)] = L
+    return sigma_min_grams(A.reshape(K, m, m))
+
+
+@functools.cache
+def _lower_entries(m: int) -> np.ndarray:
+    """The flat indices of a row-major m x m matrix's lower triangle, the diagonal included."""
+    return np.flatnonzero(np.tri(m, dtype=bool))
 
 
 def sigma_min_bound_rows(S_inv: np.ndarray) -> np.ndarray:
