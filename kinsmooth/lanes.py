@@ -148,18 +148,19 @@ class Lanes:
         else:
             step.gaps = no_gaps
         if options.monitors:
-            sigma = self._sigma_or_bound(G, gram_inverse)
-            sigma, G = (sigma, G) if same else (sigma[at], G[at])
+            sigma, gram = self._sigma_or_bound(G, gram_inverse), gram_lower(G)  # per solver row
+            if not same:  # per lane
+                sigma, gram = sigma[at], gram[at]
             quiet = quiet and sigma.min() >= options.singular_tol
             step.sigma, step.coupled = sigma, no_coupled  # NaN: no joint held
             if near or self._held_any:
                 step.coupled = np.full(len(lanes), np.nan)
                 step.held = distance <= options.limit_tol
                 for k in np.flatnonzero(step.held.any(axis=1)):
-                    step.coupled[k] = coupled_sigma_min(G[k], np.flatnonzero(step.held[k]))
+                    step.coupled[k] = coupled_sigma_min(G[at[k]], np.flatnonzero(step.held[k]))
             if not quiet:  # what the crossing tests compare with
                 step.before = (self._sigma_last[lanes], self._held_last[lanes], self._coupled_last[lanes])
-            self.series.append(lanes, distance, step.gaps, gram_lower(G), step.coupled)
+            self.series.append(lanes, distance, step.gaps, gram, step.coupled)
             if not self._started:  # the first record: the start
                 self._sigma_first[lanes] = sigma
             self._sigma_last[lanes], self._coupled_last[lanes] = sigma, step.coupled
