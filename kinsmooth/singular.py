@@ -1,7 +1,8 @@
 """Smallest singular values of Jacobians, one or a stack (the singularity monitor and its bound).
 
-NumPy and LAPACK only: the run records (:class:`kinsmooth.records.TrackResult`) compute their monitor from
-the stored Jacobians on demand with it.
+NumPy and LAPACK only: a run record (:class:`kinsmooth.records.TrackResult`) keeps the lower triangles of
+its Gram matrices ``G G^T`` (:func:`gram_lower`) and computes its monitor from them on demand
+(:func:`sigma_min_lower`); the tracker tests the singular tolerance against :func:`sigma_min_bound_rows`.
 """
 
 from __future__ import annotations
