@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -108,14 +109,13 @@ class TrackResult:
     limit_distance: np.ndarray | None = None
     coupled_sigma_min: np.ndarray | None = None
     barrier_gaps: dict[str, np.ndarray] = field(default_factory=dict)
-    _sigma_min: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
-    @property
+    @functools.cached_property
     def sigma_min(self) -> np.ndarray | None:
-        """Smallest singular value of the task Jacobian per step (``None`` without monitors)."""
-        if self._sigma_min is None and self.task_gram is not None:
-            self._sigma_min = sigma_min_lower(self.task_gram)
-        return self._sigma_min
+        """Smallest singular value of the task Jacobian per step (``None`` without monitors); computed once,
+        when first read, and kept outside the fields (a copy made by ``dataclasses.replace`` computes it
+        anew from its own ``task_gram``)."""
+        return None if self.task_gram is None else sigma_min_lower(self.task_gram)
 
     @property
     def limit_margin(self) -> np.ndarray | None:

@@ -187,12 +187,26 @@ def test_stale_temporaries_of_killed_runs_are_removed(tmp_path):
     for f in stale:
         f.write_text("half")
     (tmp_path / f".out.{pid}.zz9.tmp").mkdir()  # the staging folder of a killed set
+    (tmp_path / f".replay.html.{pid}.d_2.tmp").mkdir()  # a folder under a file's temporary name
     running = out / f".report.json.{os.getpid()}.keep.tmp"  # a live writer's file is left alone
     running.write_text("busy")
     write_outputs(out, {"trajectory.csv": "a", "report.json": "b"})
     write_file(tmp_path / "replay.html", "<html>")
     assert not any(f.exists() for f in stale) and running.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "replay.html"]
+
+
+def test_a_write_that_takes_the_last_free_block_is_kept(tmp_path, monkeypatch):
+    # the file system counts as full only once the file is written: the write stands (the pre-check
+    # before the work is what refuses a full one), and a file system reporting no blocks is never full
+    from kinsmooth.show import outputs
+
+    calls, full, real = [], outputs._full, os.statvfs
+    monkeypatch.setattr(outputs, "_full", lambda folder: calls.append(folder) or len(calls) > 1)
+    assert write_file(tmp_path / "r.html", "<html>").read_text() == "<html>" and len(calls) == 1
+    monkeypatch.setattr(outputs, "_full", full)
+    monkeypatch.setattr(os, "statvfs", lambda path: os.statvfs_result((4096, 4096, 0, 0, 0, *real(path)[5:])))
+    assert write_file(tmp_path / "s.html", "<html>").read_text() == "<html>"
 
 
 def test_ctrl_c_with_jobs_cancels_the_queued_trials(planar3r, paper_path, monkeypatch):

@@ -6,6 +6,7 @@ checked against an exhaustive minimum cover of the same sampled intervals.
 """
 
 import csv
+import dataclasses
 import itertools
 import json
 
@@ -52,7 +53,11 @@ def test_an_interval_from_a_mid_run_configuration_retraces_the_run_both_ways():
     t_c, x = run.t[150], run.joints[150]
     forward = track(robot, path.between(t_c, path.t_end), x, step=h)
     backward = track(robot, path.between(t_c, path.t_start), x, step=h)
+    assert backward.sigma_min is not None  # read before (a report): no field of the run, nor of its rows
     mid = interval_from_runs(robot, grid, (t_c, x), forward, backward)
+    joined = dataclasses.replace(run, **mid.rows)
+    assert np.array_equal(joined.sigma_min, np.concatenate([backward.sigma_min[::-1], forward.sigma_min[1:]])[
+        :len(joined.t)])
     assert (mid.a, mid.b) == (whole.a, whole.b) and mid.ends[0] is None
     assert mid.ends[1]["t_star"] == pytest.approx(whole.ends[1]["t_star"], abs=1e-9)
     assert np.allclose(mid.rows["t"], whole.rows["t"], atol=1e-12, rtol=0)

@@ -42,15 +42,17 @@ def _existing_ancestor(path: FilePath) -> FilePath:
     return path
 
 
-def _check_parent(option: str, target: FilePath) -> None:
+def _check_parent(option: str, target: FilePath, probe: bool = True) -> None:
     ancestor = _existing_ancestor(target.parent)
     if not ancestor.is_dir():
         raise OutputError(f"{option} {target}: {ancestor} exists and is not a folder")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise OutputError(f"{option} {target}: folder {ancestor} is not writable")
+    if not probe:
+        return
     try:  # what access() cannot tell (/proc, a read-only or full file system, root's writes)
-        os.rmdir(_hidden_tmp(ancestor, target.name, directory=True))
-        full = os.statvfs(ancestor).f_bavail == 0
+        _hidden_tmp(ancestor, target.name).unlink()  # named as write_file's: a leftover is cleaned up
+        full = _full(ancestor)
     except OSError as exc:
         raise OutputError(f"{option} {target}: cannot create files in {ancestor} "
                           f"({exc.strerror or exc})") from None
@@ -58,8 +60,17 @@ def _check_parent(option: str, target: FilePath) -> None:
         raise OutputError(f"{option} {target}: the file system of {ancestor} is full")
 
 
-def check_file(option: str, file: str | os.PathLike) -> None:
-    """Refuse an output file whose place holds something other than a regular file, or is not writable."""
+def _full(folder: FilePath) -> bool:
+    """Whether the file system of ``folder`` has no block left for this user (root may use the reserved
+    ones; a file system that reports no blocks at all, as some FUSE ones do, is not full)."""
+    st = os.statvfs(folder)
+    free = st.f_bfree if getattr(os, "geteuid", lambda: -1)() == 0 else st.f_bavail
+    return st.f_blocks > 0 and free == 0
+
+
+def check_file(option: str, file: str | os.PathLike, probe: bool = True) -> None:
+    """Refuse an output file whose place holds something other than a regular file, or is not writable
+    (with ``probe``, also where no file can be created, or the file system is full)."""
     file = FilePath(file)
     if os.path.lexists(file):
         mode = os.lstat(file).st_mode
@@ -67,7 +78,7 @@ def check_file(option: str, file: str | os.PathLike) -> None:
             kind = "a folder" if stat.S_ISDIR(mode) else "a symbolic link" if stat.S_ISLNK(mode) else \
                 "not a regular file (a device, pipe or socket)"
             raise OutputError(f"{option} {file}: is {kind}; kinsmooth only replaces regular files")
-    _check_parent(option, file)
+    _check_parent(option, file, probe)
 
 
 def check_folder(option: str, folder: str | os.PathLike, names: Iterable[str] = ()) -> None:
@@ -137,12 +148,12 @@ def write_file(file: str | os.PathLike, data: str | bytes, option: str = "output
     check_file(option, file)
     file.parent.mkdir(parents=True, exist_ok=True)
     for entry in _stale(file.parent, file.name):
-        entry.unlink(missing_ok=True)
+        _remove(entry)
     tmp = None
     try:
         tmp = _hidden_tmp(file.parent, file.name)
         _write(tmp, data)
-        check_file(option, file)
+        check_file(option, file, probe=False)  # (the file written may have taken the last free block)
         os.replace(tmp, file)
     except OSError as exc:  # a full disk, say: the message names the file asked for, not the temporary one
         if tmp is not None:
@@ -153,6 +164,14 @@ def write_file(file: str | os.PathLike, data: str | bytes, option: str = "output
             tmp.unlink(missing_ok=True)
         raise
     return file
+
+
+def _remove(entry: FilePath) -> None:
+    """Remove a stale temporary entry: a file, or a folder with what it holds."""
+    if entry.is_dir() and not entry.is_symlink():
+        shutil.rmtree(entry, ignore_errors=True)
+    else:
+        entry.unlink(missing_ok=True)
 
 
 def _exchange(a: FilePath, b: FilePath) -> None:
@@ -203,7 +222,7 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes], o
     _restore_stale(folder, files)
     for name in files:
         for entry in _stale(folder, name):
-            entry.unlink(missing_ok=True)
+            _remove(entry)
     stage = _hidden_tmp(folder.parent, folder.name, directory=True)
     try:
         for name, data in files.items():
