@@ -276,6 +276,24 @@ def test_own_folders_are_swapped_whole_shared_ones_never(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["own", "shared"]
 
 
+def test_a_mount_point_output_folder_is_written_on_its_own_file_system(tmp_path):
+    # e.g. a container's bind-mounted --out: its parent is another file system, so the files are staged
+    # inside it (they were staged in the parent and could not be renamed across: EXDEV)
+    mount = tmp_path / "mnt"
+    mount.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("needs root to mount a tmpfs")
+    try:
+        (mount / "earlier.txt").write_text("kept")
+        write_outputs(mount, {"trajectory.csv": "a", "report.json": "b"})
+        write_outputs(mount, {"trajectory.csv": "c", "report.json": "d"})
+        assert (mount / "report.json").read_text() == "d" and (mount / "earlier.txt").read_text() == "kept"
+        assert sorted(p.name for p in mount.iterdir()) == ["earlier.txt", "report.json", "trajectory.csv"]
+    finally:
+        subprocess.run(["umount", str(mount)], check=True)
+
+
 def test_an_output_set_never_keeps_files_of_an_earlier_set(tmp_path):
     """A run without a time law after one with it: the old timed.csv goes with the switch."""
     for folder, mode in ((tmp_path / "own", 0o755), (tmp_path / "shared", 0o1777)):

@@ -7,7 +7,8 @@
   the new set, never a mix. Other entries of the destination folder are carried over (files by hard
   link before the exchange, subfolders moved after it). A shared folder (not owned by this user, sticky
   like /tmp, a mount point, or holding sockets or pipes) is never swapped, nor where the file system
-  cannot exchange: there the files are renamed one by one.
+  cannot exchange: there the files are renamed one by one (a shared folder's from a staging folder inside
+  it: a mount point's parent is another file system).
 - Only regular files are ever replaced: a device node, a symlink or a folder where an output goes is
   refused (:class:`OutputError`).
 - Temporary files and folders carry the writer's process id; those of a process that no longer runs
@@ -220,10 +221,13 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes], o
     managed = set(files) | set(replaces)
     folder.parent.mkdir(parents=True, exist_ok=True)
     _restore_stale(folder, files)
-    for name in files:
+    for name in (*files, folder.name):  # (a shared folder's own staging folder is inside it)
         for entry in _stale(folder, name):
             _remove(entry)
-    stage = _hidden_tmp(folder.parent, folder.name, directory=True)
+    # a shared folder (e.g. /tmp, or a mount point) is never swapped: its files are staged inside it, on
+    # its file system, and renamed in one by one
+    shared = folder.exists() and not _exchangeable(folder)
+    stage = _hidden_tmp(folder if shared else folder.parent, folder.name, directory=True)
     try:
         for name, data in files.items():
             _write(stage / name, data)
@@ -231,7 +235,7 @@ def write_outputs(folder: str | os.PathLike, files: Mapping[str, str | bytes], o
             os.chmod(stage, 0o777 & ~_umask())
             os.rename(stage, folder)
             return [folder / name for name in files]
-        if not _exchangeable(folder):  # a shared folder (e.g. /tmp) is never swapped: one rename per file
+        if shared:
             _replace_one_by_one(stage, folder, files, managed)
             return [folder / name for name in files]
         os.chmod(stage, stat.S_IMODE(os.stat(folder).st_mode))
