@@ -95,7 +95,7 @@ class _Batch:
         solver = self.solver
         record_step(self.trace, self.lanes, solver.t, solver.lanes, self.problem.point(solver.t, solver.y),
                     solver.z, solver.stage_z, solver.residual, solver.newton_iterations,
-                    solver.newton_inverse)
+                    solver.newton_matrix, solver.newton_inverse)
 
     def _cross(self) -> None:
         """Stop the lanes that met a barrier in the last step; drop the rows left without a lane."""

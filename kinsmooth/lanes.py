@@ -27,7 +27,7 @@ from .options import BarrierKind, TrackOptions
 from .path import Path
 from .records import Event, TrackResult
 from .robot import Robot
-from .singular import gram_lower, sigma_min, sigma_min_bound_rows, sigma_min_rows
+from .singular import lower_triangles, sigma_min, sigma_min_bound_rows, sigma_min_rows
 from .tasks import Task
 from .trace import RunTrace, Series
 
@@ -45,13 +45,14 @@ class _Step:
 
 def record_step(trace: RunTrace, lanes: Lanes, t: float, ids: np.ndarray, point, z: np.ndarray,
                 stage_z: np.ndarray | None, residual: np.ndarray, iterations: np.ndarray,
-                gram_inverse: np.ndarray) -> None:
+                gram: np.ndarray, gram_inverse: np.ndarray) -> None:
     """Record an accepted step of the solver rows ``ids`` at ``t`` (``point``: the tracking DAE's
     :class:`~kinsmooth.flow.TaskPoint` there; ``stage_z`` ``None`` before the first step;
-    ``gram_inverse``: per row ``(G G^T)^-1``, the solver's Newton matrix inverse there)."""
+    ``gram``, ``gram_inverse``: per row ``G G^T`` and its inverse, the solver's Newton matrix there and
+    its inverse)."""
     trace.append(t, ids, point.kin, z, np.full_like(z, np.nan) if stage_z is None else stage_z, residual,
                  iterations)
-    lanes.record(ids, point.kin, point.G, gram_inverse)
+    lanes.record(ids, point.kin, point.G, gram, gram_inverse)
 
 
 class StepView:
@@ -123,9 +124,10 @@ class Lanes:
         return back
 
     # -- monitors -----------------------------------------------------------------------------------------
-    def record(self, ids: np.ndarray, kin: FrameKinematics, G: np.ndarray, gram_inverse: np.ndarray) -> None:
+    def record(self, ids: np.ndarray, kin: FrameKinematics, G: np.ndarray, gram: np.ndarray,
+               gram_inverse: np.ndarray) -> None:
         """Store the monitors of an accepted step of the solver rows ``ids`` (sorted; their snapshot ``kin``,
-        task Jacobians ``G`` and ``(G G^T)^-1``) for every active lane."""
+        task Jacobians ``G``, ``G G^T`` and its inverse) for every active lane."""
         lanes, options, robot = self.active, self.options, self.robot
         if self._members is None or self._members[0] is not ids or self._members[1] is not lanes:
             at = np.searchsorted(ids, self.row[lanes])
@@ -148,7 +150,7 @@ class Lanes:
         else:
             step.gaps = no_gaps
         if options.monitors:
-            sigma, gram = self._sigma_or_bound(G, gram_inverse), gram_lower(G)  # per solver row
+            sigma, gram = self._sigma_or_bound(G, gram_inverse), lower_triangles(gram)  # per solver row
             if not same:  # per lane
                 sigma, gram = sigma[at], gram[at]
             quiet = quiet and sigma.min() >= options.singular_tol
@@ -174,7 +176,8 @@ class Lanes:
     def _sigma_or_bound(self, G: np.ndarray, gram_inverse: np.ndarray) -> np.ndarray:
         """Per row, the smallest singular value of ``G``, or a lower bound of it where that is at least the
         singular tolerance (:func:`~kinsmooth.singular.sigma_min_bound_rows`: the crossing tests need no
-        more, and the runs compute the values from their stored Jacobians when read); exact at the start."""
+        more, and the runs compute the values from their stored Gram triangles when read); exact at the
+        start."""
         if not self._started:
             return sigma_min_rows(G)
         sigma, tol = sigma_min_bound_rows(gram_inverse), self.options.singular_tol

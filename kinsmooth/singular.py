@@ -1,7 +1,7 @@
 """Smallest singular values of Jacobians, one or a stack (the singularity monitor and its bound).
 
 NumPy and LAPACK only: a run record (:class:`kinsmooth.records.TrackResult`) keeps the lower triangles of
-its Gram matrices ``G G^T`` (:func:`gram_lower`) and computes its monitor from them on demand
+its Gram matrices ``G G^T`` (:func:`lower_triangles`) and computes its monitor from them on demand
 (:func:`sigma_min_lower`); the tracker tests the singular tolerance against :func:`sigma_min_bound_rows`.
 """
 
@@ -66,16 +66,16 @@ def _lowest_eigenvalue(A: np.ndarray) -> float:
         return math.nan
 
 
-def gram_lower(G: np.ndarray) -> np.ndarray:
-    """The lower triangles (row by row, the diagonal included) of the Gram matrices ``G G^T`` of a stack
-    of Jacobians (K, m, k): (K, m (m + 1) / 2), half the entries of ``G`` to keep per step."""
-    K, m, _ = G.shape
-    return (G @ np.swapaxes(G, 1, 2)).reshape(K, m * m)[:, _lower_entries(m)]
+def lower_triangles(A: np.ndarray) -> np.ndarray:
+    """The lower triangles (row by row, the diagonal included) of a stack of m x m matrices, e.g. the Gram
+    matrices ``G G^T`` of Jacobians: (K, m (m + 1) / 2), fewer entries than ``G`` to keep per step."""
+    K, m, _ = A.shape
+    return A.reshape(K, m * m)[:, _lower_entries(m)]
 
 
 def sigma_min_lower(L: np.ndarray) -> np.ndarray:
     """:func:`sigma_min_grams` of the Gram matrices whose lower triangles are the rows of ``L``
-    (:func:`gram_lower`)."""
+    (:func:`lower_triangles`)."""
     K, n = L.shape
     m = round((math.sqrt(8 * n + 1) - 1) / 2)
     A = np.zeros((K, m * m))

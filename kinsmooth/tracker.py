@@ -166,7 +166,8 @@ def _run(robot: Robot, path: Path, task: Task, options: TrackOptions, lanes: Lan
     def record() -> None:
         record_step(trace, lanes, solver.t, row, dae.point(solver.t, solver.y), solver.z[None],
                     None if solver.stage_z is None else solver.stage_z[None], np.array([solver.residual]),
-                    np.array([solver.newton_iterations]), solver.newton_inverse[None])
+                    np.array([solver.newton_iterations]), solver.newton_matrix[None],
+                    solver.newton_inverse[None])
 
     def view() -> StepView:
         return StepView(solver.t, np.array([solver.n_steps]), solver.y[None], lambda _: solver.dense_output())

@@ -14,7 +14,13 @@ from kinsmooth import Path, Robot, track
 from kinsmooth.barrier_map import barrier_map, barrier_sets, sample_barrier
 from kinsmooth.intersections import arrives_in, check_intersections, path_intersections
 from kinsmooth.monitors import LOWER, UPPER, coupled_sigma_min, crossability
-from kinsmooth.singular import gram_lower, sigma_min, sigma_min_bound_rows, sigma_min_lower, sigma_min_rows
+from kinsmooth.singular import (
+    lower_triangles,
+    sigma_min,
+    sigma_min_bound_rows,
+    sigma_min_lower,
+    sigma_min_rows,
+)
 from kinsmooth.tasks import make_task
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -73,8 +79,9 @@ def test_the_cheap_bound_of_sigma_min_lies_between_it_over_the_fourth_root_of_m_
         bound = sigma_min_bound_rows(np.linalg.inv(G @ np.swapaxes(G, 1, 2)))
         assert np.all(bound <= sigma * (1 + 1e-9)) and np.all(bound >= sigma / m ** 0.25 * (1 - 1e-9))
         # what a run keeps per step, G G^T's lower triangle, gives sigma_min itself, bitwise
-        assert gram_lower(G).shape == (200, m * (m + 1) // 2)
-        assert np.array_equal(sigma_min_lower(gram_lower(G)), sigma_min_rows(G))
+        lower = lower_triangles(G @ np.swapaxes(G, 1, 2))
+        assert lower.shape == (200, m * (m + 1) // 2)
+        assert np.array_equal(sigma_min_lower(lower), sigma_min_rows(G))
     assert np.isnan(sigma_min_bound_rows(np.full((1, 6, 6), np.nan))).all()
 
 

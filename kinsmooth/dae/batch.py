@@ -97,6 +97,11 @@ class BatchLobattoIIIA:
         self.finished = self.t == self.t_bound
 
     @property
+    def newton_matrix(self) -> np.ndarray:
+        """``g_y f_z`` at the current point, per row: the next step's reduced Newton matrix."""
+        return self._S
+
+    @property
     def newton_inverse(self) -> np.ndarray:
         """``(g_y f_z)^-1`` at the current point, per row (NaN where singular): the next step's reduced
         Newton matrix, inverted."""
@@ -109,7 +114,7 @@ class BatchLobattoIIIA:
     def drop(self, keep: np.ndarray) -> None:
         """Keep only the rows where ``keep`` is true (the other lanes leave the batch)."""
         for name in ("y", "z", "f", "residual", "newton_iterations", "stage_z", "_dy_history", "_dZ_history",
-                     "_S_inv", "_f_z", "_g_y", "_singular", "lanes", "counts", "halved"):
+                     "_S", "_S_inv", "_f_z", "_g_y", "_singular", "lanes", "counts", "halved"):
             value = getattr(self, name)
             if value is not None:
                 setattr(self, name, value[keep])
@@ -173,7 +178,7 @@ class BatchLobattoIIIA:
         self._singular = bad
         if bad.any():
             S_inv[bad] = np.nan
-        self._S_inv, self._f_z, self._g_y = S_inv, f_z, g_y
+        self._S, self._S_inv, self._f_z, self._g_y = S, S_inv, f_z, g_y
 
     @staticmethod
     def _invert_each(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -214,6 +214,11 @@ class LobattoIIIA:
             self.status = StepStatus.FINISHED
 
     @property
+    def newton_matrix(self) -> np.ndarray:
+        """``g_y f_z`` at the current point: the next step's reduced Newton matrix."""
+        return self._S
+
+    @property
     def newton_inverse(self) -> np.ndarray:
         """``(g_y f_z)^-1`` at the current point (NaN where singular): the next step's reduced Newton
         matrix, inverted."""
@@ -272,7 +277,8 @@ class LobattoIIIA:
         f_z, g_y = self.problem.jacobians(self.t, self.y, self.z)
         self.njev += 1
         m = len(g_y)
-        S_inv, info = _gesv(g_y.dot(f_z), self._eye)[2:]
+        self._S = g_y.dot(f_z)
+        S_inv, info = _gesv(self._S, self._eye)[2:]
         self._singular = info != 0 or not math.isfinite(_max_abs(S_inv))
         self._S_inv = np.full((m, m), np.nan) if self._singular else S_inv
         self.nlu += 1
