@@ -49,16 +49,21 @@ def _check_parent(option: str, target: FilePath, probe: bool = True) -> None:
         raise OutputError(f"{option} {target}: {ancestor} exists and is not a folder")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise OutputError(f"{option} {target}: folder {ancestor} is not writable")
-    if not probe:
-        return
-    try:  # what access() cannot tell (/proc, a read-only or full file system, root's writes)
-        _hidden_tmp(ancestor, target.name).unlink()  # named as write_file's: a leftover is cleaned up
-        full = _full(ancestor)
+    if probe:
+        _probe(option, target, ancestor)
+
+
+def _probe(option: str, target: FilePath, folder: FilePath) -> None:
+    """Refuse ``target`` where ``folder`` takes no new file or its file system is full: what access()
+    cannot tell (/proc, a read-only or full file system, root's writes)."""
+    try:
+        _hidden_tmp(folder, target.name).unlink()  # named as write_file's: a leftover is cleaned up
+        full = _full(folder)
     except OSError as exc:
-        raise OutputError(f"{option} {target}: cannot create files in {ancestor} "
+        raise OutputError(f"{option} {target}: cannot create files in {folder} "
                           f"({exc.strerror or exc})") from None
     if full:
-        raise OutputError(f"{option} {target}: the file system of {ancestor} is full")
+        raise OutputError(f"{option} {target}: the file system of {folder} is full")
 
 
 def _full(folder: FilePath) -> bool:
@@ -89,8 +94,11 @@ def check_folder(option: str, folder: str | os.PathLike, names: Iterable[str] = 
         if not folder.is_dir():
             raise OutputError(f"{option} {folder}: exists and is not a folder")
         _check_parent(option, folder.resolve())
+        names = list(names)
         for name in names:
-            check_file(option, folder / name)
+            check_file(option, folder / name, probe=False)
+        if names:  # once for them all (a mount point's file system is not its parent's)
+            _probe(option, folder / names[0], folder.resolve())
     else:
         _check_parent(option, FilePath(os.path.abspath(folder)))
 
@@ -190,9 +198,7 @@ def _restore_stale(folder: FilePath, names: Iterable[str]) -> None:
     for stage in _stale(folder.parent, folder.name):
         if stage.is_dir() and not stage.is_symlink():
             _move_back(stage, folder, names)
-            shutil.rmtree(stage, ignore_errors=True)
-        else:
-            stage.unlink(missing_ok=True)
+        _remove(stage)
 
 
 def _move_back(stage: FilePath, folder: FilePath, names: Iterable[str]) -> None:
