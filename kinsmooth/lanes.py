@@ -150,7 +150,7 @@ class Lanes:
         else:
             step.gaps = no_gaps
         if options.monitors:
-            sigma, gram = self._sigma_or_bound(G, gram_inverse), lower_triangles(gram)  # per solver row
+            sigma = self._sigma_or_bound(G, gram_inverse)  # per solver row
             if not same:  # per lane
                 sigma, gram = sigma[at], gram[at]
             quiet = quiet and sigma.min() >= options.singular_tol
@@ -177,8 +177,8 @@ class Lanes:
         """Per row, the smallest singular value of ``G``, or a lower bound of it where that is at least the
         singular tolerance (:func:`~kinsmooth.singular.sigma_min_bound_rows`: the crossing tests need no
         more, and the runs compute the values from their stored Gram triangles when read); exact at the
-        start."""
-        if not self._started:
+        start, and for one row (there the value costs no more than the bound)."""
+        if not self._started or len(G) == 1:
             return sigma_min_rows(G)
         sigma, tol = sigma_min_bound_rows(gram_inverse), self.options.singular_tol
         if not sigma.min() >= tol:  # a row below it (or NaN): its value itself
@@ -314,7 +314,8 @@ class Lanes:
         monitors = {}
         if self.options.monitors:
             distance, gaps, gram, coupled = self.series.of(lane)
-            monitors = {"task_gram": gram, "limit_distance": distance, "coupled_sigma_min": coupled}
+            monitors = {"task_gram": lower_triangles(gram), "limit_distance": distance,
+                        "coupled_sigma_min": coupled}
         else:
             distance, gaps = self.series.of(lane)
         event = self.events[lane]
