@@ -41,8 +41,9 @@ from .sampling import (
 )
 from .tasks import Task, make_task
 from .tracker import check_start
-from .trials import POSTURE_TOL, Progress, check_jobs, run_trials
+from .trials import POSTURE_TOL, Progress, run_trials
 from .verdicts import Interruption, Trial, interruption
+from .workers import Workers, check_jobs
 
 __all__ = ["DEDUP_TOL", "IK_ACCEPT", "Interruption", "Refinement", "SampledStarts", "SearchResult", "Trial",
            "inverse_kinematics", "inverse_kinematics_batch", "interruption", "refine", "run_trials",
@@ -107,7 +108,8 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         candidates: number of IK candidates (fewer if the IK has fewer distinct solutions).
         seed: seed of the random IK seeds (the search is deterministic for a given seed).
         extra_starts: more starts to try (joint coordinates [rad or m]), tracked after the candidates.
-        jobs: worker processes for the trials (``None``: :func:`kinsmooth.trials.default_jobs`).
+        jobs: processes tracking the trials, this one included (``None``: as many as pay,
+            :func:`kinsmooth.workers.default_jobs`).
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
         step, z_correction: override the fields of ``options`` (as in :func:`track`).
         intersections: path-barrier intersections (:func:`kinsmooth.intersections.path_intersections`) at
@@ -143,8 +145,9 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     if callable(intersections):
         intersections = intersections()
     fallback = span if redundancy is None and task.dim < robot.nv else None
-    trials = _all_trials(robot, path, task, cost, (sampled, given), specs, resolutions, fallback,
-                         intersections, options, jobs, progress)
+    with Workers(robot, path, task, jobs) as workers:
+        trials = _all_trials(robot, path, task, cost, (sampled, given), specs, resolutions, fallback,
+                             intersections, options, workers, progress)
     return _choose(robot, path, task, cost, trials, refine_evaluations, intersections, options, resolutions,
                    sampled, rejected)
 
@@ -169,7 +172,7 @@ def _resolutions(robot: Robot, task: Task, redundancy: str | Sequence[str] | Non
 
 def _all_trials(robot: Robot, path: Path, task: Task, cost: Cost, starts: tuple[list, list],
                 specs: Sequence[str], resolutions: dict, fallback: float | None,
-                intersections: Sequence[Intersection], options: TrackOptions, jobs: int | None,
+                intersections: Sequence[Intersection], options: TrackOptions, workers: Workers,
                 progress: Progress | None) -> list[Trial]:
     """The trials of the ``(sampled, given)`` starts with every resolution in ``specs``; then, when
     ``fallback`` (the path's parameter span) is given and no trial reached the end, with
@@ -178,7 +181,7 @@ def _all_trials(robot: Robot, path: Path, task: Task, cost: Cost, starts: tuple[
 
     def add(spec: str) -> None:
         trials.extend(_trials(robot, path, task, cost, *starts, spec, len(trials), intersections,
-                              dataclasses.replace(options, self_motion=resolutions[spec]), jobs, progress))
+                              dataclasses.replace(options, self_motion=resolutions[spec]), workers, progress))
 
     for spec in specs:
         add(spec)
@@ -226,11 +229,11 @@ def _free_sampled_starts(robot: Robot, path: Path, task: Task, candidates: int, 
 
 
 def _trials(robot: Robot, path: Path, task: Task, cost: Cost, sampled: list, given: list, spec: str,
-            first: int, intersections: Sequence[Intersection], options: TrackOptions, jobs: int | None,
+            first: int, intersections: Sequence[Intersection], options: TrackOptions, workers: Workers,
             progress: Progress | None) -> list[Trial]:
     """The trials of every start tracked with one redundancy resolution, numbered from ``first``."""
     starts = sampled + given
-    runs = run_trials(robot, path, starts, task, jobs=jobs, progress=progress, options=options)
+    runs = run_trials(robot, path, starts, task, progress=progress, options=options, workers=workers)
     return [Trial(first + i, _start_of(s, run), "sampled" if i < len(sampled) else "given", run, cost(run),
                   interruption(robot, run, intersections), spec)
             for i, (s, run) in enumerate(zip(starts, runs, strict=True))]

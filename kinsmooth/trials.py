@@ -8,27 +8,22 @@ are tracked :data:`BATCH_LANES` at a time as the lanes of one batched run
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import os
 from collections.abc import Callable, Sequence
-from functools import partial
 
 import numpy as np
 
 from .batch_tracker import track_batch
-from .errors import OptionError
 from .options import TrackOptions
 from .path import Path
 from .records import TrackResult
 from .robot import Robot
 from .tasks import Task, make_task
+from .workers import Context, Workers
 
 #: Two starts whose difference is this close to multiples of 2 pi make the same motion [rad or m].
 POSTURE_TOL = 1e-8
 #: Starts tracked together as the lanes of one batched run (fixed, so the runs do not depend on ``jobs``).
 BATCH_LANES = 32
-#: Batched runs per core below which the trials run in one process by default.
-PARALLEL_MIN_BATCHES = 1
 
 Progress = Callable[[int, int, int], None]
 """Called as ``progress(done, total, reached)`` while trials run."""
@@ -63,39 +58,27 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
     return groups
 
 
-def _track_chunk(robot: Robot, path: Path, task: Task | tuple[str, str], options: TrackOptions,
-                 chunk: list[tuple[np.ndarray, np.ndarray]]) -> list[list[TrackResult]]:
+def _track_chunk(context: Context, piece: tuple[TrackOptions, list[tuple[np.ndarray, np.ndarray]]]
+                 ) -> list[list[TrackResult]]:
     """The runs of a chunk of posture groups (representative start, shifts of its members), batched."""
-    if not isinstance(task, Task):
-        task = make_task(robot, path, *task)
-    return track_batch(robot, path, [start for start, _ in chunk], [shifts for _, shifts in chunk], task,
-                       options)
-
-
-def default_jobs(batches: int) -> int:
-    """Worker processes worth starting for ``batches`` independent batched runs: the cores when there are
-    at least :data:`PARALLEL_MIN_BATCHES` per core, else 1 (a process costs more than a short run)."""
-    cores = os.cpu_count() or 1
-    return min(cores, batches) if batches >= PARALLEL_MIN_BATCHES * cores else 1
-
-
-def check_jobs(jobs: int) -> None:
-    """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
-    if jobs < 1:
-        raise OptionError(f"jobs must be a positive integer (number of worker processes), got {jobs}")
+    options, chunk = piece
+    return track_batch(context.robot, context.path, [start for start, _ in chunk],
+                       [shifts for _, shifts in chunk], context.task, options)
 
 
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
                step: float | None = None, z_correction: bool | None = None, jobs: int | None = 1,
                progress: Progress | None = None, *, options: TrackOptions | None = None,
-               **track_options) -> list[TrackResult]:
+               workers: Workers | None = None, **track_options) -> list[TrackResult]:
     """Track ``path`` from every start, each posture once (:func:`posture_groups`: a start 2 pi away on a
     wide revolute joint is derived exactly from its representative's run), :data:`BATCH_LANES` postures at a
     time as the lanes of one batched run (:func:`kinsmooth.tracker.track_batch`); ``jobs`` > 1 spreads the
-    batches over that many worker processes, ``None`` picks :func:`default_jobs`. The runs do not depend
-    on ``jobs``.
+    batches over that many worker processes, ``None`` picks :func:`kinsmooth.workers.default_jobs`. The
+    runs do not depend on ``jobs``.
 
     ``step``, ``z_correction`` and ``track_options`` (e.g. ``singular_tol``) override ``options``.
+    ``workers``: a search's :class:`~kinsmooth.workers.Workers` to use (whose robot, path and task these
+    are) instead of starting some for this call (``jobs`` then does not apply).
 
     Returns:
         The runs, in the order of ``starts``.
@@ -107,9 +90,16 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     options = options.for_path(path)
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
+    if workers is None:
+        with Workers(robot, path, task, jobs) as own:
+            return _tracked(robot, starts, options, own, progress)
+    return _tracked(robot, starts, options, workers, progress)
+
+
+def _tracked(robot: Robot, starts: Sequence[np.ndarray], options: TrackOptions, workers: Workers,
+             progress: Progress | None) -> list[TrackResult]:
+    """:func:`run_trials` by ``workers``."""
     groups = posture_groups(robot, starts)
-    jobs = default_jobs(-(-len(groups) // BATCH_LANES)) if jobs is None else jobs
-    check_jobs(jobs)
     work = [(np.asarray(starts[rep], dtype=float), np.array([shift for _, shift in members]))
             for rep, members in groups]
     runs: list[TrackResult | None] = [None] * len(starts)
@@ -124,18 +114,6 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
         if progress:
             progress(counts["done"], len(starts), counts["reached"])
 
-    chunks = [work[k:k + BATCH_LANES] for k in range(0, len(work), BATCH_LANES)]
-    if jobs == 1 or len(chunks) < 2:
-        for k, chunk in enumerate(chunks):
-            store(k, _track_chunk(robot, path, task, options, chunk))
-        return runs
-    job = partial(_track_chunk, robot, path, (task.kind, getattr(task, "tool_axis", "z")), options)
-    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(chunks))) as pool:
-        futures = {pool.submit(job, chunk): k for k, chunk in enumerate(chunks)}
-        try:
-            for fut in cf.as_completed(futures):
-                store(futures[fut], fut.result())
-        except BaseException:  # Ctrl-C or an error: drop the queued batches instead of running them
-            pool.shutdown(wait=True, cancel_futures=True)  # waits for the few already handed to workers
-            raise
+    chunks = [(options, work[k:k + BATCH_LANES]) for k in range(0, len(work), BATCH_LANES)]
+    workers.map(_track_chunk, chunks, store)
     return runs

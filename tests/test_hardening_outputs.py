@@ -12,7 +12,7 @@ import sys
 import pytest
 from conftest import PAPER_PATH, PLANAR3R, ROOT
 
-from kinsmooth import search, tracker, trials
+from kinsmooth import search, tracker, trials, workers
 from kinsmooth.cli import main
 from kinsmooth.errors import OutputError
 from kinsmooth.show.outputs import write_file, write_outputs
@@ -225,14 +225,14 @@ def test_ctrl_c_with_jobs_cancels_the_queued_trials(planar3r, paper_path, monkey
     def interrupt(done, total, reached):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(trials.cf, "ProcessPoolExecutor", Recording)
+    monkeypatch.setattr(workers.cf, "ProcessPoolExecutor", Recording)
     monkeypatch.setattr(trials, "BATCH_LANES", 1)  # one queued job per start
     starts = search.sample_starts(planar3r, paper_path, count=40)
     with pytest.raises(KeyboardInterrupt):
         trials.run_trials(planar3r, paper_path, starts, jobs=2, progress=interrupt, step=0.0005)
     cancelled = sum(f.cancelled() for f in pools[0].futures)
-    assert len(pools[0].futures) == len(starts) > 20
-    assert cancelled >= len(starts) - 8  # only those already handed to the 2 workers ran
+    assert len(pools[0].futures) == len(starts) - 1 > 20  # this process tracks the first batch itself
+    assert cancelled >= len(starts) - 8  # only those already handed to the worker ran
 
 
 def test_ctrl_c_exits_130(monkeypatch, capsys):

@@ -1,0 +1,120 @@
+"""Worker processes shared by the stages of one search: :class:`Workers`.
+
+A search hands out independent pieces of work (chunks of IK seeds, batches of trials) to the same
+worker processes, started once. The robot, path and task reach each worker once, when it starts (a
+forked worker inherits them; elsewhere they are pickled once per worker), so a piece carries only its own
+arguments and results: pickling the robot alone costs about 5 ms each way. The pieces are cut before they
+are handed out, so the results do not depend on the number of jobs; this process is one of them (with one
+job, or one piece, the only one).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+from .errors import OptionError
+from .path import Path
+from .robot import Robot
+from .tasks import Task, make_task
+
+#: Pieces of work per core below which they run in this process by default.
+PARALLEL_MIN_PIECES = 1
+
+
+class Context(NamedTuple):
+    """What every piece of work of a search reads: the arm, the path and the task."""
+
+    robot: Robot
+    path: Path
+    task: Task
+
+
+_CONTEXT: Context | None = None  # in a worker process: its search's context
+
+
+def _start_worker(robot: Robot, path: Path, task_spec: tuple[str, str]) -> None:
+    global _CONTEXT
+    _CONTEXT = Context(robot, path, make_task(robot, path, *task_spec))
+
+
+def _run_piece(fn: Callable[[Context, Any], Any], piece: Any) -> Any:
+    return fn(_CONTEXT, piece)
+
+
+def default_jobs(pieces: int) -> int:
+    """Worker processes worth using for ``pieces`` independent pieces of work: the cores when there are at
+    least :data:`PARALLEL_MIN_PIECES` per core, else 1 (a process costs more than a short piece)."""
+    cores = os.cpu_count() or 1
+    return min(cores, pieces) if pieces >= PARALLEL_MIN_PIECES * cores else 1
+
+
+def check_jobs(jobs: int) -> None:
+    """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
+    if jobs < 1:
+        raise OptionError(f"jobs must be a positive integer (number of processes), got {jobs}")
+
+
+class Workers:
+    """The worker processes of one search (a context manager; started when first needed).
+
+    Args:
+        robot, path, task: the context every piece of work reads.
+        jobs: processes working at once, this one included; ``None``: :func:`default_jobs` of each call's
+            pieces.
+    """
+
+    def __init__(self, robot: Robot, path: Path, task: Task, jobs: int | None = None):
+        if jobs is not None:
+            check_jobs(jobs)
+        self.context, self.jobs = Context(robot, path, task), jobs
+        self._pool: cf.ProcessPoolExecutor | None = None
+
+    def map(self, fn: Callable[[Context, Any], Any], pieces: Sequence[Any],
+            done: Callable[[int, Any], None] | None = None) -> list:
+        """``fn(context, piece)`` of every piece, in order (``fn`` a module-level function); ``done(k,
+        result)`` is called as each piece ``k`` finishes. With more than one job this process works on the
+        first piece while the workers (one job fewer) take the others."""
+        results: list = [None] * len(pieces)
+
+        def finish(k: int, result: Any) -> None:
+            results[k] = result
+            if done:
+                done(k, result)
+
+        jobs = default_jobs(len(pieces)) if self.jobs is None else min(self.jobs, len(pieces))
+        if jobs <= 1:
+            for k, piece in enumerate(pieces):
+                finish(k, fn(self.context, piece))
+            return results
+        pool = self._started(jobs - 1)
+        futures = {pool.submit(_run_piece, fn, piece): k for k, piece in enumerate(pieces[1:], start=1)}
+        try:
+            finish(0, fn(self.context, pieces[0]))
+            for future in cf.as_completed(futures):
+                finish(futures[future], future.result())
+        except BaseException:  # Ctrl-C or an error: drop the queued pieces instead of running them
+            self.close()
+            raise
+        return results
+
+    def _started(self, jobs: int) -> cf.ProcessPoolExecutor:
+        if self._pool is None:
+            robot, path, task = self.context
+            self._pool = cf.ProcessPoolExecutor(max_workers=jobs, initializer=_start_worker, initargs=(
+                robot, path, (task.kind, getattr(task, "tool_axis", "z"))))
+        return self._pool
+
+    def close(self) -> None:
+        """Stop the workers (waiting for the pieces already handed to them; the queued ones are dropped)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> Workers:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
