@@ -209,9 +209,25 @@ class PoseTask(Task):
         return arrays
 
     def terms(self, kin, target):
+        if len(kin) == 1:
+            return self._terms_of_one(kin, target)
         R = kin.R
         e, Jlog = _log3_rows(target[2].T @ R)  # the orientation error log3(E), E = R_d^T R [rad]
         return self._terms(kin, target, e, Jlog @ np.swapaxes(R, 1, 2))  # Jlog3(E) R^T
+
+    @staticmethod
+    def _terms_of_one(kin, target):
+        """:meth:`terms` of a snapshot of one row, on its 2-D arrays (the same values; NumPy's cost per call
+        is most of a row's: 9 against 17 us)."""
+        point, rate, R_d = target
+        R, J = kin.R[0], kin.J[0]
+        E = R_d.T.dot(R)
+        M = pin.Jlog3(E).dot(R.T)
+        g, G, g_t = np.empty((1, 6)), np.empty((1, 6, J.shape[1])), np.empty((1, 6))
+        g[0, :3], g[0, 3:] = kin.p[0] - point[:3], pin.log3(E)
+        G[0, :3], G[0, 3:] = J[:3], M.dot(J[3:])
+        g_t[0, :3], g_t[0, 3:] = -rate[:3], (-M).dot(rate[3:])
+        return g, G, g_t
 
     def tracking_terms(self, kin, target):
         """For :data:`NUMPY_ROWS` rows or more, the orientation error ``sin(theta) u = vee(E - E^T) / 2``

@@ -225,3 +225,16 @@ def test_targets_where_halved_steps_go_keep_the_grids_quaternion_sign(ur5):
     alone = fresh.targets_along(ts)[:, 3:]
     assert np.max(np.abs(np.diff(alone, axis=0))) > 1.0  # each point alone flips where the turn passes pi
     np.testing.assert_allclose(np.abs(np.sum(quats * alone, axis=1)), 1.0, atol=1e-12)  # the same rotations
+
+
+def test_pose_terms_of_one_row_are_the_stacks_row(robots):
+    # one row takes 2-D arithmetic of its own (NumPy's cost per call): the values of that row in a stack
+    robot = robots("ur5")
+    rng = np.random.default_rng(7)
+    Q = np.array([robot.to_q(random_coordinates(robot, rng)) for _ in range(3)])
+    task = make_task(robot, moving_path(robot, Q[0]), "pose")
+    for t in (-0.7, 0.0, 0.4):
+        stacked = task.terms(FrameKinematics.of(robot, Q), task.target(t))
+        for k in range(len(Q)):
+            alone = task.terms(FrameKinematics.of(robot, Q[k:k + 1]), task.target(t))
+            assert all(np.array_equal(a[k:k + 1], b) for a, b in zip(stacked, alone, strict=True))
