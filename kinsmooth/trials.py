@@ -3,16 +3,19 @@
 Starts that differ by multiples of 2 pi on revolute joints wider than 2 pi make the same motion: one run
 serves them all (:func:`posture_groups`, :func:`kinsmooth.tracker.track_shifted`). The distinct postures
 are tracked :data:`BATCH_LANES` at a time as the lanes of one batched run
-(:func:`kinsmooth.batch_tracker.track_batch`), the batches spread over worker processes.
+(:func:`kinsmooth.batch_tracker.track_batch`), the batches spread over the search's processes
+(:class:`kinsmooth.workers.Workers`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from .batch_tracker import track_batch
+from .monitors import limit_distances
 from .options import TrackOptions
 from .path import Path
 from .records import TrackResult
@@ -60,10 +63,24 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
 
 def _track_chunk(context: Context, piece: tuple[TrackOptions, list[tuple[np.ndarray, np.ndarray]]]
                  ) -> list[list[TrackResult]]:
-    """The runs of a chunk of posture groups (representative start, shifts of its members), batched."""
+    """The runs of a chunk of posture groups (representative start, shifts of its members), batched, without
+    the fields :func:`_completed` derives again (a worker sends a fifth less: 4 of 20 MB for a Panda batch,
+    whose transfer costs about 3 ms a MB): the limit distances, and the joint coordinates where they are
+    the configurations themselves (no continuous joint)."""
     options, chunk = piece
-    return track_batch(context.robot, context.path, [start for start, _ in chunk],
-                       [shifts for _, shifts in chunk], context.task, options)
+    robot = context.robot
+    runs = track_batch(robot, context.path, [start for start, _ in chunk], [shifts for _, shifts in chunk],
+                       context.task, options)
+    sent = robot.nq != robot.nv  # continuous joints: the coordinates are not the configurations
+    return [[dataclasses.replace(run, joints=run.joints if sent else None, limit_distance=None)
+             for run in group] for group in runs]
+
+
+def _completed(robot: Robot, run: TrackResult) -> TrackResult:
+    """A run of :func:`_track_chunk` with the fields it left out derived again (the same values)."""
+    joints = run.joints if run.joints is not None else robot.coordinates_along(run.q)
+    distance = limit_distances(robot, joints) if run.options.monitors else None
+    return dataclasses.replace(run, joints=joints, limit_distance=distance)
 
 
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
@@ -108,7 +125,7 @@ def _tracked(robot: Robot, starts: Sequence[np.ndarray], options: TrackOptions, 
     def store(k: int, chunk_runs: list[list[TrackResult]]) -> None:
         for g, group_runs in enumerate(chunk_runs, start=k * BATCH_LANES):
             for (i, _), run in zip(groups[g][1], group_runs, strict=True):
-                runs[i] = run
+                run = runs[i] = _completed(robot, run)
                 counts["done"] += 1
                 counts["reached"] += run.reached
         if progress:

@@ -200,3 +200,14 @@ def test_rows_that_went_on_alone_come_back_into_the_batch_as_single_runs_do():
         single = track(robot, path, start, step=step)
         assert_same_run(run, single)
     assert [run.counters["halvings"] > 0 for (run,) in batched] == [True, True, False, False]
+
+
+def test_the_trials_runs_are_the_batchs_runs(planar3r, paper_path):
+    # a batch's runs leave out what the trials derive again on arrival (joints, limit distances): the same
+    starts = list(sample_starts(planar3r, paper_path, count=6, seed=2))
+    trials = run_trials(planar3r, paper_path, starts, step=0.001)
+    batch = track_batch(planar3r, paper_path, starts, [np.zeros((1, 3))] * len(starts), None,
+                        TrackOptions(step=0.001))
+    for trial, (run,) in zip(trials, batch, strict=True):
+        assert np.array_equal(trial.joints, run.joints) and np.array_equal(trial.q, run.q)
+        assert np.array_equal(trial.limit_distance, run.limit_distance)
