@@ -13,15 +13,17 @@ from .tasks import Task
 
 class TaskPoint:
     """The tracking DAE's terms at K configurations (rows) and one path parameter: the kinematics snapshot
-    and the task's ``g``, ``G`` and ``g_t`` computed from it, and the projected self-motion term (lazily).
+    and the task's ``g``, ``G`` and ``g_t`` computed from it (``stacked``: by the task's
+    :meth:`~kinsmooth.tasks.Task.tracking_terms`, whose row values do not depend on the other rows; else its
+    :meth:`~kinsmooth.tasks.Task.terms`), and the projected self-motion term (lazily).
     """
 
     __slots__ = ("t", "Y", "kin", "g", "G", "g_t", "_Pw")
 
-    def __init__(self, task: Task, t: float, Y: np.ndarray):
+    def __init__(self, task: Task, t: float, Y: np.ndarray, stacked: bool):
         self.t, self.Y = t, Y
         self.kin = FrameKinematics.of(task.robot, Y)
-        self.g, self.G, self.g_t = task.tracking_terms(self.kin, task.target(t))
+        self.g, self.G, self.g_t = (task.tracking_terms if stacked else task.terms)(self.kin, task.target(t))
         self._Pw: np.ndarray | None = None
 
     def null_motion(self, self_motion, direction: float) -> np.ndarray:
@@ -46,7 +48,7 @@ class _TaskFlow:
         """The terms at ``(t, Y)``; computed once for the array ``Y`` at ``t``."""
         point = self._point
         if point is None or point.Y is not Y or point.t != t:
-            point = self._point = TaskPoint(self.task, t, Y)
+            point = self._point = TaskPoint(self.task, t, Y, self.stacked)
         return point
 
     def _offset(self, point: TaskPoint) -> np.ndarray | None:
@@ -59,6 +61,7 @@ class TrackingDAE(_TaskFlow, IndexTwoDAE):
     the path's direction in ``t``)."""
 
     linear_in_z = True
+    stacked = False
 
     def evaluate(self, t, y, z):
         point = self.point(t, y)
@@ -86,7 +89,10 @@ class TrackingDAE(_TaskFlow, IndexTwoDAE):
 
 class BatchTrackingDAE(_TaskFlow, BatchDAE):
     """The tracking DAE for a stack of configurations (rows): one kinematics snapshot per point, the task's
-    terms computed for every row at once."""
+    tracking terms computed for every row at once (a row's values the same in any stack: a lane's run does
+    not depend on the other lanes of its batch)."""
+
+    stacked = True
 
     def __init__(self, task: Task, self_motion=None, direction: float = 1.0):
         super().__init__(task, self_motion, direction)

@@ -124,8 +124,9 @@ class Task(ABC):
 
     def tracking_terms(self, kin: FrameKinematics, target: tuple[np.ndarray, ...]
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`terms` where a tracking run evaluates them: within its Newton tolerance of the path (a
-        task may compute them there another way that agrees to rounding, and costs less)."""
+        """:meth:`terms` where a batched tracking run evaluates them: within its Newton tolerance of the path
+        (a task may compute them there another way that agrees to rounding, and costs less for a stack). A
+        row's values must not depend on the other rows of the stack."""
         return self.terms(kin, target)
 
     def evaluate(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -230,14 +231,13 @@ class PoseTask(Task):
         return g, G, g_t
 
     def tracking_terms(self, kin, target):
-        """For :data:`NUMPY_ROWS` rows or more, the orientation error ``sin(theta) u = vee(E - E^T) / 2``
-        with the Jacobian ``(tr(E) I - E^T) R^T J_w / 2`` in place of ``theta u = log3(E)`` and
-        ``Jlog3(E) R^T J_w``: both pairs agree to second order in ``theta``, which a tracking run keeps below
-        its Newton tolerance (to rounding, then), and NumPy computes them for every row at once where
-        ``log3`` and ``Jlog3`` cost two Pinocchio calls a row. (Far from the path ``sin(theta) u`` measures
-        no error: it vanishes at ``theta = pi``.)"""
-        if len(kin) < NUMPY_ROWS:
-            return self.terms(kin, target)
+        """The orientation error ``sin(theta) u = vee(E - E^T) / 2`` with the Jacobian
+        ``(tr(E) I - E^T) R^T J_w / 2`` in place of ``theta u = log3(E)`` and ``Jlog3(E) R^T J_w``: both pairs
+        agree to second order in ``theta``, which a tracking run keeps below its Newton tolerance (to
+        rounding, then), and NumPy computes them for every row at once where ``log3`` and ``Jlog3`` cost two
+        Pinocchio calls a row; for any number of rows the same way, so that a row's values do not depend on
+        the others of its stack. (Far from the path ``sin(theta) u`` measures no error: it vanishes at
+        ``theta = pi``.)"""
         R, R_d = kin.R, target[2]
         E = R_d.T @ R
         E_T, R_T = np.swapaxes(E, 1, 2), np.swapaxes(R, 1, 2)
@@ -333,8 +333,6 @@ def _log3_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r, J
 
 
-#: Rows from which the pose task's tracking terms are NumPy's for all rows (fewer: Pinocchio's per row).
-NUMPY_ROWS = 4
 #: The entries of a flattened 3 x 3 skew-symmetric matrix that make its axial vector.
 _VEE = np.array([7, 2, 3])
 #: The axis task's basis needs a world axis that no desired tool axis comes closer to than acos(this).

@@ -211,3 +211,21 @@ def test_the_trials_runs_are_the_batchs_runs(planar3r, paper_path):
     for trial, (run,) in zip(trials, batch, strict=True):
         assert np.array_equal(trial.joints, run.joints) and np.array_equal(trial.q, run.q)
         assert np.array_equal(trial.limit_distance, run.limit_distance)
+
+
+def test_a_lanes_run_does_not_depend_on_the_other_lanes_of_its_batch():
+    # the same runs, bitwise, in one batch or in any split of it (the search may split a batch over
+    # processes): a pose task whose Newton iterations leave some lanes iterating alone
+    robot = load_robot("panda")
+    path = Path.from_csv(ROOT / "paths" / "panda_circle.csv")
+    starts = list(sample_starts(robot, path, task="pose", count=6, seed=1))
+    options = TrackOptions(step=0.004)
+    shifts = [np.zeros((1, robot.nv))] * len(starts)
+    whole = track_batch(robot, path, starts, shifts, "pose", options)
+    parts = (track_batch(robot, path, starts[:2], shifts[:2], "pose", options)
+             + track_batch(robot, path, starts[2:], shifts[2:], "pose", options))
+    assert max(run.newton_iterations.max() for (run,) in whole) > 1
+    for (a,), (b,) in zip(whole, parts, strict=True):
+        for name in ("t", "q", "z", "stage_z", "residual", "task_gram", "newton_iterations"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        assert a.event == b.event and a.counters == b.counters

@@ -13,7 +13,7 @@ from kinsmooth.errors import OptionError
 from kinsmooth.kinematics import FrameKinematics
 from kinsmooth.path import Path
 from kinsmooth.registry import load_robot, registry
-from kinsmooth.tasks import NUMPY_ROWS, make_task
+from kinsmooth.tasks import make_task
 from kinsmooth.tracker import track
 
 EPS = 1e-6
@@ -83,14 +83,14 @@ def test_pose_residual_is_the_rotation_angle(robots):
 
 
 def test_pose_tracking_terms_agree_with_log3_near_the_path_and_are_their_own_jacobian(robots):
-    # a stack of rows takes sin(theta) u in place of log3: the same g, G, g_t to second order in theta
+    # a batched run takes sin(theta) u in place of log3: the same g, G, g_t to second order in theta
     robot = robots("panda")
     rng = np.random.default_rng(5)
     q0 = robot.to_q(random_coordinates(robot, rng))
     task, t = make_task(robot, moving_path(robot, q0), "pose"), 0.0  # at t = 0 the path passes through q0
     target = task.target(t)
     for theta, tol in ((1e-9, 1e-15), (1e-4, 1e-7)):
-        Q = np.array([pin.integrate(robot.model, q0, v) for v in theta * rng.normal(size=(NUMPY_ROWS, 7))])
+        Q = np.array([pin.integrate(robot.model, q0, v) for v in theta * rng.normal(size=(4, 7))])
         kin = FrameKinematics.of(robot, Q)
         for a, b in zip(task.terms(kin, target), task.tracking_terms(kin, target), strict=True):
             np.testing.assert_allclose(b, a, rtol=0, atol=tol)
@@ -101,9 +101,10 @@ def test_pose_tracking_terms_agree_with_log3_near_the_path_and_are_their_own_jac
             [pin.integrate(robot.model, q, -EPS * e) for q in Q])), target)[0]) / (2 * EPS)
         for e in np.eye(robot.nv)], axis=2)
     np.testing.assert_allclose(G, fd, atol=1e-7)
-    one = FrameKinematics.of(robot, Q[:1])  # one row: Pinocchio's log3 itself
-    assert all(np.array_equal(a, b) for a, b in zip(task.terms(one, target), task.tracking_terms(one, target),
-                                                    strict=True))
+    stacked = task.tracking_terms(FrameKinematics.of(robot, Q), target)  # a row's values: the same alone
+    for k in range(len(Q)):
+        alone = task.tracking_terms(FrameKinematics.of(robot, Q[k:k + 1]), target)
+        assert all(np.array_equal(a[k:k + 1], b) for a, b in zip(stacked, alone, strict=True))
 
 
 def test_axis_error_is_zero_only_on_the_desired_axis(robots):
