@@ -89,8 +89,8 @@ class TrackingDAE(_TaskFlow, IndexTwoDAE):
 
 class BatchTrackingDAE(_TaskFlow, BatchDAE):
     """The tracking DAE for a stack of configurations (rows): one kinematics snapshot per point, the task's
-    tracking terms computed for every row at once (a row's values the same in any stack: a lane's run does
-    not depend on the other lanes of its batch)."""
+    tracking terms computed for every row at once (a row's values the same in any stack, so a lane's steps
+    do not depend on the other lanes of its batch)."""
 
     stacked = True
 

@@ -25,8 +25,9 @@ from .workers import Context, Workers
 
 #: Two starts whose difference is this close to multiples of 2 pi make the same motion [rad or m].
 POSTURE_TOL = 1e-8
-#: Postures tracked together as the lanes of one batched run (a lane's run is the same in any batch of two
-#: or more: the size is for speed, the default 64 candidates making one batch per core of a 2-core machine).
+#: Postures tracked together as the lanes of one batched run (fixed, so that the runs do not depend on
+#: ``jobs``: a lane's run is the same in any batch, except where it went on alone and its batch ended before
+#: it could come back; the default 64 candidates make one batch per core of a 2-core machine).
 BATCH_LANES = 32
 
 Progress = Callable[[int, int, int], None]
