@@ -65,23 +65,29 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
 
 def _track_chunk(context: Context, piece: tuple[TrackOptions, list[tuple[np.ndarray, np.ndarray]]]
                  ) -> list[list[TrackResult]]:
-    """The runs of a chunk of posture groups (representative start, shifts of its members), batched, without
-    the fields :func:`_completed` derives again (a worker sends a fifth less: 4 of 20 MB for a Panda batch,
-    whose transfer costs about 3 ms a MB): the limit distances, and the joint coordinates where they are
-    the configurations themselves (no continuous joint)."""
+    """The runs of a chunk of posture groups (representative start, shifts of its members), batched; from a
+    worker without the fields :func:`_completed` derives again (it sends a fifth less: 4 of 20 MB for a
+    Panda batch, whose transfer costs about 3 ms a MB): the limit distances, and the joint coordinates where
+    they are the configurations themselves (no continuous joint)."""
     options, chunk = piece
     robot = context.robot
     runs = track_batch(robot, context.path, [start for start, _ in chunk], [shifts for _, shifts in chunk],
                        context.task, options)
+    if not context.remote:
+        return runs
     sent = robot.nq != robot.nv  # continuous joints: the coordinates are not the configurations
     return [[dataclasses.replace(run, joints=run.joints if sent else None, limit_distance=None)
              for run in group] for group in runs]
 
 
 def _completed(robot: Robot, run: TrackResult) -> TrackResult:
-    """A run of :func:`_track_chunk` with the fields it left out derived again (the same values)."""
+    """A run of :func:`_track_chunk` with the fields a worker left out derived again (the same values)."""
     joints = run.joints if run.joints is not None else robot.coordinates_along(run.q)
-    distance = limit_distances(robot, joints) if run.options.monitors else None
+    distance = run.limit_distance
+    if distance is None and run.options.monitors:
+        distance = limit_distances(robot, joints)
+    if joints is run.joints and distance is run.limit_distance:  # tracked here: nothing left out
+        return run
     return dataclasses.replace(run, joints=joints, limit_distance=distance)
 
 

@@ -25,11 +25,13 @@ PARALLEL_MIN_PIECES = 1
 
 
 class Context(NamedTuple):
-    """What every piece of work of a search reads: the arm, the path and the task."""
+    """What every piece of work of a search reads: the arm, the path and the task; ``remote``: in a worker
+    process (its results are pickled back)."""
 
     robot: Robot
     path: Path
     task: Task
+    remote: bool = False
 
 
 _CONTEXT: Context | None = None  # in a worker process: its search's context
@@ -37,7 +39,7 @@ _CONTEXT: Context | None = None  # in a worker process: its search's context
 
 def _start_worker(robot: Robot, path: Path, task_spec: tuple[str, str]) -> None:
     global _CONTEXT
-    _CONTEXT = Context(robot, path, make_task(robot, path, *task_spec))
+    _CONTEXT = Context(robot, path, make_task(robot, path, *task_spec), remote=True)
 
 
 def _run_piece(fn: Callable[[Context, Any], Any], piece: Any) -> Any:
@@ -102,7 +104,7 @@ class Workers:
 
     def _started(self, jobs: int) -> cf.ProcessPoolExecutor:
         if self._pool is None:
-            robot, path, task = self.context
+            robot, path, task, _ = self.context
             self._pool = cf.ProcessPoolExecutor(max_workers=jobs, initializer=_start_worker, initargs=(
                 robot, path, (task.kind, getattr(task, "tool_axis", "z"))))
         return self._pool

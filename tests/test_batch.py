@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import PAPER_PATH, PLANAR3R, ROOT
 
-from kinsmooth import Path, Robot, TrackStatus, load_robot, track
+from kinsmooth import Path, Robot, TrackStatus, load_robot, track, trials
 from kinsmooth.batch_tracker import track_batch
 from kinsmooth.cli import main
 from kinsmooth.options import TrackOptions
@@ -202,15 +202,18 @@ def test_rows_that_went_on_alone_come_back_into_the_batch_as_single_runs_do():
     assert [run.counters["halvings"] > 0 for (run,) in batched] == [True, True, False, False]
 
 
-def test_the_trials_runs_are_the_batchs_runs(planar3r, paper_path):
-    # a batch's runs leave out what the trials derive again on arrival (joints, limit distances): the same
+def test_the_trials_runs_are_the_batchs_runs(planar3r, paper_path, monkeypatch):
+    # a worker's runs leave out what the trials derive again on arrival (joints, limit distances): the same
+    monkeypatch.setattr(trials, "BATCH_LANES", 3)  # two batches: the second one tracked by a worker
     starts = list(sample_starts(planar3r, paper_path, count=6, seed=2))
-    trials = run_trials(planar3r, paper_path, starts, step=0.001)
-    batch = track_batch(planar3r, paper_path, starts, [np.zeros((1, 3))] * len(starts), None,
-                        TrackOptions(step=0.001))
-    for trial, (run,) in zip(trials, batch, strict=True):
-        assert np.array_equal(trial.joints, run.joints) and np.array_equal(trial.q, run.q)
-        assert np.array_equal(trial.limit_distance, run.limit_distance)
+    for monitors in (True, False):
+        options = TrackOptions(step=0.001, monitors=monitors)
+        runs = run_trials(planar3r, paper_path, starts, jobs=2, options=options)
+        batch = track_batch(planar3r, paper_path, starts[3:], [np.zeros((1, 3))] * 3, None, options)
+        for run, (alone,) in zip(runs[3:], batch, strict=True):
+            assert np.array_equal(run.joints, alone.joints) and np.array_equal(run.q, alone.q)
+            assert (run.limit_distance is None) is (not monitors)
+            assert not monitors or np.array_equal(run.limit_distance, alone.limit_distance)
 
 
 def test_a_lanes_run_does_not_depend_on_the_other_lanes_of_its_batch():
