@@ -98,8 +98,8 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     """Track ``path`` from every start, each posture once (:func:`posture_groups`: a start 2 pi away on a
     wide revolute joint is derived exactly from its representative's run), :data:`BATCH_LANES` postures at a
     time as the lanes of one batched run (:func:`kinsmooth.tracker.track_batch`); ``jobs`` > 1 spreads the
-    batches over that many worker processes, ``None`` picks :func:`kinsmooth.workers.default_jobs`. The
-    runs do not depend on ``jobs``.
+    batches over that many processes (this one included), ``None`` picks
+    :func:`kinsmooth.workers.default_jobs`. The runs do not depend on ``jobs``.
 
     ``step``, ``z_correction`` and ``track_options`` (e.g. ``singular_tol``) override ``options``.
     ``workers``: a search's :class:`~kinsmooth.workers.Workers` to use (whose robot, path and task these
@@ -110,9 +110,15 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
 
     Raises:
         OptionError: ``jobs`` < 1.
+        ValueError: ``workers`` of another robot, path or task.
     """
     options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
     options = options.for_path(path)
+    if workers is not None:
+        context = workers.context
+        if context.robot is not robot or context.path is not path or task not in (None, context.task):
+            raise ValueError("run_trials: the workers were started for another robot, path or task")
+        task = context.task
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     if workers is None:

@@ -1,24 +1,25 @@
-"""Worker processes shared by the stages of one search: :class:`Workers`.
+"""The processes of a search's trials: :class:`Workers`.
 
-A search hands out independent pieces of work (chunks of IK seeds, batches of trials) to the same
-worker processes, started once. The robot, path and task reach each worker once, when it starts (a
-forked worker inherits them; elsewhere they are pickled once per worker), so a piece carries only its own
-arguments and results: pickling the robot alone costs about 5 ms each way. The pieces are cut before they
-are handed out, so the results do not depend on the number of jobs; this process is one of them (with one
-job, or one piece, the only one).
+A search hands its batches of trials out to worker processes, started once, and tracks one of them
+itself. The robot, path and task reach each worker once, when it starts (a forked worker inherits them;
+elsewhere they are pickled once per worker), so a piece of work carries only its own arguments and results:
+pickling the robot alone costs about 5 ms each way. The pieces are cut before they are handed out, so the
+results do not depend on the number of jobs; this process is one of them (with one job, or one piece, the
+only one).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+import signal
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 from .errors import OptionError
 from .path import Path
 from .robot import Robot
-from .tasks import Task, make_task
+from .tasks import Task
 
 #: Pieces of work per core below which they run in this process by default.
 PARALLEL_MIN_PIECES = 1
@@ -37,9 +38,12 @@ class Context(NamedTuple):
 _CONTEXT: Context | None = None  # in a worker process: its search's context
 
 
-def _start_worker(robot: Robot, path: Path, task_spec: tuple[str, str]) -> None:
+def _start_worker(robot: Robot, path: Path, task: Task) -> None:
     global _CONTEXT
-    _CONTEXT = Context(robot, path, make_task(robot, path, *task_spec), remote=True)
+    _CONTEXT = Context(robot, path, task, remote=True)
+    # Ctrl-C is this process's to handle (it stops the workers): a worker stopped half-way through sending a
+    # result would leave the pipe unreadable
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run_piece(fn: Callable[[Context, Any], Any], piece: Any) -> Any:
@@ -47,14 +51,14 @@ def _run_piece(fn: Callable[[Context, Any], Any], piece: Any) -> Any:
 
 
 def default_jobs(pieces: int) -> int:
-    """Worker processes worth using for ``pieces`` independent pieces of work: the cores when there are at
-    least :data:`PARALLEL_MIN_PIECES` per core, else 1 (a process costs more than a short piece)."""
+    """Processes worth using for ``pieces`` independent pieces of work: the cores when there are at least
+    :data:`PARALLEL_MIN_PIECES` per core, else 1 (a process costs more than a short piece)."""
     cores = os.cpu_count() or 1
     return min(cores, pieces) if pieces >= PARALLEL_MIN_PIECES * cores else 1
 
 
 def check_jobs(jobs: int) -> None:
-    """Raise :class:`OptionError` unless ``jobs`` (worker processes) is a positive integer."""
+    """Raise :class:`OptionError` unless ``jobs`` (processes, this one included) is a positive integer."""
     if jobs < 1:
         raise OptionError(f"jobs must be a positive integer (number of processes), got {jobs}")
 
@@ -73,12 +77,14 @@ class Workers:
             check_jobs(jobs)
         self.context, self.jobs = Context(robot, path, task), jobs
         self._pool: cf.ProcessPoolExecutor | None = None
+        self._size = 0  # the pool's worker processes
 
     def map(self, fn: Callable[[Context, Any], Any], pieces: Sequence[Any],
             done: Callable[[int, Any], None] | None = None) -> list:
         """``fn(context, piece)`` of every piece, in order (``fn`` a module-level function); ``done(k,
-        result)`` is called as each piece ``k`` finishes. With more than one job this process works on the
-        first piece while the workers (one job fewer) take the others."""
+        result)`` is called as each piece ``k`` finishes. With ``j`` > 1 jobs for ``n`` pieces this process
+        works on the first piece and the last ``ceil(n / j) - 1`` (its results need no sending), while the
+        workers (one job fewer) take the others in order."""
         results: list = [None] * len(pieces)
 
         def finish(k: int, result: Any) -> None:
@@ -92,28 +98,40 @@ class Workers:
                 finish(k, fn(self.context, piece))
             return results
         pool = self._started(jobs - 1)
-        futures = {pool.submit(_run_piece, fn, piece): k for k, piece in enumerate(pieces[1:], start=1)}
+        share = -(-len(pieces) // jobs)  # this process's: the first piece and the last share - 1
+        theirs = range(1, len(pieces) - share + 1)
+        futures = {pool.submit(_run_piece, fn, pieces[k]): k for k in theirs}
         try:
-            finish(0, fn(self.context, pieces[0]))
+            for k in (0, *range(theirs.stop, len(pieces))):
+                finish(k, fn(self.context, pieces[k]))
             for future in cf.as_completed(futures):
                 finish(futures[future], future.result())
-        except BaseException:  # Ctrl-C or an error: drop the queued pieces instead of running them
-            self.close()
+        except BaseException:  # Ctrl-C or an error: the workers stopped, the pieces left dropped
+            self.close(stop=True)
             raise
         return results
 
-    def _started(self, jobs: int) -> cf.ProcessPoolExecutor:
+    def _started(self, size: int) -> cf.ProcessPoolExecutor:
+        """The pool, with at least ``size`` workers (a smaller one is replaced)."""
+        if self._pool is not None and self._size < size:
+            self.close()
         if self._pool is None:
             robot, path, task, _ = self.context
-            self._pool = cf.ProcessPoolExecutor(max_workers=jobs, initializer=_start_worker, initargs=(
-                robot, path, (task.kind, getattr(task, "tool_axis", "z"))))
+            self._pool = cf.ProcessPoolExecutor(max_workers=size, initializer=_start_worker,
+                                                initargs=(robot, path, task))
+            self._size = size
         return self._pool
 
-    def close(self) -> None:
-        """Stop the workers (waiting for the pieces already handed to them; the queued ones are dropped)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+    def close(self, stop: bool = False) -> None:
+        """Shut the workers down once their pieces are done; with ``stop``, at once (the pieces they are on,
+        and the queued ones, dropped)."""
+        if self._pool is None:
+            return
+        if stop:  # (the executor's own table of its processes: it has no public way to stop them)
+            for process in list((getattr(self._pool, "_processes", None) or {}).values()):
+                process.terminate()
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool, self._size = None, 0
 
     def __enter__(self) -> Workers:
         return self

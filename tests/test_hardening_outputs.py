@@ -231,8 +231,9 @@ def test_ctrl_c_with_jobs_cancels_the_queued_trials(planar3r, paper_path, monkey
     with pytest.raises(KeyboardInterrupt):
         trials.run_trials(planar3r, paper_path, starts, jobs=2, progress=interrupt, step=0.0005)
     cancelled = sum(f.cancelled() for f in pools[0].futures)
-    assert len(pools[0].futures) == len(starts) - 1 > 20  # this process tracks the first batch itself
-    assert cancelled >= len(starts) - 8  # only those already handed to the worker ran
+    handed = pools[0].futures  # this process tracks the first batch and the last half itself
+    assert len(handed) == len(starts) - -(-len(starts) // 2) >= 20
+    assert cancelled >= len(handed) - 8  # only those the worker had begun, or had queued, ran (or stopped)
 
 
 def test_ctrl_c_exits_130(monkeypatch, capsys):
