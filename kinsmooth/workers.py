@@ -1,6 +1,6 @@
 """The processes of a search's trials: :class:`Workers`.
 
-A search hands its batches of trials out to worker processes, started once, and tracks one of them
+A search hands its batches of trials out to worker processes, started once, and tracks its share of them
 itself. The robot, path and task reach each worker once, when it starts (a forked worker inherits them;
 elsewhere they are pickled once per worker), so a piece of work carries only its own arguments and results:
 pickling the robot alone costs about 5 ms each way. The pieces are cut before they are handed out, so the
