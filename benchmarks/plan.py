@@ -115,7 +115,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--jobs", type=int, default=None,
-                        help="worker processes of the search (default: auto)")
+                        help="processes of the search, this one included (default: auto)")
     parser.add_argument("--repeat", type=int, default=3,
                         help="runs of each, alternating kinsmooth and the peer; the fastest of each counts "
                         "(default 3)")
