@@ -9,13 +9,11 @@ are tracked :data:`BATCH_LANES` at a time as the lanes of one batched run
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from .batch_tracker import track_batch
-from .monitors import limit_distances
 from .options import TrackOptions
 from .path import Path
 from .records import TrackResult
@@ -65,30 +63,10 @@ def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POST
 
 def _track_chunk(context: Context, piece: tuple[TrackOptions, list[tuple[np.ndarray, np.ndarray]]]
                  ) -> list[list[TrackResult]]:
-    """The runs of a chunk of posture groups (representative start, shifts of its members), batched; from a
-    worker without the fields :func:`_completed` derives again (it sends a fifth less: 4 of 20 MB for a
-    Panda batch, whose transfer costs about 3 ms a MB): the limit distances, and the joint coordinates where
-    they are the configurations themselves (no continuous joint)."""
+    """The runs of a chunk of posture groups (representative start, shifts of its members), batched."""
     options, chunk = piece
-    robot = context.robot
-    runs = track_batch(robot, context.path, [start for start, _ in chunk], [shifts for _, shifts in chunk],
-                       context.task, options)
-    if not context.remote:
-        return runs
-    sent = robot.nq != robot.nv  # continuous joints: the coordinates are not the configurations
-    return [[dataclasses.replace(run, joints=run.joints if sent else None, limit_distance=None)
-             for run in group] for group in runs]
-
-
-def _completed(robot: Robot, run: TrackResult) -> TrackResult:
-    """A run of :func:`_track_chunk` with the fields a worker left out derived again (the same values)."""
-    joints = run.joints if run.joints is not None else robot.coordinates_along(run.q)
-    distance = run.limit_distance
-    if distance is None and run.options.monitors:
-        distance = limit_distances(robot, joints)
-    if joints is run.joints and distance is run.limit_distance:  # tracked here: nothing left out
-        return run
-    return dataclasses.replace(run, joints=joints, limit_distance=distance)
+    return track_batch(context.robot, context.path, [start for start, _ in chunk],
+                       [shifts for _, shifts in chunk], context.task, options)
 
 
 def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Task | str | None = None,
@@ -139,7 +117,7 @@ def _tracked(robot: Robot, starts: Sequence[np.ndarray], options: TrackOptions, 
     def store(k: int, chunk_runs: list[list[TrackResult]]) -> None:
         for g, group_runs in enumerate(chunk_runs, start=k * BATCH_LANES):
             for (i, _), run in zip(groups[g][1], group_runs, strict=True):
-                run = runs[i] = _completed(robot, run)
+                runs[i] = run
                 counts["done"] += 1
                 counts["reached"] += run.reached
         if progress:

@@ -3,7 +3,8 @@
 A search hands its batches of trials out to worker processes, started once, and tracks its share of them
 itself. The robot, path and task reach each worker once, when it starts (a forked worker inherits them;
 elsewhere they are pickled once per worker), so a piece of work carries only its own arguments and results:
-pickling the robot alone costs about 5 ms each way. The pieces are cut before they are handed out, so the
+pickling the robot alone costs about 5 ms each way. The results' arrays come back through shared memory
+(:mod:`kinsmooth.transport`). The pieces are cut before they are handed out, so the
 results do not depend on the number of jobs; this process is one of them (with one job, or one piece, the
 only one).
 """
@@ -20,34 +21,34 @@ from .errors import OptionError
 from .path import Path
 from .robot import Robot
 from .tasks import Task
+from .transport import pack, remove_folder, shared_folder, unpack
 
 #: Pieces of work per core below which they run in this process by default.
 PARALLEL_MIN_PIECES = 1
 
 
 class Context(NamedTuple):
-    """What every piece of work of a search reads: the arm, the path and the task; ``remote``: in a worker
-    process (its results are pickled back)."""
+    """What every piece of work of a search reads: the arm, the path and the task."""
 
     robot: Robot
     path: Path
     task: Task
-    remote: bool = False
 
 
 _CONTEXT: Context | None = None  # in a worker process: its search's context
+_FOLDER: str | None = None  # ... and the folder its results are shared through
 
 
-def _start_worker(robot: Robot, path: Path, task: Task) -> None:
-    global _CONTEXT
-    _CONTEXT = Context(robot, path, task, remote=True)
+def _start_worker(robot: Robot, path: Path, task: Task, folder: str | None) -> None:
+    global _CONTEXT, _FOLDER
+    _CONTEXT, _FOLDER = Context(robot, path, task), folder
     # Ctrl-C is this process's to handle (it stops the workers): a worker stopped half-way through sending a
     # result would leave the pipe unreadable
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run_piece(fn: Callable[[Context, Any], Any], piece: Any) -> Any:
-    return fn(_CONTEXT, piece)
+    return pack(fn(_CONTEXT, piece), _FOLDER)
 
 
 def default_jobs(pieces: int) -> int:
@@ -78,6 +79,7 @@ class Workers:
         self.context, self.jobs = Context(robot, path, task), jobs
         self._pool: cf.ProcessPoolExecutor | None = None
         self._size = 0  # the pool's worker processes
+        self._folder: str | None = None  # where the workers share their results (kinsmooth.transport)
 
     def map(self, fn: Callable[[Context, Any], Any], pieces: Sequence[Any],
             done: Callable[[int, Any], None] | None = None) -> list:
@@ -105,7 +107,7 @@ class Workers:
             for k in (0, *range(theirs.stop, len(pieces))):
                 finish(k, fn(self.context, pieces[k]))
             for future in cf.as_completed(futures):
-                finish(futures[future], future.result())
+                finish(futures[future], unpack(future.result()))
         except BaseException:  # Ctrl-C or an error: the workers stopped, the pieces left dropped
             self.close(stop=True)
             raise
@@ -116,9 +118,10 @@ class Workers:
         if self._pool is not None and self._size < size:
             self.close()
         if self._pool is None:
-            robot, path, task, _ = self.context
+            robot, path, task = self.context
+            self._folder = shared_folder()
             self._pool = cf.ProcessPoolExecutor(max_workers=size, initializer=_start_worker,
-                                                initargs=(robot, path, task))
+                                                initargs=(robot, path, task, self._folder))
             self._size = size
         return self._pool
 
@@ -131,7 +134,8 @@ class Workers:
             for process in list((getattr(self._pool, "_processes", None) or {}).values()):
                 process.terminate()
         self._pool.shutdown(wait=True, cancel_futures=True)
-        self._pool, self._size = None, 0
+        remove_folder(self._folder)
+        self._pool, self._size, self._folder = None, 0, None
 
     def __enter__(self) -> Workers:
         return self

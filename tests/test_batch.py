@@ -203,7 +203,7 @@ def test_rows_that_went_on_alone_come_back_into_the_batch_as_single_runs_do():
 
 
 def test_the_trials_runs_are_the_batchs_runs(planar3r, paper_path, monkeypatch):
-    # a worker's runs leave out what the trials derive again on arrival (joints, limit distances): the same
+    # a worker's runs, handed back through shared memory, are bitwise the batch's
     monkeypatch.setattr(trials, "BATCH_LANES", 3)  # two batches: the second one tracked by a worker
     starts = list(sample_starts(planar3r, paper_path, count=6, seed=2))
     for monitors in (True, False):
@@ -211,9 +211,11 @@ def test_the_trials_runs_are_the_batchs_runs(planar3r, paper_path, monkeypatch):
         runs = run_trials(planar3r, paper_path, starts, jobs=2, options=options)
         batch = track_batch(planar3r, paper_path, starts[3:], [np.zeros((1, 3))] * 3, None, options)
         for run, (alone,) in zip(runs[3:], batch, strict=True):
-            assert np.array_equal(run.joints, alone.joints) and np.array_equal(run.q, alone.q)
+            for name, value in vars(alone).items():
+                if isinstance(value, np.ndarray):
+                    assert np.array_equal(getattr(run, name), value, equal_nan=True), name
+            assert run.event == alone.event and run.counters == alone.counters
             assert (run.limit_distance is None) is (not monitors)
-            assert not monitors or np.array_equal(run.limit_distance, alone.limit_distance)
 
 
 def test_a_lanes_run_does_not_depend_on_the_other_lanes_of_its_batch():

@@ -362,20 +362,19 @@ def test_ur5_pose_candidates_cover_the_eight_ik_branches_first():
 
 def _pid_of_piece(context, piece):
     time.sleep(0.05)  # long enough for every worker to take a piece
-    return piece, os.getpid(), context.remote
+    return piece, os.getpid()
 
 
 def test_workers_share_the_pieces_and_report_each_once(planar3r, paper_path):
     done = []
     with Workers(planar3r, paper_path, make_task(planar3r, paper_path, None), jobs=2) as workers:
         out = workers.map(_pid_of_piece, list(range(7)), lambda k, result: done.append(k))
-        assert [piece for piece, _, _ in out] == list(range(7)) and sorted(done) == list(range(7))
-        here = [piece for piece, pid, remote in out if pid == os.getpid()]
-        assert here == [0, 4, 5, 6] and not any(remote for _, pid, remote in out if pid == os.getpid())
-        assert all(remote for _, pid, remote in out if pid != os.getpid())
+        assert [piece for piece, _ in out] == list(range(7)) and sorted(done) == list(range(7))
+        assert [piece for piece, pid in out if pid == os.getpid()] == [0, 4, 5, 6]
+        assert len({pid for _, pid in out}) == 2
     wide = Workers(planar3r, paper_path, make_task(planar3r, paper_path, None), jobs=3)
     with wide:
         wide.map(_pid_of_piece, [0, 1])  # one worker, then two for more pieces
-        assert len({pid for _, pid, _ in wide.map(_pid_of_piece, list(range(6)))}) == 3
+        assert len({pid for _, pid in wide.map(_pid_of_piece, list(range(6)))}) == 3
     with pytest.raises(ValueError, match="another robot, path or task"):
         run_trials(planar3r, Path.from_csv(PAPER_PATH), [np.zeros(3)], workers=wide)
