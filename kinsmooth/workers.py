@@ -126,14 +126,15 @@ class Workers:
         return self._pool
 
     def close(self, stop: bool = False) -> None:
-        """Shut the workers down once their pieces are done; with ``stop``, at once (the pieces they are on,
-        and the queued ones, dropped)."""
+        """Shut the workers down: they exit once their pieces are done, while this process goes on (a worker's
+        exit costs 6-10 ms); with ``stop``, at once (the pieces they are on, and the queued ones, dropped),
+        and this process waits for them to be gone."""
         if self._pool is None:
             return
         if stop:  # (the executor's own table of its processes: it has no public way to stop them)
             for process in list((getattr(self._pool, "_processes", None) or {}).values()):
                 process.terminate()
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool.shutdown(wait=stop, cancel_futures=True)
         remove_folder(self._folder)
         self._pool, self._size, self._folder = None, 0, None
 
