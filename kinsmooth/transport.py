@@ -6,8 +6,9 @@ arrays' bytes (pickle protocol 5's out-of-band buffers) into a file of a folder 
 and only the rest of the pickle goes through the pipe; this process maps the file (copy-on-write) and the
 arrays are views of it, not copies. The file is removed as soon as it is mapped (the memory lives on while
 an array of it does), and the folder with whatever is left in it (a piece stopped half-way) when the
-workers close. Where there is no such folder, where a file would take more than half the room left in
-it, or where writing fails, the result is pickled whole.
+workers close, or, if this process was killed first, when the next search starts. Where there is no such
+folder, where a file would take more than half the room left in it, or where writing fails, the result is
+pickled whole.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from typing import Any, NamedTuple
 
 #: Folder in memory the shared files are made in (Linux).
 SHARED_ROOT = Path("/dev/shm")
+#: The shared folders' names: this, the pid of the search's process, a dash and a random part.
+PREFIX = "kinsmooth-"
 #: Each buffer starts at a multiple of this many bytes of the file (aligned for any dtype).
 ALIGN = 64
 
@@ -36,13 +39,28 @@ class Packed(NamedTuple):
 
 
 def shared_folder() -> str | None:
-    """A new private folder in memory for one search's shared files, or ``None`` where there is none."""
+    """A new private folder in memory for one search's shared files, or ``None`` where there is none; the
+    folders of searches whose process is gone (killed before it could remove them) are removed first."""
     if not (SHARED_ROOT.is_dir() and os.access(SHARED_ROOT, os.W_OK)):
         return None
+    for folder in SHARED_ROOT.glob(f"{PREFIX}*-*"):
+        if not _running(folder.name[len(PREFIX):].split("-")[0]):
+            remove_folder(str(folder))
     try:
-        return tempfile.mkdtemp(prefix="kinsmooth-", dir=SHARED_ROOT)
+        return tempfile.mkdtemp(prefix=f"{PREFIX}{os.getpid()}-", dir=SHARED_ROOT)
     except OSError:
         return None
+
+
+def _running(pid: str) -> bool:
+    """Whether the process ``pid`` (a folder name's digits) is alive; not for a name that is no pid."""
+    try:
+        os.kill(int(pid), 0)
+    except (ValueError, ProcessLookupError):
+        return False
+    except PermissionError:  # another user's
+        return True
+    return True
 
 
 def remove_folder(folder: str | None) -> None:

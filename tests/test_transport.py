@@ -4,12 +4,14 @@ nothing left behind; the whole pickle where there is no room."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from kinsmooth.tasks import make_task
-from kinsmooth.transport import pack, remove_folder, shared_folder, unpack
+from kinsmooth.transport import SHARED_ROOT, pack, remove_folder, shared_folder, unpack
 from kinsmooth.workers import Workers
 
 
@@ -77,3 +79,21 @@ def test_the_workers_folder_is_empty_between_calls_and_gone_after(planar3r, pape
         assert folder is None or os.listdir(folder) == []
     assert folder is None or not os.path.exists(folder)
     assert float(out[1].sum()) == 50_000.0  # the arrays outlive the folder
+
+
+def test_a_killed_searchs_folder_goes_when_the_next_one_starts():
+    if not SHARED_ROOT.is_dir():
+        pytest.skip("no /dev/shm here")
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()  # its pid is no process's now
+    stale, live = (SHARED_ROOT / f"kinsmooth-{pid}-test" for pid in (child.pid, os.getpid()))
+    for folder in (stale, live):
+        folder.mkdir()
+        (folder / "left").write_bytes(b"x" * 100)
+    try:
+        new = shared_folder()
+        assert not stale.exists() and live.exists() and new is not None
+        remove_folder(new)
+    finally:
+        remove_folder(str(stale))
+        remove_folder(str(live))
