@@ -55,6 +55,7 @@ from .sampling import IK_ACCEPT, inverse_kinematics_batch
 from .tasks import Task
 from .tracker import step_grid
 from .verdicts import Trial, interruption
+from .workers import Context, Workers
 
 #: Candidates tracked together in one round (the lanes of one batched run).
 REFINE_LANES = 16
@@ -96,6 +97,8 @@ class Refinement:
         initial_cost: cost of the start it began from; ``cost``: cost of the best feasible start found.
         improved: whether it found a cheaper feasible start.
         screened: tracked runs spent screening at the coarse step.
+        ahead: of the runs at the run's step, those a worker had tracked ahead (not in :meth:`to_dict`:
+            it depends on the jobs, the results do not).
     """
 
     dim: int
@@ -104,6 +107,7 @@ class Refinement:
     cost: float
     improved: bool
     screened: int = 0
+    ahead: int = 0
 
     def to_dict(self) -> dict:
         return {"dim": self.dim, "evaluations": self.evaluations, "initial_cost": self.initial_cost,
@@ -115,9 +119,11 @@ class _Objective:
     best feasible trial at the run's step."""
 
     def __init__(self, robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, N: np.ndarray,
-                 intersections: Sequence[Intersection], options: TrackOptions):
+                 intersections: Sequence[Intersection], options: TrackOptions, workers: Workers | None):
         self.robot, self.path, self.task, self.cost, self.start, self.N = robot, path, task, cost, start, N
-        self.intersections, self.options = intersections, options
+        self.intersections, self.options, self.workers = intersections, options, workers
+        self.tracking: tuple | None = None  # (start, Ahead): a run at the run's step a worker tracks ahead
+        self.ahead = 0  # such runs taken
         self.penalty = start.cost + abs(start.cost) + 1.0
         self.wanted = np.array(options.margins([j.angular for j in robot.joints]))
         self.best_cost, self.best = start.cost, None
@@ -125,10 +131,38 @@ class _Objective:
         self.runs = {True: 0, False: 0}  # tracked runs at the run's step (True) and screening (False)
         self.slack = np.empty(0)  # per candidate of the last call: its run's margin slack (NaN: unknown)
 
+    def starts(self, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The starts of the null-space points ``U`` (rows) and their IK residuals."""
+        t0 = self.path.t_start
+        return inverse_kinematics_batch(self.robot, self.task, t0, self.start.q0 + U @ self.N.T)
+
+    def track_ahead(self, u: np.ndarray) -> None:
+        """Have an idle worker track the start of ``u`` at the run's step, in case it is the one confirmed
+        (:meth:`kinsmooth.workers.Workers.ahead`): the same run, bitwise, as this process would track."""
+        if self.workers is None:
+            return
+        X, residuals = self.starts(u[None, :])
+        if residuals[0] > IK_ACCEPT:
+            return
+        ahead = self.workers.ahead(_track_start, (X[0], self.options))
+        if ahead is not None:
+            self.tracking = X[0], ahead
+
+    def _runs(self, starts: list[np.ndarray], options: TrackOptions, confirm: bool
+              ) -> list[list[TrackResult]]:
+        """The runs of ``starts``; a worker's, tracked ahead, where it is the one start confirmed."""
+        ahead = self.tracking
+        if confirm and len(starts) == 1 and ahead is not None and np.array_equal(ahead[0], starts[0]):
+            run, self.tracking = ahead[1].result(), None
+            self.ahead += 1
+            return [[run]]
+        return track_batch(self.robot, self.path, starts, [np.zeros((1, self.robot.nv))] * len(starts),
+                           self.task, options)
+
     def __call__(self, U: np.ndarray, confirm: bool) -> np.ndarray:
         """The objective at the rows of ``U``, tracked at the run's step (``confirm``) or the coarse one."""
         t0, t_end = self.path.t_start, self.path.t_end
-        X, residuals = inverse_kinematics_batch(self.robot, self.task, t0, self.start.q0 + U @ self.N.T)
+        X, residuals = self.starts(U)
         values = np.full(len(U), self.penalty + 1.0)
         self.slack = np.full(len(U), np.nan)
         todo = []
@@ -146,8 +180,7 @@ class _Objective:
         if not confirm:
             options = dataclasses.replace(options, step=options.step * SCREEN_FACTOR,
                                           newton_tol=max(options.newton_tol, SCREEN_NEWTON_TOL))
-        runs = track_batch(self.robot, self.path, [X[k] for k in todo],
-                           [np.zeros((1, self.robot.nv))] * len(todo), self.task, options)
+        runs = self._runs([X[k] for k in todo], options, confirm)
         self.runs[confirm] += len(todo)
         for k, (run,) in zip(todo, runs, strict=True):
             values[k] = self._value(k, X[k], run, confirm)
@@ -201,6 +234,8 @@ def _pattern_search(objective: _Objective, centre: np.ndarray, value: float, siz
         offsets = np.concatenate([s * np.outer(fractions, axis) for axis in np.eye(d) for s in (-1.0, 1.0)])
         at = centre if focus is None else focus.point
         U = at + size * offsets if focus is None else np.vstack([at + size * offsets, at])
+        if not confirm and focus is not None and focus.beyond is None:  # a vertex: often the cheapest
+            objective.track_ahead(at)  # of its round, and then of the last (the Panda circle's)
         values = objective(U, confirm)
         k = int(np.argmin(values))
         better = values[k] < value
@@ -338,7 +373,7 @@ def _nearest(offset: np.ndarray, rows: np.ndarray) -> list[int | None]:
 def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step: float | None = None,
            z_correction: bool | None = None, evaluations: int = DEFAULT_REFINE_EVALUATIONS,
            intersections: Sequence[Intersection] = (), *, options: TrackOptions | None = None,
-           **track_options) -> tuple[Trial | None, Refinement]:
+           workers: Workers | None = None, **track_options) -> tuple[Trial | None, Refinement]:
     """The batched pattern search over the self-motion manifold at the first point, from a feasible trial.
 
     Screening rounds at :data:`SCREEN_FACTOR` times the step (where the path has at least
@@ -346,18 +381,24 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     (all of them without screening) spend at most ``evaluations`` tracked runs there. For a cost that
     depends on the start only, a start no cheaper than the best so far is not tracked (it cannot be chosen).
     ``step``, ``z_correction`` and ``track_options`` override ``options``; its ``min_margin`` is the
-    clearance kept from every joint limit along the trajectory.
+    clearance kept from every joint limit along the trajectory. ``workers`` (of the same robot, path and
+    task) may track a likely winner at the run's step ahead, while this process screens: the same result.
 
     Returns:
         The best feasible refined trial if it is cheaper than ``start`` (else ``None``), and a summary.
+
+    Raises:
+        ValueError: ``workers`` of another robot, path or task.
     """
     options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
     options = options.for_path(path)
+    if workers is not None and not workers.serves(robot, path, task):
+        raise ValueError("refine: the workers were started for another robot, path or task")
     N = null_space(task.evaluate(robot.to_q(start.q0), path.t_start)[1])
     summary = Refinement(N.shape[1], 0, start.cost, start.cost, False)
     if N.shape[1] == 0 or evaluations < 1:
         return None, summary
-    objective = _Objective(robot, path, task, cost, start, N, intersections, options)
+    objective = _Objective(robot, path, task, cost, start, N, intersections, options, workers)
     centre, value, size = np.zeros(N.shape[1]), start.cost, REFINE_SIZE
     screened = len(step_grid(path, options.step * SCREEN_FACTOR)) > SCREEN_MIN_STEPS
     if screened:
@@ -369,7 +410,8 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
             size = 0.0
     _pattern_search(objective, centre, value, size, True, evaluations, evaluations, REFINE_XTOL,
                     expand=not screened)
-    summary.evaluations, summary.screened = objective.runs[True], objective.runs[False]
+    summary.evaluations, summary.screened, summary.ahead = objective.runs[True], objective.runs[False], \
+        objective.ahead
     summary.cost, summary.improved = objective.best_cost, objective.best is not None
     return objective.best, summary
 
@@ -380,3 +422,10 @@ def _margin_slack(run: TrackResult, wanted: np.ndarray) -> float:
     if run.limit_distance is None or not np.any(wanted > 0):
         return math.nan
     return float(np.min(run.limit_distance - wanted))
+
+
+def _track_start(context: Context, piece: tuple[np.ndarray, TrackOptions]) -> TrackResult:
+    """The run of one start (a piece of :meth:`_Objective.track_ahead`)."""
+    start, options = piece
+    return track_batch(context.robot, context.path, [start], [np.zeros((1, context.robot.nv))], context.task,
+                       options)[0][0]

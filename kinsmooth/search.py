@@ -148,8 +148,8 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     with Workers(robot, path, task, jobs) as workers:
         trials = _all_trials(robot, path, task, cost, (sampled, given), specs, resolutions, fallback,
                              intersections, options, workers, progress)
-    return _choose(robot, path, task, cost, trials, refine_evaluations, intersections, options, resolutions,
-                   sampled, rejected)
+        return _choose(robot, path, task, cost, trials, refine_evaluations, intersections, options,
+                       resolutions, sampled, rejected, workers)
 
 
 def _check_counts(jobs: int | None, refine_evaluations: int) -> None:
@@ -193,26 +193,27 @@ def _all_trials(robot: Robot, path: Path, task: Task, cost: Cost, starts: tuple[
 
 def _choose(robot: Robot, path: Path, task: Task, cost: Cost, trials: list[Trial], refine_evaluations: int,
             intersections: Sequence[Intersection], options: TrackOptions, resolutions: dict,
-            sampled: SampledStarts, rejected: int) -> SearchResult:
+            sampled: SampledStarts, rejected: int, workers: Workers) -> SearchResult:
     """The search's result: the cheapest trial that reached the end, refined over the self-motion
-    manifold with its own redundancy resolution."""
+    manifold with its own redundancy resolution (``workers`` may track ahead for it)."""
     feasible = [tr for tr in trials if tr.reached]
     best = min(feasible, key=lambda tr: tr.cost) if feasible else None
     chosen, refinement = best, None
     if best is not None and refine_evaluations > 0:
         chosen, refinement = _refined(robot, path, task, cost, best, len(trials), refine_evaluations,
                                       intersections, dataclasses.replace(
-                                          options, self_motion=resolutions[best.redundancy]))
+                                          options, self_motion=resolutions[best.redundancy]), workers)
     return SearchResult(trials, cost, best, chosen, refinement, path.t_start, task.target(path.t_start)[0],
                         intersections, sampled, rejected)
 
 
 def _refined(robot: Robot, path: Path, task: Task, cost: Cost, best: Trial, index: int, evaluations: int,
-             intersections: Sequence[Intersection], options: TrackOptions) -> tuple[Trial, Refinement]:
+             intersections: Sequence[Intersection], options: TrackOptions, workers: Workers
+             ) -> tuple[Trial, Refinement]:
     """The refined start if the refinement finds one no worse than ``best`` (numbered ``index``), else
     ``best``; and what the refinement did."""
     refined, refinement = refine(robot, path, task, cost, best, evaluations=evaluations,
-                                 intersections=intersections, options=options)
+                                 intersections=intersections, options=options, workers=workers)
     if refined is None or refined.cost > best.cost:
         return best, refinement
     refined.index = index

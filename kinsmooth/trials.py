@@ -93,10 +93,9 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
     options = options.for_path(path)
     if workers is not None:
-        context = workers.context
-        if context.robot is not robot or context.path is not path or task not in (None, context.task):
+        if not workers.serves(robot, path, task):
             raise ValueError("run_trials: the workers were started for another robot, path or task")
-        task = context.task
+        task = workers.context.task
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     if workers is None:

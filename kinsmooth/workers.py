@@ -64,6 +64,15 @@ def check_jobs(jobs: int) -> None:
         raise OptionError(f"jobs must be a positive integer (number of processes), got {jobs}")
 
 
+class Ahead(NamedTuple):
+    """A piece of :meth:`Workers.ahead` on its way: ``result()`` waits for it."""
+
+    future: cf.Future
+
+    def result(self) -> Any:
+        return unpack(self.future.result())
+
+
 class Workers:
     """The worker processes of one search (a context manager; started when first needed).
 
@@ -80,6 +89,12 @@ class Workers:
         self._pool: cf.ProcessPoolExecutor | None = None
         self._size = 0  # the pool's worker processes
         self._folder: str | None = None  # where the workers share their results (kinsmooth.transport)
+        self._ahead: cf.Future | None = None  # the last piece of :meth:`ahead`
+
+    def serves(self, robot: Robot, path: Path, task: Task | None = None) -> bool:
+        """Whether the workers are of this robot and path, and task (``None``: any)."""
+        context = self.context
+        return context.robot is robot and context.path is path and task in (None, context.task)
 
     def map(self, fn: Callable[[Context, Any], Any], pieces: Sequence[Any],
             done: Callable[[int, Any], None] | None = None) -> list:
@@ -113,6 +128,15 @@ class Workers:
             raise
         return results
 
+    def ahead(self, fn: Callable[[Context, Any], Any], piece: Any) -> Ahead | None:
+        """``fn(context, piece)`` started on a worker, for this process to take if it turns out to need it
+        (work done ahead); ``None`` with one job, or while an earlier such piece is still running."""
+        jobs = default_jobs(2) if self.jobs is None else self.jobs
+        if jobs <= 1 or (self._ahead is not None and not self._ahead.done()):
+            return None
+        self._ahead = self._started(1).submit(_run_piece, fn, piece)
+        return Ahead(self._ahead)
+
     def _started(self, size: int) -> cf.ProcessPoolExecutor:
         """The pool, with at least ``size`` workers (a smaller one is replaced)."""
         if self._pool is not None and self._size < size:
@@ -127,16 +151,17 @@ class Workers:
 
     def close(self, stop: bool = False) -> None:
         """Shut the workers down: they exit once their pieces are done, while this process goes on (a worker's
-        exit costs 6-10 ms); with ``stop``, at once (the pieces they are on, and the queued ones, dropped),
-        and this process waits for them to be gone."""
+        exit costs 6-10 ms); with ``stop``, or while a piece of :meth:`ahead` is still running, at once (the
+        pieces they are on, and the queued ones, dropped), and this process waits for them to be gone."""
         if self._pool is None:
             return
+        stop = stop or (self._ahead is not None and not self._ahead.done())  # no one will take it
         if stop:  # (the executor's own table of its processes: it has no public way to stop them)
             for process in list((getattr(self._pool, "_processes", None) or {}).values()):
                 process.terminate()
         self._pool.shutdown(wait=stop, cancel_futures=True)
         remove_folder(self._folder)
-        self._pool, self._size, self._folder = None, 0, None
+        self._pool, self._size, self._folder, self._ahead = None, 0, None, None
 
     def __enter__(self) -> Workers:
         return self

@@ -24,6 +24,10 @@ class Quadratic:
         self.centre, self.bound, self.penalty = np.asarray(centre, dtype=float), bound, penalty
         self.runs = {True: 0, False: 0}
         self.rounds = 0
+        self.ahead = []  # the points a worker would track ahead
+
+    def track_ahead(self, u):
+        self.ahead.append(np.array(u))
 
     def __call__(self, U, confirm):
         self.runs[confirm] += len(U)
@@ -54,6 +58,7 @@ def test_pattern_search_finds_an_interior_minimum_in_one_dimension():
     assert value == (centre[0] + 0.0443) ** 2 <= REFINE_FTOL and size > REFINE_XTOL
     assert centre[0] == pytest.approx(-0.0443, abs=1e-4)
     assert f.runs[True] <= 1 + 9 * REFINE_LANES   # about eight-fold shrinking per round of 16
+    assert f.ahead == []  # rounds at the run's step confirm themselves: nothing to track ahead
 
 
 def test_pattern_search_stops_at_a_feasibility_boundary():
@@ -85,6 +90,9 @@ def test_a_first_round_of_doubling_offsets_brackets_a_far_minimum_in_fewer_round
                                            REFINE_XTOL, expand=expand)
         assert value == (centre[0] + 0.24) ** 2 <= REFINE_FTOL
         rounds[expand] = f.rounds
+        # a screening round around a parabola's vertex has the vertex tracked ahead at the run's step, the
+        # start the search confirms next: here the last vertex is the minimum
+        assert f.ahead and np.array_equal(f.ahead[-1], centre)
     assert rounds[True] <= rounds[False] - 1
     f = Quadratic([0.3], bound=0.25)  # and it still ends at a feasibility boundary
     centre, value, _ = _pattern_search(f, np.zeros(1), 0.09, REFINE_SIZE, True, 30, 1000, REFINE_XTOL,

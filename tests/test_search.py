@@ -1,6 +1,7 @@
 """Start-configuration search: the paper's example, a UR5 position path, the command line."""
 
 import base64
+import concurrent.futures as cf
 import importlib.metadata
 import io
 import json
@@ -378,3 +379,37 @@ def test_workers_share_the_pieces_and_report_each_once(planar3r, paper_path):
         assert len({pid for _, pid in wide.map(_pid_of_piece, list(range(6)))}) == 3
     with pytest.raises(ValueError, match="another robot, path or task"):
         run_trials(planar3r, Path.from_csv(PAPER_PATH), [np.zeros(3)], workers=wide)
+
+
+def _sleep(context, seconds):
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def test_work_ahead_runs_on_one_worker_at_a_time_and_is_dropped_when_no_one_takes_it(planar3r, paper_path):
+    task = make_task(planar3r, paper_path, None)
+    with Workers(planar3r, paper_path, task, jobs=1) as alone:
+        assert alone.ahead(_sleep, 0.0) is None  # no second job
+    with Workers(planar3r, paper_path, task, jobs=2) as workers:
+        first = workers.ahead(_sleep, 0.0)
+        assert first.result() != os.getpid()
+        late = workers.ahead(_sleep, 30.0)
+        assert workers.ahead(_sleep, 0.0) is None  # the worker is busy with it
+    # left running (or queued) when the workers closed: dropped, not waited for
+    with pytest.raises((cf.CancelledError, cf.process.BrokenProcessPool)):
+        late.result()
+    with pytest.raises(ValueError, match="another robot, path or task"):
+        refine(planar3r, Path.from_csv(PAPER_PATH), task, make_cost("start", planar3r), None, workers=workers)
+
+
+def test_the_panda_circles_confirming_run_is_tracked_ahead_by_the_worker_with_the_same_result():
+    # the Panda circle's last screening round is around a parabola's vertex, which wins it: with two jobs the
+    # worker tracks its run at the user's step while this process screens, and this process takes it
+    robot, path = load_robot("panda"), Path.from_csv(ROOT / "paths" / "panda_circle.csv")
+    one, two = (search(robot, path, jobs=jobs) for jobs in (1, 2))
+    assert (one.refinement.ahead, two.refinement.ahead) == (0, 1)
+    assert one.refinement.to_dict() == two.refinement.to_dict() and one.chosen.cost == two.chosen.cost
+    assert np.array_equal(one.chosen.q0, two.chosen.q0)
+    for name, value in vars(one.chosen.run).items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(getattr(two.chosen.run, name), value, equal_nan=True), name
