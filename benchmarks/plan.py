@@ -16,6 +16,7 @@ Run: ``python benchmarks/plan.py [--cases paper,ur5,panda] [--jobs N] [--repeat 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import resource
 import subprocess
@@ -93,10 +94,14 @@ def cpu_seconds() -> float:
 
 
 def timed(fn) -> tuple[float, float, object]:
-    """Wall time [s], CPU time [s] and the result of ``fn()``."""
+    """Wall time [s], CPU time [s] and the result of ``fn()``; the CPU time includes that of the worker
+    processes ``fn`` started, which may still be exiting when it returns (waited for after the wall time)."""
     t0, c0 = time.perf_counter(), cpu_seconds()
     out = fn()
-    return time.perf_counter() - t0, cpu_seconds() - c0, out
+    wall = time.perf_counter() - t0
+    for child in multiprocessing.active_children():
+        child.join()
+    return wall, cpu_seconds() - c0, out
 
 
 def best_of(repeat: int, *jobs):
