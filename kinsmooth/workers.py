@@ -130,11 +130,11 @@ class Workers:
 
     def ahead(self, fn: Callable[[Context, Any], Any], piece: Any) -> Ahead | None:
         """``fn(context, piece)`` started on a worker, for this process to take if it turns out to need it
-        (work done ahead); ``None`` with one job, or while an earlier such piece is still running."""
-        jobs = default_jobs(2) if self.jobs is None else self.jobs
-        if jobs <= 1 or (self._ahead is not None and not self._ahead.done()):
+        (work done ahead); ``None`` where no worker was started (none is forked for it: the fork would cost
+        this process about what it saves), or while an earlier such piece is still running."""
+        if self._pool is None or (self._ahead is not None and not self._ahead.done()):
             return None
-        self._ahead = self._started(1).submit(_run_piece, fn, piece)
+        self._ahead = self._pool.submit(_run_piece, fn, piece)
         return Ahead(self._ahead)
 
     def _started(self, size: int) -> cf.ProcessPoolExecutor:

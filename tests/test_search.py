@@ -389,8 +389,11 @@ def _sleep(context, seconds):
 def test_work_ahead_runs_on_one_worker_at_a_time_and_is_dropped_when_no_one_takes_it(planar3r, paper_path):
     task = make_task(planar3r, paper_path, None)
     with Workers(planar3r, paper_path, task, jobs=1) as alone:
-        assert alone.ahead(_sleep, 0.0) is None  # no second job
+        alone.map(_sleep, [0.0, 0.0])
+        assert alone.ahead(_sleep, 0.0) is None  # no worker
     with Workers(planar3r, paper_path, task, jobs=2) as workers:
+        assert workers.ahead(_sleep, 0.0) is None  # none started yet
+        workers.map(_sleep, [0.0, 0.0])
         first = workers.ahead(_sleep, 0.0)
         assert first.result() != os.getpid()
         late = workers.ahead(_sleep, 30.0)
