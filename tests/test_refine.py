@@ -1,19 +1,20 @@
-"""The batched pattern search of the refinement, on objectives with a known minimiser."""
+"""The batched pattern search of the refinement (kinsmooth.pattern_search), on objectives with a known
+minimiser."""
 
 import numpy as np
 import pytest
 
-from kinsmooth.refine import (
+from kinsmooth.pattern_search import (
     REFINE_FTOL,
     REFINE_LANES,
-    REFINE_SIZE,
     REFINE_XTOL,
     _flat,
     _fractions,
     _margin_bracket,
-    _pattern_search,
     _vertex,
+    pattern_search,
 )
+from kinsmooth.refine import REFINE_SIZE
 
 
 class Quadratic:
@@ -51,7 +52,7 @@ class Margin(Quadratic):
 
 def test_pattern_search_finds_an_interior_minimum_in_one_dimension():
     f = Quadratic([-0.0443])
-    centre, value, size = _pattern_search(f, np.zeros(1), f(np.zeros((1, 1)), True)[0], 0.05, True, 20, 400,
+    centre, value, size = pattern_search(f, np.zeros(1), f(np.zeros((1, 1)), True)[0], 0.05, True, 20, 400,
                                           REFINE_XTOL)
     # it ends when the objective is flat to REFINE_FTOL around the centre (the minimum is 0), before the
     # pattern shrinks below REFINE_XTOL
@@ -63,19 +64,19 @@ def test_pattern_search_finds_an_interior_minimum_in_one_dimension():
 
 def test_pattern_search_stops_at_a_feasibility_boundary():
     f = Quadratic([0.3], bound=0.25)
-    centre, value, _ = _pattern_search(f, np.zeros(1), 0.09, 0.05, True, 30, 1000, REFINE_XTOL)
+    centre, value, _ = pattern_search(f, np.zeros(1), 0.09, 0.05, True, 30, 1000, REFINE_XTOL)
     assert 0.25 - 1e-6 <= centre[0] <= 0.25
     assert value == pytest.approx(0.05 ** 2, abs=1e-6)
 
 
 def test_pattern_search_in_two_dimensions_and_its_budget():
     f = Quadratic([0.02, -0.07])
-    centre, value, _ = _pattern_search(f, np.zeros(2), float(np.sum(f.centre ** 2)), 0.05, True, 40, 2000,
+    centre, value, _ = pattern_search(f, np.zeros(2), float(np.sum(f.centre ** 2)), 0.05, True, 40, 2000,
                                        REFINE_XTOL)
     assert value == np.sum((centre - f.centre) ** 2) <= REFINE_FTOL  # the minimum is 0
     assert np.allclose(centre, f.centre, atol=1e-4)
     g = Quadratic([0.02, -0.07])
-    _pattern_search(g, np.zeros(2), 1.0, 0.05, False, 40, 20, REFINE_XTOL)
+    pattern_search(g, np.zeros(2), 1.0, 0.05, False, 40, 20, REFINE_XTOL)
     assert g.runs[False] <= 20 and g.runs[True] == 0
 
 
@@ -86,7 +87,7 @@ def test_a_first_round_of_doubling_offsets_brackets_a_far_minimum_in_fewer_round
     rounds = {}
     for expand in (False, True):
         f = Quadratic([-0.24])
-        centre, value, _ = _pattern_search(f, np.zeros(1), 0.24 ** 2, REFINE_SIZE, False, 20, 400,
+        centre, value, _ = pattern_search(f, np.zeros(1), 0.24 ** 2, REFINE_SIZE, False, 20, 400,
                                            REFINE_XTOL, expand=expand)
         assert value == (centre[0] + 0.24) ** 2 <= REFINE_FTOL
         rounds[expand] = f.rounds
@@ -95,11 +96,11 @@ def test_a_first_round_of_doubling_offsets_brackets_a_far_minimum_in_fewer_round
         assert f.ahead and np.array_equal(f.ahead[-1], centre)
     assert rounds[True] <= rounds[False] - 1
     f = Quadratic([0.3], bound=0.25)  # and it still ends at a feasibility boundary
-    centre, value, _ = _pattern_search(f, np.zeros(1), 0.09, REFINE_SIZE, True, 30, 1000, REFINE_XTOL,
+    centre, value, _ = pattern_search(f, np.zeros(1), 0.09, REFINE_SIZE, True, 30, 1000, REFINE_XTOL,
                                        expand=True)
     assert 0.25 - 1e-6 <= centre[0] <= 0.25
     g = Quadratic([0.02, -0.07])  # and in two dimensions
-    centre, value, _ = _pattern_search(g, np.zeros(2), float(np.sum(g.centre ** 2)), REFINE_SIZE, True, 40,
+    centre, value, _ = pattern_search(g, np.zeros(2), float(np.sum(g.centre ** 2)), REFINE_SIZE, True, 40,
                                        2000, REFINE_XTOL, expand=True)
     assert value <= REFINE_FTOL and np.allclose(centre, g.centre, atol=1e-4)
 
@@ -111,7 +112,7 @@ def test_rounds_close_in_on_the_margin_boundary_where_the_slack_crosses_zero():
     rounds = {}
     for cls in (Quadratic, Margin):
         f = cls([0.1], bound=0.0443)  # the minimum lies past the boundary
-        centre, value, _ = _pattern_search(f, np.zeros(1), 0.01, REFINE_SIZE, False, 20, 400, REFINE_XTOL,
+        centre, value, _ = pattern_search(f, np.zeros(1), 0.01, REFINE_SIZE, False, 20, 400, REFINE_XTOL,
                                            expand=True)
         assert centre[0] <= 0.0443 and value - (0.0443 - 0.1) ** 2 <= REFINE_FTOL
         rounds[cls] = f.rounds
@@ -139,7 +140,7 @@ def test_rounds_at_the_margin_boundary_end_within_the_tolerance(slack):
     """Whatever the slack's shape, the search tries the point it closes in on and ends within REFINE_FTOL
     of the constrained minimum, inside the screening's ten rounds."""
     f = CurvedMargin([0.4], 0.3, slack)
-    centre, value, _ = _pattern_search(f, np.zeros(1), 0.16, REFINE_SIZE, False, 10, 160, REFINE_XTOL,
+    centre, value, _ = pattern_search(f, np.zeros(1), 0.16, REFINE_SIZE, False, 10, 160, REFINE_XTOL,
                                        expand=True)
     assert centre[0] <= 0.3 and value - 0.1 ** 2 <= REFINE_FTOL
 
@@ -150,7 +151,7 @@ def test_more_dimensions_search_with_the_plain_pattern_only():
     ends = []
     for expand in (False, True):
         f = Quadratic([0.02, -0.07])
-        ends.append((*_pattern_search(f, np.zeros(2), 0.0053, REFINE_SIZE, True, 40, 2000, REFINE_XTOL,
+        ends.append((*pattern_search(f, np.zeros(2), 0.0053, REFINE_SIZE, True, 40, 2000, REFINE_XTOL,
                                       expand=expand), f.rounds))
     assert np.array_equal(ends[0][0], ends[1][0]) and ends[0][1:] == ends[1][1:]
 
@@ -187,7 +188,7 @@ class Curve(Quadratic):
 ])
 def test_pattern_search_on_curves_ends_within_the_tolerance_of_the_minimum(fn, u_min, most):
     f = Curve(fn)
-    centre, value, _ = _pattern_search(f, np.zeros(1), float(fn(np.zeros(1))[0]), REFINE_SIZE, False, 30, 600,
+    centre, value, _ = pattern_search(f, np.zeros(1), float(fn(np.zeros(1))[0]), REFINE_SIZE, False, 30, 600,
                                        REFINE_XTOL, expand=True)
     assert value - fn(np.array([u_min]))[0] <= REFINE_FTOL and f.rounds <= most
 
@@ -221,7 +222,7 @@ class Constant(Quadratic):
 @pytest.mark.parametrize("expand", [False, True])
 def test_pattern_search_stops_after_one_round_on_a_constant_objective(d, expand):
     f = Constant(np.zeros(d))
-    centre, value, _ = _pattern_search(f, np.zeros(d), 0.0, 0.05, False, 10, 10 * REFINE_LANES, REFINE_XTOL,
+    centre, value, _ = pattern_search(f, np.zeros(d), 0.0, 0.05, False, 10, 10 * REFINE_LANES, REFINE_XTOL,
                                        expand=expand)
     assert f.rounds == 1 and value == 0.0 and np.all(centre == 0)  # a tie keeps the centre
 
