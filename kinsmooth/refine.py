@@ -121,12 +121,18 @@ class _Objective:
 
     def _runs(self, starts: list[np.ndarray], options: TrackOptions, confirm: bool
               ) -> list[list[TrackResult]]:
-        """The runs of ``starts``; a worker's, tracked ahead, where it is the one start confirmed."""
+        """The runs of ``starts``; a worker's, tracked ahead, where it is the one start confirmed (and the
+        worker delivers it: where it was lost, or failed, this process tracks the start itself)."""
         ahead = self.tracking
         if confirm and len(starts) == 1 and ahead is not None and np.array_equal(ahead[0], starts[0]):
-            run, self.tracking = ahead[1].result(), None
-            self.ahead += 1
-            return [[run]]
+            self.tracking = None
+            try:
+                run = ahead[1].result()
+            except Exception:  # noqa: BLE001 (a lost worker; an error of the run itself recurs below)
+                pass
+            else:
+                self.ahead += 1
+                return [[run]]
         return track_batch(self.robot, self.path, starts, [np.zeros((1, self.robot.nv))] * len(starts),
                            self.task, options)
 

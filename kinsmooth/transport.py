@@ -5,26 +5,33 @@ the pipe of a process pool, they cost the receiving process about 3 ms a MB. Ins
 arrays' bytes (pickle protocol 5's out-of-band buffers) into a file of a folder in memory (``/dev/shm``),
 and only the rest of the pickle goes through the pipe; this process maps the file (copy-on-write) and the
 arrays are views of it, not copies. The file is removed as soon as it is mapped (the memory lives on while
-an array of it does), and the folder with whatever is left in it (a piece stopped half-way) when the
-workers close, or, if this process was killed first, when the next search starts. Where there is no such
-folder, where a file would take more than half the room left in it, or where writing fails, the result is
-pickled whole.
+an array of it does, and counts against the size of ``/dev/shm``), and the folder with whatever is left in
+it (a piece stopped half-way, one never taken) when the workers close, or, if this process was killed
+first, when the next search starts workers. Where there is no such folder, where a file would take more
+than half the room left in it, or where writing fails, the result is pickled whole.
 """
 
 from __future__ import annotations
 
+import contextlib
 import mmap
 import os
 import pickle
 import shutil
+import stat
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
 #: Folder in memory the shared files are made in (Linux).
 SHARED_ROOT = Path("/dev/shm")
-#: The shared folders' names: this, the pid of the search's process, a dash and a random part.
+#: The shared folders' names: this and a random part.
 PREFIX = "kinsmooth-"
+#: Each shared folder's lock file, held while its search's processes live.
+LOCK = "lock"
+#: A shared folder younger than this [s] is never taken for abandoned (it may be being made).
+FRESH = 60.0
 #: Each buffer starts at a multiple of this many bytes of the file (aligned for any dtype).
 ALIGN = 64
 
@@ -38,35 +45,66 @@ class Packed(NamedTuple):
     spans: tuple[tuple[int, int], ...] = ()
 
 
-def shared_folder() -> str | None:
-    """A new private folder in memory for one search's shared files, or ``None`` where there is none; the
-    folders of searches whose process is gone (killed before it could remove them) are removed first."""
+class SharedFolder:
+    """A private folder in memory for one search's shared files (``path``), locked (``flock`` on its lock
+    file) while the search's processes live: the lock, not a pid, tells a live folder from an abandoned one,
+    in any pid namespace sharing ``/dev/shm``."""
+
+    def __init__(self, path: str, lock: int):
+        self.path, self._lock = path, lock
+
+    def remove(self) -> None:
+        """Remove the folder and the files left in it, and let go of its lock."""
+        shutil.rmtree(self.path, ignore_errors=True)
+        os.close(self._lock)
+
+
+def shared_folder() -> SharedFolder | None:
+    """A new :class:`SharedFolder`, or ``None`` where there is no folder in memory (or no ``flock``); this
+    user's folders abandoned by a search that was killed before it could remove them go first."""
+    try:
+        import fcntl
+    except ImportError:  # not a POSIX system
+        return None
     if not (SHARED_ROOT.is_dir() and os.access(SHARED_ROOT, os.W_OK)):
         return None
-    for folder in SHARED_ROOT.glob(f"{PREFIX}*-*"):
-        if not _running(folder.name[len(PREFIX):].split("-")[0]):
-            remove_folder(str(folder))
+    for folder in SHARED_ROOT.glob(f"{PREFIX}*"):
+        if _abandoned(folder, fcntl):
+            shutil.rmtree(folder, ignore_errors=True)
+    path = lock = None
     try:
-        return tempfile.mkdtemp(prefix=f"{PREFIX}{os.getpid()}-", dir=SHARED_ROOT)
+        path = tempfile.mkdtemp(prefix=PREFIX, dir=SHARED_ROOT)
+        lock = os.open(os.path.join(path, LOCK), os.O_CREAT | os.O_RDWR, 0o600)
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
+        if lock is not None:
+            os.close(lock)
+        if path is not None:
+            shutil.rmtree(path, ignore_errors=True)
         return None
+    return SharedFolder(path, lock)
 
 
-def _running(pid: str) -> bool:
-    """Whether the process ``pid`` (a folder name's digits) is alive; not for a name that is no pid."""
+def _abandoned(folder: Path, fcntl) -> bool:
+    """Whether ``folder`` is one of this user's shared folders whose search is gone: its lock file can be
+    locked (one without a lock file counts once it is older than :data:`FRESH`: it is being made)."""
     try:
-        os.kill(int(pid), 0)
-    except (ValueError, ProcessLookupError):
-        return False
-    except PermissionError:  # another user's
+        info = folder.lstat()
+        if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid():
+            return False
+        try:
+            fd = os.open(folder / LOCK, os.O_RDWR | os.O_NOFOLLOW)
+        except FileNotFoundError:
+            return time.time() - info.st_mtime > FRESH
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        finally:
+            os.close(fd)
         return True
-    return True
-
-
-def remove_folder(folder: str | None) -> None:
-    """Remove a folder of :func:`shared_folder` and the files left in it."""
-    if folder is not None:
-        shutil.rmtree(folder, ignore_errors=True)
+    except OSError:
+        return False
 
 
 def pack(value: Any, folder: str | None) -> Packed:
@@ -103,7 +141,8 @@ def _written(folder: str, chunks: list[memoryview], spans: list[tuple[int, int]]
         return file
     except OSError:
         if file is not None:
-            os.unlink(file)
+            with contextlib.suppress(OSError):
+                os.unlink(file)
         return None
 
 
@@ -116,6 +155,13 @@ def unpack(packed: Packed) -> Any:
         with open(packed.file, "rb") as source:
             memory = mmap.mmap(source.fileno(), 0, access=mmap.ACCESS_COPY)
     finally:
-        os.unlink(packed.file)
+        discard(packed)
     view = memoryview(memory)
     return pickle.loads(packed.data, buffers=[view[start:start + size] for start, size in packed.spans])
+
+
+def discard(packed: Packed) -> None:
+    """Remove the shared file of a packed value (one that will not be unpacked, or is mapped already)."""
+    if packed.file is not None:
+        with contextlib.suppress(OSError):
+            os.unlink(packed.file)

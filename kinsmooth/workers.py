@@ -21,7 +21,7 @@ from .errors import OptionError
 from .path import Path
 from .robot import Robot
 from .tasks import Task
-from .transport import pack, remove_folder, shared_folder, unpack
+from .transport import SharedFolder, discard, pack, shared_folder, unpack
 
 #: Pieces of work per core below which they run in this process by default.
 PARALLEL_MIN_PIECES = 1
@@ -36,6 +36,7 @@ class Context(NamedTuple):
 
 
 _CONTEXT: Context | None = None  # in a worker process: its search's context
+_CLOSING: list[cf.ProcessPoolExecutor] = []  # pools closed without waiting: joined before the next fork
 _FOLDER: str | None = None  # ... and the folder its results are shared through
 
 
@@ -88,7 +89,7 @@ class Workers:
         self.context, self.jobs = Context(robot, path, task), jobs
         self._pool: cf.ProcessPoolExecutor | None = None
         self._size = 0  # the pool's worker processes
-        self._folder: str | None = None  # where the workers share their results (kinsmooth.transport)
+        self._folder: SharedFolder | None = None  # where the workers share their results
         self._ahead: cf.Future | None = None  # the last piece of :meth:`ahead`
 
     def serves(self, robot: Robot, path: Path, task: Task | None = None) -> bool:
@@ -130,11 +131,18 @@ class Workers:
 
     def ahead(self, fn: Callable[[Context, Any], Any], piece: Any) -> Ahead | None:
         """``fn(context, piece)`` started on a worker, for this process to take if it turns out to need it
-        (work done ahead); ``None`` where no worker was started (none is forked for it: the fork would cost
-        this process about what it saves), or while an earlier such piece is still running."""
-        if self._pool is None or (self._ahead is not None and not self._ahead.done()):
+        (work done ahead; a :meth:`map` after it waits for it); ``None`` where no worker was started (none is
+        forked for it: the fork would cost this process about what it saves), while an earlier such piece is
+        still running, or where the workers are gone (killed)."""
+        last = self._ahead
+        if self._pool is None or (last is not None and not last.done()):
             return None
-        self._ahead = self._pool.submit(_run_piece, fn, piece)
+        if last is not None and not last.cancelled() and last.exception() is None:
+            discard(last.result())  # not taken: its shared file goes
+        try:
+            self._ahead = self._pool.submit(_run_piece, fn, piece)
+        except (cf.BrokenExecutor, RuntimeError):
+            return None
         return Ahead(self._ahead)
 
     def _started(self, size: int) -> cf.ProcessPoolExecutor:
@@ -142,10 +150,13 @@ class Workers:
         if self._pool is not None and self._size < size:
             self.close()
         if self._pool is None:
+            while _CLOSING:  # no fork while an earlier pool's threads may still run (a child could deadlock)
+                _CLOSING.pop().shutdown(wait=True)
             robot, path, task = self.context
             self._folder = shared_folder()
+            folder = None if self._folder is None else self._folder.path
             self._pool = cf.ProcessPoolExecutor(max_workers=size, initializer=_start_worker,
-                                                initargs=(robot, path, task, self._folder))
+                                                initargs=(robot, path, task, folder))
             self._size = size
         return self._pool
 
@@ -160,7 +171,10 @@ class Workers:
             for process in list((getattr(self._pool, "_processes", None) or {}).values()):
                 process.terminate()
         self._pool.shutdown(wait=stop, cancel_futures=True)
-        remove_folder(self._folder)
+        if not stop:
+            _CLOSING.append(self._pool)
+        if self._folder is not None:
+            self._folder.remove()
         self._pool, self._size, self._folder, self._ahead = None, 0, None, None
 
     def __enter__(self) -> Workers:

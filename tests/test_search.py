@@ -7,6 +7,7 @@ import io
 import json
 import os
 import re
+import signal
 import time
 
 import numpy as np
@@ -416,3 +417,17 @@ def test_the_panda_circles_confirming_run_is_tracked_ahead_by_the_worker_with_th
     for name, value in vars(one.chosen.run).items():
         if isinstance(value, np.ndarray):
             assert np.array_equal(getattr(two.chosen.run, name), value, equal_nan=True), name
+
+
+def test_work_ahead_on_workers_that_were_killed_is_none_or_fails_to_be_taken(planar3r, paper_path):
+    # a worker lost (say to the OOM killer) after the trials: nothing to take ahead, the refinement tracks
+    # the start itself (kinsmooth.refine._Objective._runs falls back on any failure of the piece)
+    with Workers(planar3r, paper_path, make_task(planar3r, paper_path, None), jobs=2) as workers:
+        pid = next(p for _, p in workers.map(_pid_of_piece, [0, 1]) if p != os.getpid())
+        os.kill(pid, signal.SIGKILL)
+        time.sleep(0.5)  # for the pool to notice
+        ahead = workers.ahead(_sleep, 0.0)
+        if ahead is not None:
+            with pytest.raises(cf.BrokenExecutor):
+                ahead.result()
+        assert workers.ahead(_sleep, 0.0) is None
