@@ -36,8 +36,8 @@ class Context(NamedTuple):
 
 
 _CONTEXT: Context | None = None  # in a worker process: its search's context
-_CLOSING: list[cf.ProcessPoolExecutor] = []  # pools closed without waiting: joined before the next fork
 _FOLDER: str | None = None  # ... and the folder its results are shared through
+_CLOSING: list[cf.ProcessPoolExecutor] = []  # pools closed without waiting: joined before the next fork
 
 
 def _start_worker(robot: Robot, path: Path, task: Task, folder: str | None) -> None:
