@@ -110,16 +110,17 @@ def _abandoned(folder: Path, fcntl) -> bool:
 def pack(value: Any, folder: str | None) -> Packed:
     """``value`` pickled, its arrays' bytes written to a new file of ``folder`` (``None``, or where the
     file would take more than half the room left there: all in the pickle)."""
+    if folder is None:
+        return Packed(pickle.dumps(value, protocol=5))
     buffers: list[pickle.PickleBuffer] = []
     data = pickle.dumps(value, protocol=5, buffer_callback=buffers.append)
     if not buffers:
         return Packed(data)
-    spans, end = [], 0
-    for buffer in buffers:
-        size = buffer.raw().nbytes
-        spans.append((end, size))
-        end += -(-size // ALIGN) * ALIGN
-    file = _written(folder, [buffer.raw() for buffer in buffers], spans, end) if folder and end else None
+    chunks, spans, end = [buffer.raw() for buffer in buffers], [], 0
+    for chunk in chunks:
+        spans.append((end, chunk.nbytes))
+        end += -(-chunk.nbytes // ALIGN) * ALIGN
+    file = _written(folder, chunks, spans, end) if end else None
     if file is None:
         return Packed(pickle.dumps(value, protocol=5))
     return Packed(data, file, tuple(spans))
