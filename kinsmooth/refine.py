@@ -133,8 +133,7 @@ class _Objective:
             else:
                 self.ahead += 1
                 return [[run]]
-        return track_batch(self.robot, self.path, starts, [np.zeros((1, self.robot.nv))] * len(starts),
-                           self.task, options)
+        return _tracked(self.robot, self.path, self.task, starts, options)
 
     def __call__(self, U: np.ndarray, confirm: bool) -> np.ndarray:
         """The objective at the rows of ``U``, tracked at the run's step (``confirm``) or the coarse one."""
@@ -233,8 +232,13 @@ def _margin_slack(run: TrackResult, wanted: np.ndarray) -> float:
     return float(np.min(run.limit_distance - wanted))
 
 
+def _tracked(robot: Robot, path: Path, task: Task, starts: list[np.ndarray], options: TrackOptions
+             ) -> list[list[TrackResult]]:
+    """The runs of ``starts`` (each alone, no 2 pi copies), the lanes of one batched run."""
+    return track_batch(robot, path, starts, [np.zeros((1, robot.nv))] * len(starts), task, options)
+
+
 def _track_start(context: Context, piece: tuple[np.ndarray, TrackOptions]) -> TrackResult:
     """The run of one start (a piece of :meth:`_Objective.track_ahead`)."""
     start, options = piece
-    return track_batch(context.robot, context.path, [start], [np.zeros((1, context.robot.nv))], context.task,
-                       options)[0][0]
+    return _tracked(context.robot, context.path, context.task, [start], options)[0][0]
