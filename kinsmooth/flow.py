@@ -1,5 +1,6 @@
 """The tracking DAE ``q' = G(q)^T z + P(q) w(q)``, ``0 = g(q, t)`` of a task, for one configuration or a
-stack of them, computed from one kinematics snapshot per point."""
+stack of them, computed from one kinematics snapshot per point (a step's accepted point: carried from its
+last Newton iterate's, :meth:`TaskPoint.carried`)."""
 
 from __future__ import annotations
 
@@ -26,6 +27,22 @@ class TaskPoint:
         self.g, self.G, self.g_t = (task.tracking_terms if stacked else task.terms)(self.kin, task.target(t))
         self._Pw: np.ndarray | None = None
 
+    @classmethod
+    def carried(cls, t: float, Y: np.ndarray, dY: np.ndarray, evaluations: list[tuple]) -> TaskPoint:
+        """The terms at the configurations ``Y`` (rows, or one) carried to first order by the small
+        displacements ``dY`` (rows) from the points ``evaluations`` (as
+        :meth:`kinsmooth.dae.DAEProblem.carry` gives them):
+        ``g + G dY`` and the poses moved by ``J dY`` (error O(|dY|^2)), ``G``, ``g_t`` and ``J`` kept (error
+        O(|dY|))."""
+        (point, rows, at), *more = evaluations
+        if more or rows is not None or at is not None:
+            point = _gathered(len(dY), evaluations)
+        new = object.__new__(cls)
+        new.t, new.Y, new._Pw = t, Y, None
+        new.kin = point.kin.carried(np.atleast_2d(Y), dY)
+        new.g, new.G, new.g_t = point.g + np.einsum("kmn,kn->km", point.G, dY), point.G, point.g_t
+        return new
+
     def null_motion(self, self_motion, direction: float) -> np.ndarray:
         """``s P w`` per row (K, nv): the self-motion term ``w(q, G)`` projected onto the null space of
         ``G``, per unit of path progress (its sign ``s`` follows the path's direction in ``t``)."""
@@ -33,6 +50,22 @@ class TaskPoint:
             self._Pw = np.array([direction * project(G, np.asarray(self_motion(y, G), dtype=float))
                                  for y, G in zip(np.atleast_2d(self.Y), self.G, strict=True)])
         return self._Pw
+
+
+def _gathered(K: int, evaluations: list[tuple]) -> TaskPoint:
+    """The terms of K rows, each from the last of the ``evaluations`` (``(point, rows, at)``) it is in."""
+    def fields(point: TaskPoint) -> tuple:
+        return point.kin.p, point.kin.R, point.kin.J, point.g, point.G, point.g_t
+
+    out = [np.empty((K, *a.shape[1:])) for a in fields(evaluations[0][0])]
+    for point, rows, at in evaluations:
+        rows, at = (slice(None) if r is None else r for r in (rows, at))
+        for gathered, values in zip(out, fields(point), strict=True):
+            gathered[rows] = values[at]
+    gathered = object.__new__(TaskPoint)
+    gathered.kin = FrameKinematics(None, *out[:3])
+    gathered.g, gathered.G, gathered.g_t = out[3:]
+    return gathered
 
 
 class _TaskFlow:
@@ -50,6 +83,19 @@ class _TaskFlow:
         if point is None or point.Y is not Y or point.t != t:
             point = self._point = TaskPoint(self.task, t, Y, self.stacked)
         return point
+
+    def evaluated(self) -> TaskPoint | None:
+        """The point of the last evaluation (a token for :meth:`carry`)."""
+        return self._point
+
+    def carry(self, t: float, y: np.ndarray, dy: np.ndarray, evaluations: list[tuple]) -> bool:
+        """The terms at the accepted ``y`` (a point, or rows) carried from the Newton iteration's last
+        evaluations (:meth:`TaskPoint.carried`): a step's error is O(h |dy|), some 1e-14 at the default
+        tolerance, for one snapshot fewer per step."""
+        if any(point.t != t for point, _, _ in evaluations):
+            return False
+        self._point = TaskPoint.carried(t, y, dy, evaluations)
+        return True
 
     def _offset(self, point: TaskPoint) -> np.ndarray | None:
         return None if self.self_motion is None else point.null_motion(self.self_motion, self.direction)

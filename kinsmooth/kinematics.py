@@ -12,6 +12,10 @@ import numpy as np
 
 from .robot import Robot
 
+#: The cross-product matrices of the unit vectors, flattened (row j: ``[e_j]x``): ``w @ _CROSS`` is ``[w]x``.
+_CROSS = np.array([[0, 0, 0, 0, 0, -1, 0, 1, 0], [0, 0, 1, 0, 0, 0, -1, 0, 0], [0, -1, 0, 1, 0, 0, 0, 0, 0]],
+                  dtype=float)
+
 
 class FrameKinematics:
     """End-effector kinematics at K configurations (a value: never changed once made).
@@ -38,6 +42,14 @@ class FrameKinematics:
 
     def __len__(self) -> int:
         return len(self.q)
+
+    def carried(self, q: np.ndarray, dq: np.ndarray) -> FrameKinematics:
+        """The snapshot at ``q`` (rows), reached from this one's configurations by small tangent
+        displacements ``dq`` (rows) [rad or m]: the poses moved to first order, by ``J dq`` (error
+        O(|dq|^2)), the Jacobians kept (error O(|dq|))."""
+        v = np.einsum("kmn,kn->km", self.J, dq)  # the frame's displacement: linear [m], angular [rad]
+        cross = (v[:, 3:] @ _CROSS).reshape(len(v), 3, 3)  # [w]x, w the rotation vector
+        return FrameKinematics(q, self.p + v[:, :3], self.R + cross @ self.R, self.J)
 
 
 def quaternions(R: np.ndarray) -> np.ndarray:

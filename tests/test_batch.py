@@ -15,6 +15,7 @@ from kinsmooth.batch_tracker import track_batch
 from kinsmooth.cli import main
 from kinsmooth.options import TrackOptions
 from kinsmooth.search import run_trials, sample_starts
+from kinsmooth.tasks import make_task
 from kinsmooth.tracker import track_shifted
 from kinsmooth.trials import posture_groups
 
@@ -71,6 +72,35 @@ def test_lanes_stopping_at_a_jacobian_singularity_match_single_runs():
     batched = track_batch(robot, outward, starts, [np.zeros((1, 2))] * 2, options=TrackOptions(**kw))
     for (b,), s in zip(batched, singles, strict=True):
         assert_same_run(b, s)
+
+
+@pytest.mark.parametrize("case", ["paper", "panda"])
+def test_the_reported_residual_pose_and_z_are_those_at_the_reported_configuration(case):
+    # a batched step's point takes its terms from the last Newton iterate, carried by the last correction:
+    # what a run reports there is still the residual and the pose of its configuration, recomputed from
+    # scratch, and z that of the minimum-norm flow there to 1e-9 of its size (its Jacobians are the
+    # iterate's, at most the Newton tolerance away)
+    if case == "paper":
+        robot, path, kind = Robot.from_urdf(PLANAR3R), Path.from_csv(PAPER_PATH), "xy"
+    else:
+        robot, path, kind = load_robot("panda"), Path.from_csv(ROOT / "paths" / "panda_circle.csv"), "pose"
+    task = make_task(robot, path, kind)
+    starts = list(sample_starts(robot, path, task=kind, count=3, seed=4))
+    options = TrackOptions(step=0.004 if case == "panda" else 0.002)
+    runs = [run for (run,) in track_batch(robot, path, starts, [np.zeros((1, robot.nv))] * 3, kind, options)]
+    longest = int(np.argmax([run.steps for run in runs]))
+    runs.append(track(robot, path, starts[longest], task=kind, options=options))
+    assert runs[-1].steps > 50
+    rounding = 1e-14  # a few rounding units of coordinates of the order of a metre
+    for run in runs:
+        for k in range(0, run.steps + 1, 5):
+            g = task.evaluate(robot.to_q(run.joints[k]), run.t[k])[0]
+            assert abs(run.residual[k] - np.linalg.norm(g)) <= rounding
+            achieved = task.achieved(robot.to_q(run.joints[k]), run.t[k])
+            np.testing.assert_allclose(run.achieved[k], achieved, rtol=0, atol=rounding)
+            _, G = task.evaluate(robot.to_q(run.joints[k]), run.t[k])
+            z = -np.linalg.solve(G @ G.T, task.g_t(robot.to_q(run.joints[k]), run.t[k]))
+            np.testing.assert_allclose(run.z[k], z, rtol=0, atol=1e-9 * np.abs(z).max())
 
 
 def test_2pi_copies_are_one_run_shifted():

@@ -10,6 +10,7 @@ from conftest import random_coordinates
 from scipy.spatial.transform import Rotation
 
 from kinsmooth.errors import OptionError
+from kinsmooth.flow import TaskPoint
 from kinsmooth.kinematics import FrameKinematics
 from kinsmooth.path import Path
 from kinsmooth.registry import load_robot, registry
@@ -105,6 +106,41 @@ def test_pose_tracking_terms_agree_with_log3_near_the_path_and_are_their_own_jac
     for k in range(len(Q)):
         alone = task.tracking_terms(FrameKinematics.of(robot, Q[k:k + 1]), target)
         assert all(np.array_equal(a[k:k + 1], b) for a, b in zip(stacked, alone, strict=True))
+
+
+@pytest.mark.parametrize("kind", ["xyz", "pose", "axis"])
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_terms_carried_to_a_nearby_point_are_its_terms_to_second_order(name, kind, robots):
+    # a step's accepted point takes the terms of the last Newton iterate carried by its last correction:
+    # g and the poses to O(|dq|^2) (measured: the error falls 100x when dq does 10x), G and g_t to O(|dq|)
+    robot = robots(name)
+    rng = np.random.default_rng(7)
+    q0 = robot.to_q(random_coordinates(robot, rng))
+    task, t = make_task(robot, moving_path(robot, q0), kind), 0.3
+    Q = np.array([pin.integrate(robot.model, q0, v) for v in 0.1 * rng.normal(size=(3, robot.nv))])
+    here = TaskPoint(task, t, Q, stacked=True)
+    direction = rng.normal(size=(3, robot.nv))
+    errors = []
+    for size in (1e-4, 1e-5):
+        dQ = size * direction
+        Y = np.array([pin.integrate(robot.model, q, d) for q, d in zip(Q, dQ, strict=True)])
+        carried = TaskPoint.carried(t, Y, dQ, [(here, None, None)])
+        fresh = TaskPoint(task, t, Y, stacked=True)
+        assert carried.Y is Y and np.array_equal(carried.kin.q, Y)
+        np.testing.assert_allclose(carried.G, fresh.G, atol=10 * size)
+        np.testing.assert_allclose(carried.g_t, fresh.g_t, atol=10 * size)
+        errors.append([np.abs(a - b).max() for a, b in ((carried.g, fresh.g), (carried.kin.p, fresh.kin.p),
+                                                         (carried.kin.R, fresh.kin.R))])
+    orders = np.log10(np.array(errors[0]) / np.array(errors[1]))
+    assert np.all(orders > 1.9) and np.all(np.array(errors[1]) < 1e-9), (errors, orders)
+    # rows carried from several evaluations: each from the last it is in, as carried alone
+    first, second = TaskPoint(task, t, Q, stacked=True), TaskPoint(task, t, Q[[2, 0]] + 1e-3, stacked=True)
+    dQ = 1e-6 * direction
+    both = TaskPoint.carried(t, Q, dQ, [(first, None, None), (second, np.array([2, 0]), None)])
+    for k, (point, at) in enumerate(((second, 1), (first, 1), (second, 0))):
+        alone = TaskPoint.carried(t, Q[k:k + 1], dQ[k:k + 1], [(point, np.array([0]), np.array([at]))])
+        assert np.array_equal(both.g[k], alone.g[0]) and np.array_equal(both.kin.R[k], alone.kin.R[0])
+    assert not np.array_equal(both.g[0], TaskPoint.carried(t, Q, dQ, [(first, None, None)]).g[0])
 
 
 def test_axis_error_is_zero_only_on_the_desired_axis(robots):

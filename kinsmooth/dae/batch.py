@@ -142,8 +142,8 @@ class BatchLobattoIIIA:
                 and state.last_h == self._last_h)
 
     def admit(self, lane: int, state: SolverState) -> None:
-        """Take lane ``lane`` back from a state that :meth:`fits`; the Newton matrices are formed anew (that
-        work not counted)."""
+        """Take lane ``lane`` back from a state that :meth:`fits`; its Newton matrix is formed anew (that work
+        not counted), the other rows' kept."""
         if not self.fits(state):
             raise ValueError(f"state at t = {state.t} (step {state.grid_steps}) does not fit the batch at "
                              f"t = {self.t} (step {self.n_steps})")
@@ -152,11 +152,11 @@ class BatchLobattoIIIA:
                 "newton_iterations": state.newton_iterations, "stage_z": state.stage_z,
                 "_dy_history": state.dy_history, "_dZ_history": state.dZ_history, "lanes": lane,
                 "counts": np.array(state.counts), "halved": state.n_steps - state.grid_steps}
-        for name, value in rows.items():
+        matrices = dict(zip(("_S", "_S_inv", "_singular", "_f_z", "_g_y"), self._linearized(state.y[None]),
+                            strict=True))
+        for name, value in {**rows, **matrices}.items():
             setattr(self, name, np.insert(getattr(self, name), k, value, axis=0))
-        work = self.counts.copy()
-        self._linearize()
-        self.counts, self._step_start = work, None  # the last step's interpolants are of the rows before
+        self._step_start = None  # the last step's interpolants are of the rows before
 
     def dense_output(self, row: int) -> StepInterpolant:
         """Interpolant of row ``row``'s last step (in the single-lane problem's coordinates)."""
@@ -165,9 +165,20 @@ class BatchLobattoIIIA:
                                self.f[row])
 
     # -- internals ---------------------------------------------------------------------------------
-    def _linearize(self) -> None:
-        f_z, g_y = self.problem.jacobians(self.t, self.y)
-        self.counts[:, 1:] += 1
+    def _linearize(self, evaluated: bool = True) -> None:
+        """The rows' Newton matrices at the current point (``evaluated``: the Jacobians evaluated there, not
+        carried to it by the problem)."""
+        self._S, self._S_inv, self._singular, self._f_z, self._g_y = self._linearized(self.y)
+        self.counts[:, 1] += evaluated
+        self.counts[:, 2] += 1
+
+    def _linearized(self, Y: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``g_y f_z`` at the rows ``Y`` (at the current ``t``), its inverse (NaN where singular), which rows
+        are singular, and ``f_z``, ``g_y``."""
+        f_z, g_y = self.problem.jacobians(self.t, Y)
+        # in one memory layout, whatever the problem's (rows taken out or put back are copies in C order):
+        # NumPy's products over it round the same then, so that a row's steps do not depend on the others'
+        f_z = np.ascontiguousarray(f_z)
         S = g_y @ f_z
         with np.errstate(all="ignore"):
             try:
@@ -175,10 +186,9 @@ class BatchLobattoIIIA:
                 bad = ~np.isfinite(S_inv).all(axis=(1, 2))
             except np.linalg.LinAlgError:
                 S_inv, bad = self._invert_each(S)
-        self._singular = bad
         if bad.any():
             S_inv[bad] = np.nan
-        self._S, self._S_inv, self._f_z, self._g_y = S, S_inv, f_z, g_y
+        return S, S_inv, bad, f_z, g_y
 
     @staticmethod
     def _invert_each(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -204,15 +214,16 @@ class BatchLobattoIIIA:
         t_new = self.t0 + (self.n_steps + 1) * self.h
         if (self.t_bound - t_new) * math.copysign(1.0, self.h) <= T_BOUND_SNAP * abs(self.h):
             t_new = self.t_bound
-        dY, Z, ok, iterations = self._newton(t_new)
+        dY, Z, ok, iterations, evaluations, correction = self._newton(t_new)
         if not ok.all():
             self.failed_states = {int(self.lanes[k]): self.row_state(k, counts[k])
                                   for k in np.flatnonzero(~ok)}
             self.drop(ok)
             dY, Z, iterations = dY[ok], Z[ok], iterations[ok]
+            evaluations, correction = _kept(evaluations, ok), correction[ok]
         if not len(self.lanes):
             return
-        self._accept(t_new, dY, Z, iterations)
+        self._accept(t_new, dY, Z, iterations, evaluations, correction)
 
     def _predict(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         c, k = self._c, self._n_increments
@@ -224,8 +235,11 @@ class BatchLobattoIIIA:
         Z = self.stage_z[:, None, :] + c * dZ[:, None, :]
         return dY, Z
 
-    def _newton(self, t_new: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Stage increments and stage ``Z`` of every row, which rows converged, and their iterations."""
+    def _newton(self, t_new: float) -> tuple:
+        """Stage increments and stage ``Z`` of every row, which rows converged, their iterations, and where
+        their last stage was last evaluated: ``(token, rows, None)`` per iteration (``rows``: those it
+        evaluated, ``None``: all; :meth:`~kinsmooth.dae.DAEProblem.carry`) and each row's last correction
+        of it."""
         problem, y, h = self.problem, self.y, t_new - self.t
         ts = [self.t + ci * h for ci in self._c_list]
         dY, Z = self._predict(h)
@@ -236,6 +250,7 @@ class BatchLobattoIIIA:
         previous = np.full(K, np.inf)
         iterations = np.zeros(K, dtype=int)
         g_y_T, f_z_T, S_inv_T = (a.transpose(0, 2, 1) for a in (self._g_y, self._f_z, self._S_inv))
+        evaluations, correction = [], np.empty((K, problem.n_v))
         for iteration in range(1, self.newton_maxiter + 1):
             rows = todo.nonzero()[0]
             if not len(rows):
@@ -245,11 +260,13 @@ class BatchLobattoIIIA:
             F, G = np.empty_like(dY_s), np.empty_like(Z_s)
             for i, ti in enumerate(ts):
                 F[:, i], G[:, i] = problem.evaluate(ti, problem.integrate(y_s, dY_s[:, i]), Z_s[:, i])
+            evaluations.append((problem.evaluated(), None if len(rows) == K else rows, None))
             r = dY_s - hf1[sel] - h * (self._At @ F)
             X = (r @ g_y_T[sel] - G) @ S_inv_T[sel]
             dZ = (self._At_inv @ X) / h
             ddY = X @ f_z_T[sel] - r
             dY[sel] = dY_s + ddY
+            correction[sel] = ddY[:, -1]
             Z[sel] = Z_s + dZ
             size = np.abs(ddY).max(axis=(1, 2))
             if not self.z_correction:
@@ -264,24 +281,29 @@ class BatchLobattoIIIA:
         ok &= ~todo  # not converged within the iterations allowed
         if not ok.all():
             self.failed.extend((int(self.lanes[k]), self._failure(t_new, k)) for k in np.flatnonzero(~ok))
-        return dY, Z, ok, iterations
+        return dY, Z, ok, iterations, evaluations, correction
 
     def _failure(self, t_new: float, k: int) -> str:
         if self._singular[k]:
             return f"g_y f_z is singular at t = {self.t:.6g}"
         return f"Newton failed in the step to t = {t_new:.6g}"
 
-    def _accept(self, t_new: float, dY: np.ndarray, Z: np.ndarray, iterations: np.ndarray) -> None:
+    def _accept(self, t_new: float, dY: np.ndarray, Z: np.ndarray, iterations: np.ndarray,
+                evaluations: list[tuple], correction: np.ndarray) -> None:
+        """Move every row to ``t_new`` as the single-lane solver's ``_accept`` does (the problem's terms there
+        carried from each row's last evaluation where the problem can)."""
         problem, y, h = self.problem, self.y, t_new - self.t
         self.newton_iterations = iterations
         dZ_s = Z[:, -1] - (self.z if self.stage_z is None else self.stage_z)
         self.stage_z = Z[:, -1].copy()
         self._step_start = self.t, y, self.f
         self.t, self.y = t_new, problem.integrate(y, dY[:, -1])
-        self._linearize()
+        carried = (all(token is not None for token, _, _ in evaluations)
+                   and problem.carry(t_new, self.y, correction, evaluations))
+        self._linearize(evaluated=not carried)
         z_new = self._consistent_z() if self.z_correction else self.stage_z
         self.f, g = problem.evaluate(t_new, self.y, z_new)
-        self.counts[:, 0] += 1
+        self.counts[:, 0] += not carried
         if abs(h - self._last_h) > 1e-9 * abs(h):
             self._n_increments = 0
         self._dy_history[:, 1:] = self._dy_history[:, :-1]
@@ -293,3 +315,15 @@ class BatchLobattoIIIA:
         self.residual = np.sqrt(np.einsum("ij,ij->i", g, g))
         self.n_steps += 1
         self.finished = self.t == self.t_bound
+
+
+def _kept(evaluations: list[tuple], keep: np.ndarray) -> list[tuple]:
+    """``evaluations`` of :meth:`BatchLobattoIIIA._newton` for the rows ``keep`` (a mask) only, renumbered."""
+    renumbered = np.cumsum(keep) - 1
+    out = []
+    for token, rows, at in evaluations:
+        rows = np.arange(len(keep)) if rows is None else rows
+        at = np.arange(len(rows)) if at is None else at
+        kept = keep[rows]
+        out.append((token, renumbered[rows[kept]], at[kept]))
+    return out

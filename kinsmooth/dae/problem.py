@@ -36,6 +36,22 @@ class DAEProblem(ABC):
         """Point reached from ``y`` by the tangent displacement ``dy`` (vector space: ``y + dy``)."""
         return y + dy
 
+    def evaluated(self) -> object | None:
+        """A token of the terms of the last :meth:`evaluate`, for :meth:`carry` (``None``: none kept, the
+        default)."""
+        return None
+
+    def carry(self, t: float, y: np.ndarray, dy: np.ndarray, evaluations: list[tuple]) -> bool:
+        """Told where a step is accepted, at ``t``: ``y`` (a point, or rows) is reached by the last Newton
+        corrections ``dy`` (rows, within the Newton tolerance) from points this problem evaluated at ``t``,
+        ``evaluations`` ``(token, rows, at)`` (:meth:`evaluated`), in order: rows ``rows`` of ``y``
+        (``None``: all) from that evaluation's rows ``at`` (``None``: all of them, in order; a row in
+        several: from the last). The problem may carry its terms from there to ``y`` instead of evaluating
+        them anew (to first order in ``dy``: ``g`` then errs by O(|dy|^2), the Jacobians, ``f`` and ``g_t``
+        by O(|dy|), so a step by O(h |dy|)); returns whether it did (default: no, the solver's next calls
+        evaluate at ``y``)."""
+        return False
+
 
 class IndexTwoDAE(DAEProblem):
     """``y' = f(t, y, z)``, ``0 = g(t, y)`` with ``g_y f_z`` invertible.

@@ -174,6 +174,7 @@ class LobattoIIIA:
         self._n_increments = 0
         self._last_h = 0.0
         self._step_start: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._carried_from: tuple = (None, None)  # the last stage's evaluation and correction (converged)
         self.z = np.zeros(problem.n_z) if z0 is None else np.asarray(z0, dtype=float).copy()
         self._linearize()
         if z0 is None:
@@ -272,10 +273,11 @@ class LobattoIIIA:
         return StepInterpolant(self.problem, t_old, y_old, f_old, self.t, self.y, self.f)
 
     # -- internals ---------------------------------------------------------------------------------
-    def _linearize(self) -> None:
-        """Evaluate and factor the frozen Newton matrix at the current point."""
+    def _linearize(self, evaluated: bool = True) -> None:
+        """Evaluate and factor the frozen Newton matrix at the current point (``evaluated``: the Jacobians
+        are evaluated there, not carried to it by the problem)."""
         f_z, g_y = self.problem.jacobians(self.t, self.y, self.z)
-        self.njev += 1
+        self.njev += evaluated
         m = len(g_y)
         self._S = g_y.dot(f_z)
         S_inv, info = _gesv(self._S, self._eye)[2:]
@@ -354,23 +356,27 @@ class LobattoIIIA:
                         f"(correction {size:.3g} after {iteration} iterations)")
             if size <= self.newton_tol:
                 self.newton_iterations = iteration
+                self._carried_from = problem.evaluated(), ddY[-1]  # the last stage's: at t_new
                 return ""
             previous = size
         return (f"Newton did not converge in {self.newton_maxiter} iterations in the step to "
                 f"t = {t_new:.6g} (last correction {size:.3g})")
 
     def _accept(self, t_new: float, h: float, dY: np.ndarray, Z: np.ndarray) -> None:
-        """Move to ``t_new`` with the converged stages: new state, Newton matrix, consistent ``z`` and
-        the predictor histories."""
+        """Move to ``t_new`` with the converged stages: new state (the problem's terms there carried from
+        the last stage's evaluation where the problem can, :meth:`~kinsmooth.dae.DAEProblem.carry`), Newton
+        matrix, consistent ``z`` and the predictor histories."""
         problem, y = self.problem, self.y
         dZ_s = Z[-1] - (self.z if self.stage_z is None else self.stage_z)
         self.stage_z = Z[-1].copy()
         self._step_start = self.t, y, self.f
         self.t, self.y = t_new, problem.integrate(y, dY[-1])
-        self._linearize()
+        token, correction = self._carried_from
+        carried = token is not None and problem.carry(t_new, self.y, correction[None], [(token, None, None)])
+        self._linearize(evaluated=not carried)
         z_new = self._consistent_z(self.stage_z) if self.z_correction else self.stage_z
         self.f, g = problem.evaluate(t_new, self.y, z_new)
-        self.nfev += 1
+        self.nfev += not carried
         self._push_history(h, dY[-1], dZ_s)
         self.z = z_new
         self.residual = math.sqrt(g.dot(g))
