@@ -75,7 +75,9 @@ class TrackResult:
         newton_iterations: per step (0 in row 0).
         event: why it stopped early, or ``None`` if it reached the end.
         t_start, t_end_path: the path's parameter range.
-        counters: solver work (``nfev``, ``njev``, ``nlu``, ``halvings``).
+        counters: solver work (``nfev``, ``njev``, ``nlu``, ``halvings``; ``nfev`` and ``njev`` count the
+            problem's evaluations, not the terms it carried to a step's accepted point from the last Newton
+            iterate, :meth:`kinsmooth.dae.DAEProblem.carry`).
         options: the options of the run (``tolerances`` gives the thresholds written to ``report.json``).
         task_gram: the Gram matrix ``G G^T`` of the task Jacobian per step, its lower triangle row by row
             (rows of m (m + 1) / 2; ``None`` without monitors); :attr:`sigma_min`, the smallest singular

@@ -138,7 +138,8 @@ class LobattoIIIA:
         stage_z: last stage ``Z_s`` of the last step (``None`` before).
         status, message: solver state and the reason of a failure.
         newton_iterations: iterations of the last step. residual: ``||g(t, y)||`` at the current point.
-        n_steps, nfev, njev, nlu: accepted steps, problem evaluations, Jacobian evaluations, factorizations.
+        n_steps, nfev, njev, nlu: accepted steps, problem evaluations, Jacobian evaluations, factorizations
+            (terms the problem carried to an accepted point are no evaluation).
         n_halvings: step halvings done after Newton failures.
     """
 
