@@ -36,11 +36,13 @@ class TaskPoint:
         O(|dY|))."""
         (point, rows, at), *more = evaluations
         if more or rows is not None or at is not None:
-            point = _gathered(len(dY), evaluations)
+            kin, g, G, g_t = _gathered(len(dY), evaluations)
+        else:
+            kin, g, G, g_t = point.kin, point.g, point.G, point.g_t
         new = object.__new__(cls)
         new.t, new.Y, new._Pw = t, Y, None
-        new.kin = point.kin.carried(np.atleast_2d(Y), dY)
-        new.g, new.G, new.g_t = point.g + np.einsum("kmn,kn->km", point.G, dY), point.G, point.g_t
+        new.kin = kin.carried(np.atleast_2d(Y), dY)
+        new.g, new.G, new.g_t = g + np.einsum("kmn,kn->km", G, dY), G, g_t
         return new
 
     def null_motion(self, self_motion, direction: float) -> np.ndarray:
@@ -52,8 +54,9 @@ class TaskPoint:
         return self._Pw
 
 
-def _gathered(K: int, evaluations: list[tuple]) -> TaskPoint:
-    """The terms of K rows, each from the last of the ``evaluations`` (``(point, rows, at)``) it is in."""
+def _gathered(K: int, evaluations: list[tuple]) -> tuple:
+    """The kinematics and the terms ``g``, ``G``, ``g_t`` of K rows, each row's from the last of the
+    ``evaluations`` (``(point, rows, at)``) it is in."""
     def fields(point: TaskPoint) -> tuple:
         return point.kin.p, point.kin.R, point.kin.J, point.g, point.G, point.g_t
 
@@ -62,10 +65,7 @@ def _gathered(K: int, evaluations: list[tuple]) -> TaskPoint:
         rows, at = (slice(None) if r is None else r for r in (rows, at))
         for gathered, values in zip(out, fields(point), strict=True):
             gathered[rows] = values[at]
-    gathered = object.__new__(TaskPoint)
-    gathered.kin = FrameKinematics(None, *out[:3])
-    gathered.g, gathered.G, gathered.g_t = out[3:]
-    return gathered
+    return FrameKinematics(None, *out[:3]), *out[3:]
 
 
 class _TaskFlow:

@@ -298,8 +298,7 @@ class BatchLobattoIIIA:
         self.stage_z = Z[:, -1].copy()
         self._step_start = self.t, y, self.f
         self.t, self.y = t_new, problem.integrate(y, dY[:, -1])
-        carried = (all(token is not None for token, _, _ in evaluations)
-                   and problem.carry(t_new, self.y, correction, evaluations))
+        carried = problem.carry(t_new, self.y, correction, evaluations)
         self._linearize(evaluated=not carried)
         z_new = self._consistent_z() if self.z_correction else self.stage_z
         self.f, g = problem.evaluate(t_new, self.y, z_new)

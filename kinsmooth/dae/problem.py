@@ -44,9 +44,9 @@ class DAEProblem(ABC):
     def carry(self, t: float, y: np.ndarray, dy: np.ndarray, evaluations: list[tuple]) -> bool:
         """Told where a step is accepted, at ``t``: ``y`` (a point, or rows) is reached by the last Newton
         corrections ``dy`` (rows, within the Newton tolerance) from points this problem evaluated at ``t``,
-        ``evaluations`` ``(token, rows, at)`` (:meth:`evaluated`), in order: rows ``rows`` of ``y``
-        (``None``: all) from that evaluation's rows ``at`` (``None``: all of them, in order; a row in
-        several: from the last). The problem may carry its terms from there to ``y`` instead of evaluating
+        ``evaluations`` ``(token, rows, at)`` (the tokens :meth:`evaluated` gave), in order: rows ``rows``
+        of ``y`` (``None``: all) from that evaluation's rows ``at`` (``None``: all of them, in order; a row
+        in several: from the last). The problem may carry its terms from there to ``y`` instead of evaluating
         them anew (to first order in ``dy``: ``g`` then errs by O(|dy|^2), the Jacobians, ``f`` and ``g_t``
         by O(|dy|), so a step by O(h |dy|)); returns whether it did (default: no, the solver's next calls
         evaluate at ``y``)."""

@@ -357,7 +357,7 @@ class LobattoIIIA:
                         f"(correction {size:.3g} after {iteration} iterations)")
             if size <= self.newton_tol:
                 self.newton_iterations = iteration
-                self._carried_from = problem.evaluated(), ddY[-1]  # the last stage's: at t_new
+                self._carried_from = problem.evaluated(), ddY[-1:]  # the last stage's: at t_new
                 return ""
             previous = size
         return (f"Newton did not converge in {self.newton_maxiter} iterations in the step to "
@@ -373,7 +373,7 @@ class LobattoIIIA:
         self._step_start = self.t, y, self.f
         self.t, self.y = t_new, problem.integrate(y, dY[-1])
         token, correction = self._carried_from
-        carried = token is not None and problem.carry(t_new, self.y, correction[None], [(token, None, None)])
+        carried = problem.carry(t_new, self.y, correction, [(token, None, None)])
         self._linearize(evaluated=not carried)
         z_new = self._consistent_z(self.stage_z) if self.z_correction else self.stage_z
         self.f, g = problem.evaluate(t_new, self.y, z_new)
