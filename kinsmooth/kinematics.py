@@ -37,8 +37,7 @@ class FrameKinematics:
         """The snapshot of ``robot`` at the rows of ``Q`` (one configuration: a 1-D ``Q``, K = 1)."""
         Q = np.asarray(Q, dtype=float)
         Q = Q[None] if Q.ndim == 1 else Q
-        H, J = robot.placements_and_jacobians(Q)
-        return cls(Q, H[:, :3, 3], H[:, :3, :3], J)
+        return cls(Q, *robot.placements_and_jacobians(Q))
 
     def __len__(self) -> int:
         return len(self.q)

@@ -91,7 +91,7 @@ class Robot:
         self.data = model.createData()
         self.frame_name = frame
         self.frame_id = frame_id_of(model, frame)
-        self._live: tuple | None = None  # (data, its oMf[frame_id]: a live reference into it)
+        self._live: tuple | None = None  # (data, its oMf[frame_id], views of its translation and rotation)
         self.joints = _joint_infos(model)
         self.nq, self.nv = model.nq, model.nv
         self._euclidean = model.nq == model.nv
@@ -245,21 +245,23 @@ class Robot:
         J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, reference)
         return self.data.oMf[self.frame_id], J
 
-    def placements_and_jacobians(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`placement_and_jacobian` of each row of ``Q``: the end-effector poses as homogeneous
-        matrices (K, 4, 4) [m] and the world-aligned Jacobians (K, 6, nv), in one tight loop."""
+    def placements_and_jacobians(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`placement_and_jacobian` of each row of ``Q``: the end-effector positions (K, 3) [m] and
+        rotations (K, 3, 3) in the world and the world-aligned Jacobians (K, 6, nv), in one tight loop."""
         model, data, frame, world = self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED
         if self._live is None or self._live[0] is not data:  # data.oMf[frame] costs 0.5 us a call
-            self._live = data, data.oMf[frame]
-        placement, jacobian = self._live[1], pin.computeFrameJacobian
+            placement = data.oMf[frame]
+            self._live = data, placement, placement.translation, placement.rotation
+        _, _, position, rotation = self._live  # views of the frame's placement in the data: copied
+        jacobian = pin.computeFrameJacobian
         if len(Q) == 1:
             J = jacobian(model, data, Q[0], frame, world)
-            return placement.homogeneous[None], J[None]
-        H, J = np.empty((len(Q), 4, 4)), np.empty((len(Q), 6, self.nv))
+            return position[None].copy(), rotation[None].copy(), J[None]
+        P, R, J = np.empty((len(Q), 3)), np.empty((len(Q), 3, 3)), np.empty((len(Q), 6, self.nv))
         for k, q in enumerate(Q):
             J[k] = jacobian(model, data, q, frame, world)
-            H[k] = placement.homogeneous
-        return H, J
+            P[k], R[k] = position, rotation
+        return P, R, J
 
     def joint_origins(self, q: np.ndarray) -> np.ndarray:
         """World positions [m] of the joint origins along the chain, then of the end-effector frame (rows)."""

@@ -78,11 +78,15 @@ def test_placements_of_a_pickled_robot_follow_its_own_data(ur5):
     renewed = copy.copy(ur5)
     renewed.data = ur5.model.createData()
     for robot in (pickle.loads(pickle.dumps(ur5)), copy.deepcopy(ur5), renewed, ur5):
-        H, J = robot.placements_and_jacobians(Q)
-        for q, Hk, Jk in zip(Q, H, J, strict=True):
+        P, R, J = robot.placements_and_jacobians(Q)
+        for q, Pk, Rk, Jk in zip(Q, P, R, J, strict=True):
             M, Jq = robot.placement_and_jacobian(q)
-            assert np.array_equal(Hk, M.homogeneous) and np.array_equal(Jk, Jq)
-        assert np.array_equal(robot.placements_and_jacobians(Q[1:2])[0][0], robot.placement(Q[1]).homogeneous)
+            assert np.array_equal(Pk, M.translation) and np.array_equal(Rk, M.rotation)
+            assert np.array_equal(Jk, Jq)
+        one = robot.placements_and_jacobians(Q[1:2])
+        robot.placements_and_jacobians(Q[2:])  # the single row's arrays are its own, not views of the data
+        assert np.array_equal(one[0][0], robot.placement(Q[1]).translation)
+        assert np.array_equal(one[1][0], robot.placement(Q[1]).rotation)
 
 
 @pytest.mark.parametrize("urdf,frame", [(PLANAR3R, "ee"), (UR5, "tool0")])
