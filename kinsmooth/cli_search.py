@@ -38,8 +38,9 @@ def add_search_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--neutral", help="neutral posture q_N of the cost, comma-separated [rad or m] "
                    "(default: mid-range of the joint limits)")
     g.add_argument("--jobs", type=int_at_least(1, "processes"), default=None,
-                   help="processes tracking the trials, this one included (default: the number of cores when "
-                   "there are enough distinct runs to gain, else 1; the results do not depend on it)")
+                   help="processes tracking the trials (and, on a redundant task, solving the IK seeds), "
+                   "this one included (default: the number of cores when there is enough work to gain, else "
+                   "1; the results do not depend on it)")
     g.add_argument("--refine-evaluations", type=int_at_least(0, "tracked runs"),
                    default=DEFAULT_REFINE_EVALUATIONS,
                    help="tracked runs at the run's step the refinement over the self-motion manifold may "

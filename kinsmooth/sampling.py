@@ -19,6 +19,7 @@ from .kinematics import FrameKinematics
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
+from .workers import Context, Workers
 
 #: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
 SEEDS_PER_CANDIDATE = 4
@@ -30,6 +31,8 @@ IK_ACCEPT = 10 * IK_TOL
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
 DEDUP_TOL = 1e-4
+#: IK seeds per process below which :func:`sample_starts` solves them all in this one.
+PARALLEL_MIN_SEEDS = 64
 
 
 def check_seed(seed: int) -> None:
@@ -167,7 +170,8 @@ class SampledStarts(list):
 
 
 def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
-                  count: int = DEFAULT_CANDIDATES, seed: int = 0) -> SampledStarts:
+                  count: int = DEFAULT_CANDIDATES, seed: int = 0, *,
+                  workers: Workers | None = None) -> SampledStarts:
     """Distinct IK solutions inside the joint limits at the path's first point, spread out.
 
     ``SEEDS_PER_CANDIDATE * count`` seeds drawn uniformly inside the limits (continuous joints in
@@ -176,23 +180,30 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     joint is the same configuration, never a new start), are deduplicated and thinned to ``count`` by
     farthest-point selection, starting from the solution nearest the mid-range: first over postures
     (angles modulo 2 pi, so each IK branch is represented once), then over the joint values themselves (a
-    2 pi-shifted copy of a bounded joint reaches other joint limits).
+    2 pi-shifted copy of a bounded joint reaches other joint limits). ``workers`` (a search's
+    :class:`~kinsmooth.workers.Workers`, of this robot, path and task) share the seeds out, at least
+    :data:`PARALLEL_MIN_SEEDS` each: the same solutions (each seed's iteration is its own).
 
     Raises:
         OptionError: ``count`` outside 1 to :data:`~kinsmooth.bounds.MAX_CANDIDATES`, a bad ``seed``
             (:func:`check_seed`).
         UnreachableStart: no seed converged (the message names the point and the reach).
+        ValueError: ``workers`` of another robot, path or task.
     """
     if not 1 <= count <= MAX_CANDIDATES:
         raise OptionError(f"candidates must be an integer from 1 to {MAX_CANDIDATES}, got {count}")
     check_seed(seed)
+    if workers is not None:
+        if not workers.serves(robot, path, task if isinstance(task, Task) else None):
+            raise ValueError("sample_starts: the workers were started for another robot, path or task")
+        task = workers.context.task
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     t0 = path.t_start
     rng = np.random.default_rng(seed)
     lo, hi = robot.sampling_box()
     seeds = rng.uniform(lo, hi, size=(SEEDS_PER_CANDIDATE * count, robot.nv))
-    X, residuals = inverse_kinematics_batch(robot, task, t0, seeds)
+    X, residuals = _solved(robot, task, t0, seeds, workers)
     on_path = residuals <= IK_ACCEPT
     if not on_path.any():
         raise _unreachable(robot, task, t0, X[int(np.argmin(residuals))])
@@ -202,6 +213,22 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     chosen = _farthest_points(robot, points, chosen, count, angular)  # postures: every angle modulo 2 pi
     chosen = _farthest_points(robot, points, chosen, count, None)  # joint values: continuous modulo 2 pi
     return SampledStarts([points[k] for k in chosen], count, len(seeds), int(on_path.sum()))
+
+
+def _solved(robot: Robot, task: Task, t: float, seeds: np.ndarray, workers: Workers | None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inverse_kinematics_batch` of ``seeds``, in pieces over ``workers`` where that pays."""
+    pieces = 1 if workers is None else workers.processes(len(seeds) // PARALLEL_MIN_SEEDS)
+    if pieces <= 1:
+        return inverse_kinematics_batch(robot, task, t, seeds)
+    solved = workers.map(_solve_piece, [(t, part) for part in np.array_split(seeds, pieces)])
+    return np.concatenate([X for X, _ in solved]), np.concatenate([r for _, r in solved])
+
+
+def _solve_piece(context: Context, piece: tuple[float, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inverse_kinematics_batch` of a piece ``(t, seeds)`` (a piece of :meth:`Workers.map`)."""
+    t, seeds = piece
+    return inverse_kinematics_batch(context.robot, context.task, t, seeds)
 
 
 def _unreachable(robot: Robot, task: Task, t0: float, closest_x: np.ndarray) -> UnreachableStart:

@@ -108,8 +108,8 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
         candidates: number of IK candidates (fewer if the IK has fewer distinct solutions).
         seed: seed of the random IK seeds (the search is deterministic for a given seed).
         extra_starts: more starts to try (joint coordinates [rad or m]), tracked after the candidates.
-        jobs: processes tracking the trials, this one included (``None``: as many as pay,
-            :func:`kinsmooth.workers.default_jobs`).
+        jobs: processes tracking the trials (and, on a redundant task, solving the IK seeds), this one
+            included (``None``: as many as pay, :func:`kinsmooth.workers.default_jobs`).
         refine_evaluations: tracked runs the refinement may spend (0: no refinement).
         step, z_correction: override the fields of ``options`` (as in :func:`track`).
         intersections: path-barrier intersections (:func:`kinsmooth.intersections.path_intersections`) at
@@ -141,11 +141,11 @@ def search(robot: Robot, path: Path, task: Task | str | None = None, cost: Cost 
     specs, resolutions = _resolutions(robot, task, redundancy, span)
     given = [robot.coordinates(check_start(robot, task, path.t_start, s, options.start_tolerance,
                                            options.barriers)) for s in extra_starts]
-    sampled, rejected = _free_sampled_starts(robot, path, task, candidates, seed, options)
-    if callable(intersections):
-        intersections = intersections()
     fallback = span if redundancy is None and task.dim < robot.nv else None
     with Workers(robot, path, task, jobs) as workers:
+        sampled, rejected = _free_sampled_starts(robot, path, task, candidates, seed, options, workers)
+        if callable(intersections):
+            intersections = intersections()
         trials = _all_trials(robot, path, task, cost, (sampled, given), specs, resolutions, fallback,
                              intersections, options, workers, progress)
         return _choose(robot, path, task, cost, trials, refine_evaluations, intersections, options,
@@ -221,9 +221,14 @@ def _refined(robot: Robot, path: Path, task: Task, cost: Cost, best: Trial, inde
 
 
 def _free_sampled_starts(robot: Robot, path: Path, task: Task, candidates: int, seed: int,
-                         options: TrackOptions) -> tuple[SampledStarts, int]:
-    """The IK starts at the first point that no extra barrier rejects, and how many were rejected."""
-    sampled = sample_starts(robot, path, task, candidates, seed)
+                         options: TrackOptions, workers: Workers) -> tuple[SampledStarts, int]:
+    """The IK starts at the first point that no extra barrier rejects, and how many were rejected. The
+    seeds are shared out over ``workers`` for a redundant task only: there the distinct starts are as many
+    as asked, so the trials start the workers anyway; a non-redundant task has a few IK branches (at most 16
+    for six joints), tracked as one batch in this process, and a worker forked for the seeds alone costs
+    this process more than it saves (its pages then copied as it writes them)."""
+    redundant = task.dim < robot.nv
+    sampled = sample_starts(robot, path, task, candidates, seed, workers=workers if redundant else None)
     free = free_starts(robot, sampled, options.barriers)
     left_out = len(sampled) - len(free)
     return SampledStarts(free, sampled.asked, sampled.seeds, sampled.converged, left_out), left_out

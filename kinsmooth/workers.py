@@ -110,7 +110,7 @@ class Workers:
             if done:
                 done(k, result)
 
-        jobs = default_jobs(len(pieces)) if self.jobs is None else min(self.jobs, len(pieces))
+        jobs = self.processes(len(pieces))
         if jobs <= 1:
             for k, piece in enumerate(pieces):
                 finish(k, fn(self.context, piece))
@@ -128,6 +128,10 @@ class Workers:
             self.close(stop=True)
             raise
         return results
+
+    def processes(self, pieces: int) -> int:
+        """The processes :meth:`map` works on ``pieces`` pieces with (this one included)."""
+        return default_jobs(pieces) if self.jobs is None else min(self.jobs, pieces)
 
     def ahead(self, fn: Callable[[Context, Any], Any], piece: Any) -> Ahead | None:
         """``fn(context, piece)`` started on a worker, for this process to take if it turns out to need it

@@ -75,6 +75,23 @@ def test_candidates_are_reproducible_with_the_seed(planar3r, paper_path):
     assert not np.array_equal(np.array(a), np.array(sample_starts(planar3r, paper_path, count=8, seed=4)))
 
 
+def test_candidates_from_seeds_shared_out_over_workers_are_the_serial_ones(planar3r, paper_path):
+    """The workers solve pieces of the seeds (each seed's iteration its own): the same starts, bitwise, on
+    a redundant planar task and on the Panda's pose task."""
+    panda = load_robot("panda")
+    circle = Path.from_csv(ROOT / "paths" / "panda_circle.csv")
+    for robot, path in ((planar3r, paper_path), (panda, circle)):
+        serial = np.array(sample_starts(robot, path, count=32, seed=2))
+        for jobs in (2, 3):
+            with Workers(robot, path, make_task(robot, path), jobs=jobs) as workers:
+                shared = sample_starts(robot, path, count=32, seed=2, workers=workers)
+                assert workers.processes(2) == 2  # the seeds were shared out
+            assert np.array_equal(np.array(shared), serial)
+    with Workers(planar3r, paper_path, make_task(planar3r, paper_path), jobs=2) as workers:
+        with pytest.raises(ValueError, match="another robot, path or task"):
+            sample_starts(planar3r, Path.from_csv(PAPER_PATH), workers=workers)
+
+
 TWO_LINK = """<?xml version="1.0"?>
 <robot name="planar2r">
   <link name="base"/><link name="l1"/><link name="l2"/><link name="tip"/>
