@@ -113,7 +113,9 @@ def test_self_motion_keeps_the_constraint_and_z(robots, spec):
     run = track_with(robot, path, start, motion, task=task, step=0.002)
     plain = track_with(robot, path, start, None, task=task, step=0.002)
     assert run.steps > 100 and run.max_residual <= 1e-9
-    assert np.abs(run.joints[:run.steps // 2] - plain.joints[:run.steps // 2]).max() > 1e-3  # it steers
+    common = np.intersect1d(run.t, plain.t)  # the grid points both reached (a run may halve steps)
+    steered = run.joints[np.searchsorted(run.t, common)] - plain.joints[np.searchsorted(plain.t, common)]
+    assert len(common) > 100 and np.abs(steered).max() > 1e-3  # it steers
     for k in range(1, run.steps + 1, 7):
         q, t = run.q[k], run.t[k]
         z = _min_norm_z(task, q, t)

@@ -230,8 +230,9 @@ class BatchLobattoIIIA:
         if k == 0:
             return c * (h * self.f)[:, None, :], np.repeat(self.z[:, None, :], len(c), axis=1)
         w, ratio = _EXTRAPOLATION[k], h / self._last_h
-        dY = c * (ratio * np.einsum("j,kjn->kn", w, self._dy_history[:, :k]))[:, None, :]
-        dZ = ratio * np.einsum("j,kjn->kn", w, self._dZ_history[:, :k])
+        # w @ history: per row the single-lane solver's w.dot(history) (bitwise, where einsum rounds apart)
+        dY = c * (ratio * (w @ self._dy_history[:, :k]))[:, None, :]
+        dZ = ratio * (w @ self._dZ_history[:, :k])
         Z = self.stage_z[:, None, :] + c * dZ[:, None, :]
         return dY, Z
 

@@ -24,10 +24,11 @@ NEWTON_TOL = 1e-10
 NEWTON_MAXITER = 10
 #: A correction growing by more than this factor between iterations means Newton diverges.
 NEWTON_DIVERGENCE = 2.0
-#: Weights of the last 1 to 4 increments (latest first) extrapolating the next one (a polynomial through
-#: them, up to cubic: on a smooth path the first Newton correction is then mostly within the tolerance).
+#: Weights of the last 1 to 5 increments (latest first) extrapolating the next one (a polynomial through
+#: them, up to quartic: on a smooth path the first Newton correction is then mostly within the tolerance;
+#: a higher degree gains less than the increments' own Newton errors, amplified by the weights, cost).
 _EXTRAPOLATION = {1: np.array([1.0]), 2: np.array([2.0, -1.0]), 3: np.array([3.0, -3.0, 1.0]),
-                  4: np.array([4.0, -6.0, 4.0, -1.0])}
+                  4: np.array([4.0, -6.0, 4.0, -1.0]), 5: np.array([5.0, -10.0, 10.0, -5.0, 1.0])}
 #: Steps whose sizes differ by less than this fraction count as equal (for the predictor).
 SAME_STEP = 1e-9
 #: Steps closer than this fraction of |h| to ``t_bound`` land on it exactly.
@@ -320,7 +321,7 @@ class LobattoIIIA:
 
     def _predict(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Stage predictors ``(dY, Z)`` for a step of size ``h``: y's increments and the last stage Z of
-        the previous steps of this size extrapolated by a polynomial through up to four of them, or an
+        the previous steps of this size extrapolated by a polynomial through up to five of them, or an
         Euler step with Z = z at the start."""
         c, k = self._c, self._n_increments
         if k == 0:
