@@ -180,12 +180,11 @@ class BatchLobattoIIIA:
         # NumPy's products over it round the same then, so that a row's steps do not depend on the others'
         f_z = np.ascontiguousarray(f_z)
         S = g_y @ f_z
-        with np.errstate(all="ignore"):
-            try:
-                S_inv = np.linalg.inv(S)
-                bad = ~np.isfinite(S_inv).all(axis=(1, 2))
-            except np.linalg.LinAlgError:
-                S_inv, bad = self._invert_each(S)
+        try:  # (inv sets its own floating-point error handling: a singular or NaN matrix raises)
+            S_inv = np.linalg.inv(S)
+            bad = ~np.isfinite(S_inv).all(axis=(1, 2))
+        except np.linalg.LinAlgError:
+            S_inv, bad = self._invert_each(S)
         if bad.any():
             S_inv[bad] = np.nan
         return S, S_inv, bad, f_z, g_y
