@@ -42,7 +42,7 @@ class TaskPoint:
         new = object.__new__(cls)
         new.t, new.Y, new._Pw = t, Y, None
         new.kin = kin.carried(np.atleast_2d(Y), dY)
-        new.g, new.G, new.g_t = g + np.einsum("kmn,kn->km", G, dY), G, g_t
+        new.g, new.G, new.g_t = g + (G @ dY[:, :, None])[:, :, 0], G, g_t
         return new
 
     def null_motion(self, self_motion, direction: float) -> np.ndarray:
@@ -146,7 +146,8 @@ class BatchTrackingDAE(_TaskFlow, BatchDAE):
 
     def evaluate(self, t, Y, Z):
         point = self.point(t, Y)
-        F = np.einsum("kmn,km->kn", point.G, Z)
+        # stacked products, row by row bitwise the single-lane DAE's ndarray.dot (einsum rounds apart)
+        F = (Z[:, None, :] @ point.G)[:, 0]
         offset = self._offset(point)
         return (F if offset is None else F + offset), point.g
 

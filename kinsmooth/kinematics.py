@@ -46,7 +46,7 @@ class FrameKinematics:
         """The snapshot at ``q`` (rows), reached from this one's configurations by small tangent
         displacements ``dq`` (rows) [rad or m]: the poses moved to first order, by ``J dq`` (error
         O(|dq|^2)), the Jacobians kept (error O(|dq|))."""
-        v = np.einsum("kmn,kn->km", self.J, dq)  # the frame's displacement: linear [m], angular [rad]
+        v = (self.J @ dq[:, :, None])[:, :, 0]  # the frame's displacement: linear [m], angular [rad]
         cross = (v[:, 3:] @ _CROSS).reshape(len(v), 3, 3)  # [w]x, w the rotation vector
         return FrameKinematics(q, self.p + v[:, :3], self.R + cross @ self.R, self.J)
 

@@ -4,7 +4,8 @@ K initial points are stepped together as (K x n) arrays, so each NumPy operation
 lane; a lane is evaluated only while its Newton iteration runs, and a lane whose iteration fails, or that
 the caller drops, leaves the batch while the others go on. Lane by lane the arithmetic is that of
 :class:`kinsmooth.dae.LobattoIIIA` (same predictor, same frozen Newton matrix, same stopping test), so a
-lane's trace is the single-lane trace up to rounding.
+lane's trace is the single-lane trace up to rounding (the products of rows are stacked matmuls, row by row
+bitwise the single-lane solver's ``ndarray.dot``, where ``einsum`` rounds apart).
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ class BatchLobattoIIIA:
         self.z = self._consistent_z()
         self.f, g = problem.evaluate(self.t, self.y, self.z)
         self.counts[:, 0] += 1
-        self.residual = np.sqrt(np.einsum("ij,ij->i", g, g))
+        self.residual = np.sqrt((g[:, None, :] @ g[:, :, None])[:, 0, 0])
         self.finished = self.t == self.t_bound
 
     @property
@@ -203,8 +204,8 @@ class BatchLobattoIIIA:
         gt = self.problem.g_t(self.t, self.y)
         offset = self.problem.offset(self.t, self.y)
         if offset is not None:
-            gt = gt + np.einsum("kmn,kn->km", self._g_y, offset)
-        return -np.einsum("kij,kj->ki", self._S_inv, gt)
+            gt = gt + (self._g_y @ offset[:, :, None])[:, :, 0]
+        return -(self._S_inv @ gt[:, :, None])[:, :, 0]
 
     def step(self) -> None:
         """Advance every lane one step; lanes whose Newton iteration fails leave the batch (``failed``)."""
@@ -229,7 +230,6 @@ class BatchLobattoIIIA:
         if k == 0:
             return c * (h * self.f)[:, None, :], np.repeat(self.z[:, None, :], len(c), axis=1)
         w, ratio = _EXTRAPOLATION[k], h / self._last_h
-        # w @ history: per row the single-lane solver's w.dot(history) (bitwise, where einsum rounds apart)
         dY = c * (ratio * (w @ self._dy_history[:, :k]))[:, None, :]
         dZ = ratio * (w @ self._dZ_history[:, :k])
         Z = self.stage_z[:, None, :] + c * dZ[:, None, :]
@@ -311,7 +311,7 @@ class BatchLobattoIIIA:
         self._n_increments = min(self._n_increments + 1, len(_EXTRAPOLATION))
         self._last_h = h
         self.z = z_new
-        self.residual = np.sqrt(np.einsum("ij,ij->i", g, g))
+        self.residual = np.sqrt((g[:, None, :] @ g[:, :, None])[:, 0, 0])
         self.n_steps += 1
         self.finished = self.t == self.t_bound
 
