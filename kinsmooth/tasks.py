@@ -308,15 +308,16 @@ class AxisTask(Task):
     def terms(self, kin, target):
         point, rate, B, dB = target
         K, a, Jw = len(kin), kin.R[:, :, self._k], kin.J[:, 3:]
-        s, c1 = a @ B.T, 1.0 + a @ point[3:]  # (K, 2) and (K,)
+        rows = a[:, None, :]  # stacked products: a row's the same in a stack of any size (a @ B.T is not)
+        s, c1 = (rows @ B.T)[:, 0], 1.0 + (rows @ point[3:, None])[:, 0, 0]  # (K, 2) and (K,)
         reversed_ = c1 < REVERSED_AXIS
         c1 = np.where(reversed_, 1.0, c1)[:, None]
         Da = np.cross(Jw, a[:, :, None], axis=1)  # d a / d q = -skew(a) J_w, (K, 3, nv)
         Gs = 2.0 / c1[:, :, None] * (B @ Da) - (2.0 * s / c1**2)[:, :, None] * (point[3:] @ Da)[:, None, :]
         g = np.concatenate([kin.p - point[:3], 2.0 * s / c1], axis=1)
         G = np.concatenate([kin.J[:, :3], Gs], axis=1)
-        g_t = np.concatenate([(-rate[:3])[None].repeat(K, 0),
-                              2.0 / c1 * (a @ dB.T) - 2.0 * s / c1**2 * (a @ rate[3:])[:, None]], axis=1)
+        s_t = 2.0 / c1 * (rows @ dB.T)[:, 0] - 2.0 * s / c1**2 * (rows @ rate[3:, None])[:, 0]
+        g_t = np.concatenate([(-rate[:3])[None].repeat(K, 0), s_t], axis=1)
         g[reversed_, 3:], G[reversed_, 3:], g_t[reversed_, 3:] = np.inf, np.nan, np.nan
         return g, G, g_t
 

@@ -13,6 +13,8 @@ from conftest import PAPER_PATH, PLANAR3R, ROOT
 from kinsmooth import Path, Robot, TrackStatus, load_robot, track, trials
 from kinsmooth.batch_tracker import track_batch
 from kinsmooth.cli import main
+from kinsmooth.dae.batch import BatchLobattoIIIA
+from kinsmooth.flow import BatchTrackingDAE
 from kinsmooth.options import TrackOptions
 from kinsmooth.search import run_trials, sample_starts
 from kinsmooth.tasks import make_task
@@ -248,19 +250,47 @@ def test_the_trials_runs_are_the_batchs_runs(planar3r, paper_path, monkeypatch):
             assert (run.limit_distance is None) is (not monitors)
 
 
-def test_a_lanes_run_does_not_depend_on_the_other_lanes_of_its_batch():
+@pytest.mark.parametrize("arm,path_file,kind", [("panda", "panda_circle.csv", "pose"),
+                                                ("ur5", "ur5_tool_axis.csv", "axis")])
+def test_a_lanes_run_does_not_depend_on_the_other_lanes_of_its_batch(arm, path_file, kind):
     # the same runs, bitwise, in one batch or in any split of it (the search may split a batch over
-    # processes): a pose task whose Newton iterations leave some lanes iterating alone
-    robot = load_robot("panda")
-    path = Path.from_csv(ROOT / "paths" / "panda_circle.csv")
-    starts = list(sample_starts(robot, path, task="pose", count=6, seed=1))
+    # processes): on the Panda a pose task whose Newton iterations leave some lanes iterating alone
+    robot = load_robot(arm)
+    path = Path.from_csv(ROOT / "paths" / path_file)
+    starts = list(sample_starts(robot, path, task=kind, count=6, seed=1))
     options = TrackOptions(step=0.004)
     shifts = [np.zeros((1, robot.nv))] * len(starts)
-    whole = track_batch(robot, path, starts, shifts, "pose", options)
-    parts = (track_batch(robot, path, starts[:2], shifts[:2], "pose", options)
-             + track_batch(robot, path, starts[2:], shifts[2:], "pose", options))
-    assert max(run.newton_iterations.max() for (run,) in whole) > 1
+    whole = track_batch(robot, path, starts, shifts, kind, options)
+    parts = (track_batch(robot, path, starts[:2], shifts[:2], kind, options)
+             + track_batch(robot, path, starts[2:], shifts[2:], kind, options))
+    assert len(whole) == 6 and (kind != "pose" or max(run.newton_iterations.max() for (run,) in whole) > 1)
     for (a,), (b,) in zip(whole, parts, strict=True):
         for name in ("t", "q", "z", "stage_z", "residual", "task_gram", "newton_iterations"):
             assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
         assert a.event == b.event and a.counters == b.counters
+
+
+@pytest.mark.parametrize("arm,path_file,kind", [("panda", "panda_circle.csv", "pose"),
+                                                ("ur5", "ur5_tool_axis.csv", "axis"),
+                                                ("ur5", "ur5_line.csv", "xyz")])
+def test_a_row_of_the_batched_solver_does_not_depend_on_how_many_rows_it_steps_with(arm, path_file, kind):
+    # lanes stop as a batch runs: a row's steps are the same, bitwise, alone in the batch or with others
+    robot = load_robot(arm)
+    path = Path.from_csv(ROOT / "paths" / path_file)
+    task = make_task(robot, path, kind)
+    starts = np.array([robot.to_q(s) for s in sample_starts(robot, path, task, count=5, seed=1)])
+
+    def rows(Y0):  # per lane, its y and z after each step while it is in the batch
+        solver = BatchLobattoIIIA(BatchTrackingDAE(task), path.t_start, Y0, path.t_end,
+                                  (path.t_end - path.t_start) / 200)
+        out: dict[int, list] = {int(lane): [] for lane in solver.lanes}
+        for _ in range(40):
+            solver.step()
+            for row, lane in enumerate(solver.lanes):
+                out[int(lane)].append(np.concatenate([solver.y[row], solver.z[row]]))
+        return {lane: np.array(steps) for lane, steps in out.items()}
+
+    together = rows(starts)
+    assert len(starts) == 5 and sum(len(steps) for steps in together.values()) > 100
+    for k in range(len(starts)):
+        assert np.array_equal(rows(starts[k:k + 1])[0], together[k])
