@@ -31,8 +31,10 @@ IK_ACCEPT = 10 * IK_TOL
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
 DEDUP_TOL = 1e-4
-#: IK seeds per process below which :func:`sample_starts` solves them all in this one.
-PARALLEL_MIN_SEEDS = 64
+#: IK seeds per process below which :func:`sample_starts` solves them all in this one: those of 32
+#: candidates, a batch of trials (:data:`kinsmooth.trials.BATCH_LANES`), so that the seeds are shared out over
+#: no more processes than the trials will be (a worker forked for the IK alone costs more than it saves).
+PARALLEL_MIN_SEEDS = 32 * SEEDS_PER_CANDIDATE
 
 
 def check_seed(seed: int) -> None:
@@ -181,8 +183,9 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
     farthest-point selection, starting from the solution nearest the mid-range: first over postures
     (angles modulo 2 pi, so each IK branch is represented once), then over the joint values themselves (a
     2 pi-shifted copy of a bounded joint reaches other joint limits). ``workers`` (a search's
-    :class:`~kinsmooth.workers.Workers`, of this robot, path and task) share the seeds out, at least
-    :data:`PARALLEL_MIN_SEEDS` each: the same solutions (each seed's iteration is its own).
+    :class:`~kinsmooth.workers.Workers`, of this robot, path and task: ``task`` is then that
+    :class:`Task` or ``None``) share the seeds out, at least :data:`PARALLEL_MIN_SEEDS` each: the same
+    solutions (each seed's iteration is its own).
 
     Raises:
         OptionError: ``count`` outside 1 to :data:`~kinsmooth.bounds.MAX_CANDIDATES`, a bad ``seed``
@@ -194,7 +197,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
         raise OptionError(f"candidates must be an integer from 1 to {MAX_CANDIDATES}, got {count}")
     check_seed(seed)
     if workers is not None:
-        if not workers.serves(robot, path, task if isinstance(task, Task) else None):
+        if not workers.serves(robot, path, task):
             raise ValueError("sample_starts: the workers were started for another robot, path or task")
         task = workers.context.task
     if not isinstance(task, Task):

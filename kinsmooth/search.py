@@ -223,10 +223,11 @@ def _refined(robot: Robot, path: Path, task: Task, cost: Cost, best: Trial, inde
 def _free_sampled_starts(robot: Robot, path: Path, task: Task, candidates: int, seed: int,
                          options: TrackOptions, workers: Workers) -> tuple[SampledStarts, int]:
     """The IK starts at the first point that no extra barrier rejects, and how many were rejected. The
-    seeds are shared out over ``workers`` for a redundant task only: there the distinct starts are as many
-    as asked, so the trials start the workers anyway; a non-redundant task has a few IK branches (at most 16
-    for six joints), tracked as one batch in this process, and a worker forked for the seeds alone costs
-    this process more than it saves (its pages then copied as it writes them)."""
+    seeds are shared out over ``workers`` for a redundant task only (:func:`sample_starts`: a batch of
+    trials' worth per process): there the distinct starts are as many as asked, so the trials use as many
+    processes; a non-redundant task has a few IK branches (at most 16 for six joints), tracked as one batch
+    in this process, and a worker forked for the seeds alone costs this process more than it saves (its
+    pages then copied as it writes them)."""
     redundant = task.dim < robot.nv
     sampled = sample_starts(robot, path, task, candidates, seed, workers=workers if redundant else None)
     free = free_starts(robot, sampled, options.barriers)

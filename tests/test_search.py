@@ -77,19 +77,23 @@ def test_candidates_are_reproducible_with_the_seed(planar3r, paper_path):
 
 def test_candidates_from_seeds_shared_out_over_workers_are_the_serial_ones(planar3r, paper_path):
     """The workers solve pieces of the seeds (each seed's iteration its own): the same starts, bitwise, on
-    a redundant planar task and on the Panda's pose task."""
+    a redundant planar task and on the Panda's pose task; a piece per batch of trials' worth of seeds
+    (32 candidates'), so that fewer are solved here alone."""
     panda = load_robot("panda")
     circle = Path.from_csv(ROOT / "paths" / "panda_circle.csv")
     for robot, path in ((planar3r, paper_path), (panda, circle)):
-        serial = np.array(sample_starts(robot, path, count=32, seed=2))
-        for jobs in (2, 3):
-            with Workers(robot, path, make_task(robot, path), jobs=jobs) as workers:
-                shared = sample_starts(robot, path, count=32, seed=2, workers=workers)
-                assert workers.processes(2) == 2  # the seeds were shared out
-            assert np.array_equal(np.array(shared), serial)
+        task = make_task(robot, path)
+        for count in (32, 64):
+            serial = np.array(sample_starts(robot, path, count=count, seed=2))
+            for jobs in (2, 3):
+                with Workers(robot, path, task, jobs=jobs) as workers:
+                    shared = sample_starts(robot, path, task, count=count, seed=2, workers=workers)
+                    started = workers.ahead(_sleep, 0.0) is not None  # a worker was started for the seeds
+                assert np.array_equal(np.array(shared), serial) and started == (count == 64)
     with Workers(planar3r, paper_path, make_task(planar3r, paper_path), jobs=2) as workers:
-        with pytest.raises(ValueError, match="another robot, path or task"):
-            sample_starts(planar3r, Path.from_csv(PAPER_PATH), workers=workers)
+        for path, task in ((Path.from_csv(PAPER_PATH), None), (paper_path, "xy")):  # not the workers' own
+            with pytest.raises(ValueError, match="another robot, path or task"):
+                sample_starts(planar3r, path, task, workers=workers)
 
 
 TWO_LINK = """<?xml version="1.0"?>

@@ -21,6 +21,7 @@ from .solver import (
     NEWTON_DIVERGENCE,
     NEWTON_MAXITER,
     NEWTON_TOL,
+    SAME_STEP,
     T_BOUND_SNAP,
     SolverState,
     StepInterpolant,
@@ -181,7 +182,8 @@ class BatchLobattoIIIA:
         # NumPy's products over it round the same then, so that a row's steps do not depend on the others'
         f_z = np.ascontiguousarray(f_z)
         S = g_y @ f_z
-        try:  # (inv sets its own floating-point error handling: a singular or NaN matrix raises)
+        # inv sets its own floating-point error handling: a singular matrix raises, a NaN one comes back NaN
+        try:
             S_inv = np.linalg.inv(S)
             bad = ~np.isfinite(S_inv).all(axis=(1, 2))
         except np.linalg.LinAlgError:
@@ -303,7 +305,7 @@ class BatchLobattoIIIA:
         z_new = self._consistent_z() if self.z_correction else self.stage_z
         self.f, g = problem.evaluate(t_new, self.y, z_new)
         self.counts[:, 0] += not carried
-        if abs(h - self._last_h) > 1e-9 * abs(h):
+        if abs(h - self._last_h) > SAME_STEP * abs(h):
             self._n_increments = 0
         self._dy_history[:, 1:] = self._dy_history[:, :-1]
         self._dZ_history[:, 1:] = self._dZ_history[:, :-1]
