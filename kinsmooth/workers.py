@@ -1,12 +1,12 @@
-"""The processes of a search's trials: :class:`Workers`.
+"""The processes of a search: :class:`Workers`.
 
-A search hands its batches of trials out to worker processes, started once, and tracks its share of them
-itself. The robot, path and task reach each worker once, when it starts (a forked worker inherits them;
-elsewhere they are pickled once per worker), so a piece of work carries only its own arguments and results:
-pickling the robot alone costs about 5 ms each way. The results' arrays come back through shared memory
-(:mod:`kinsmooth.transport`). The pieces are cut before they are handed out, so the
-results do not depend on the number of jobs; this process is one of them (with one job, or one piece, the
-only one).
+A search hands its batches of trials (and, on a redundant task, pieces of its IK seeds) out to worker
+processes, started once, and does its share of them itself. The robot, path and task reach each worker
+once, when it starts (a forked worker inherits them; elsewhere they are pickled once per worker), so a
+piece of work carries only its own arguments and results: pickling the robot alone costs about 5 ms each
+way. The results' arrays come back through shared memory (:mod:`kinsmooth.transport`). The pieces are cut
+before they are handed out, so the results do not depend on the number of jobs; this process is one of
+them (with one job, or one piece, the only one).
 """
 
 from __future__ import annotations
