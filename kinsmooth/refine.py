@@ -200,8 +200,8 @@ def refine(robot: Robot, path: Path, task: Task, cost: Cost, start: Trial, step:
     """
     options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
     options = options.for_path(path)
-    if workers is not None and not workers.serves(robot, path, task):
-        raise ValueError("refine: the workers were started for another robot, path or task")
+    if workers is not None:
+        workers.task_for("refine", robot, path, task)
     N = null_space(task.evaluate(robot.to_q(start.q0), path.t_start)[1])
     summary = Refinement(N.shape[1], 0, start.cost, start.cost, False)
     if N.shape[1] == 0 or evaluations < 1:

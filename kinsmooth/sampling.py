@@ -19,6 +19,7 @@ from .kinematics import FrameKinematics
 from .path import Path
 from .robot import Robot
 from .tasks import Task, make_task
+from .trials import BATCH_LANES
 from .workers import Context, Workers
 
 #: IK seeds tried per requested candidate (the solutions are then thinned by farthest-point selection).
@@ -31,10 +32,10 @@ IK_ACCEPT = 10 * IK_TOL
 IK_MAXITER = 100
 #: Two IK solutions closer than this (max-norm of the joint difference) are the same [rad or m].
 DEDUP_TOL = 1e-4
-#: IK seeds per process below which :func:`sample_starts` solves them all in this one: those of 32
-#: candidates, a batch of trials (:data:`kinsmooth.trials.BATCH_LANES`), so that the seeds are shared out over
-#: no more processes than the trials will be (a worker forked for the IK alone costs more than it saves).
-PARALLEL_MIN_SEEDS = 32 * SEEDS_PER_CANDIDATE
+#: IK seeds per process below which :func:`sample_starts` solves them all in this one: those of a batch of
+#: trials' candidates (:data:`kinsmooth.trials.BATCH_LANES`), so that the seeds are shared out over no more
+#: processes than the trials will be (a worker forked for the IK alone costs more than it saves).
+PARALLEL_MIN_SEEDS = BATCH_LANES * SEEDS_PER_CANDIDATE
 
 
 def check_seed(seed: int) -> None:
@@ -197,9 +198,7 @@ def sample_starts(robot: Robot, path: Path, task: Task | str | None = None,
         raise OptionError(f"candidates must be an integer from 1 to {MAX_CANDIDATES}, got {count}")
     check_seed(seed)
     if workers is not None:
-        if not workers.serves(robot, path, task):
-            raise ValueError("sample_starts: the workers were started for another robot, path or task")
-        task = workers.context.task
+        task = workers.task_for("sample_starts", robot, path, task)
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     t0 = path.t_start

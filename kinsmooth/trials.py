@@ -93,9 +93,7 @@ def run_trials(robot: Robot, path: Path, starts: Sequence[np.ndarray], task: Tas
     options = TrackOptions.build(options, step=step, z_correction=z_correction, **track_options)
     options = options.for_path(path)
     if workers is not None:
-        if not workers.serves(robot, path, task):
-            raise ValueError("run_trials: the workers were started for another robot, path or task")
-        task = workers.context.task
+        task = workers.task_for("run_trials", robot, path, task)
     if not isinstance(task, Task):
         task = make_task(robot, path, task)
     if workers is None:

@@ -92,10 +92,16 @@ class Workers:
         self._folder: SharedFolder | None = None  # where the workers share their results
         self._ahead: cf.Future | None = None  # the last piece of :meth:`ahead`
 
-    def serves(self, robot: Robot, path: Path, task: Task | None = None) -> bool:
-        """Whether the workers are of this robot and path, and task (``None``: any)."""
+    def task_for(self, caller: str, robot: Robot, path: Path, task: Task | None = None) -> Task:
+        """The workers' task, for ``caller``'s work on ``robot``, ``path`` and ``task`` (``None``: any).
+
+        Raises:
+            ValueError: the workers were started for another robot, path or task.
+        """
         context = self.context
-        return context.robot is robot and context.path is path and task in (None, context.task)
+        if not (context.robot is robot and context.path is path and task in (None, context.task)):
+            raise ValueError(f"{caller}: the workers were started for another robot, path or task")
+        return context.task
 
     def map(self, fn: Callable[[Context, Any], Any], pieces: Sequence[Any],
             done: Callable[[int, Any], None] | None = None) -> list:

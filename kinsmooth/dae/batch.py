@@ -95,7 +95,7 @@ class BatchLobattoIIIA:
         self.z = self._consistent_z()
         self.f, g = problem.evaluate(self.t, self.y, self.z)
         self.counts[:, 0] += 1
-        self.residual = np.sqrt((g[:, None, :] @ g[:, :, None])[:, 0, 0])
+        self.residual = _row_norms(g)
         self.finished = self.t == self.t_bound
 
     @property
@@ -313,9 +313,14 @@ class BatchLobattoIIIA:
         self._n_increments = min(self._n_increments + 1, len(_EXTRAPOLATION))
         self._last_h = h
         self.z = z_new
-        self.residual = np.sqrt((g[:, None, :] @ g[:, :, None])[:, 0, 0])
+        self.residual = _row_norms(g)
         self.n_steps += 1
         self.finished = self.t == self.t_bound
+
+
+def _row_norms(A: np.ndarray) -> np.ndarray:
+    """The Euclidean norm of each row of ``A`` (K, n)."""
+    return np.sqrt((A[:, None, :] @ A[:, :, None])[:, 0, 0])
 
 
 def _kept(evaluations: list[tuple], keep: np.ndarray) -> list[tuple]:
