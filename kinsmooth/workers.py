@@ -14,6 +14,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import os
 import signal
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
@@ -37,7 +38,9 @@ class Context(NamedTuple):
 
 _CONTEXT: Context | None = None  # in a worker process: its search's context
 _FOLDER: str | None = None  # ... and the folder its results are shared through
-_CLOSING: list[cf.ProcessPoolExecutor] = []  # pools closed without waiting: joined before the next fork
+#: Threads shutting down pools closed without waiting: joined before the next fork and at exit.
+_CLOSING: list[threading.Thread] = []
+_JOINED_AT_EXIT = False  # whether _join_closing is registered to run at exit
 
 
 def _start_worker(robot: Robot, path: Path, task: Task, folder: str | None) -> None:
@@ -46,6 +49,32 @@ def _start_worker(robot: Robot, path: Path, task: Task, folder: str | None) -> N
     # Ctrl-C is this process's to handle (it stops the workers): a worker stopped half-way through sending a
     # result would leave the pipe unreadable
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _join_closing() -> None:
+    """Wait for the pools closed without waiting to be gone (their processes and threads)."""
+    while _CLOSING:
+        _CLOSING.pop().join()
+
+
+def _close_later(pool: cf.ProcessPoolExecutor) -> None:
+    """Shut ``pool`` down in a thread of its own (its workers exit once their pieces are done) while this
+    process goes on. The thread is joined before the next fork (a child forked while a pool's threads run
+    could deadlock) and at exit before ``concurrent.futures`` wakes its pools' threads there (on Python <
+    3.12.8 that wake-up races a pool still closing and may print an ignored ``OSError``, CPython
+    gh-125451). ``shutdown(wait=False)`` would leave nothing to join: the pool forgets its threads."""
+    global _JOINED_AT_EXIT
+    closing = threading.Thread(target=pool.shutdown, kwargs={"wait": True, "cancel_futures": True},
+                               name="kinsmooth-workers-exit")
+    closing.start()
+    _CLOSING.append(closing)
+    if not _JOINED_AT_EXIT:
+        # CPython's hooks run before its threads are joined at exit, the last registered first:
+        # concurrent.futures registered its wake-up when it made its first pool, before this
+        register = getattr(threading, "_register_atexit", None)
+        if register is not None:
+            register(_join_closing)
+        _JOINED_AT_EXIT = True
 
 
 def _run_piece(fn: Callable[[Context, Any], Any], piece: Any) -> Any:
@@ -160,8 +189,7 @@ class Workers:
         if self._pool is not None and self._size < size:
             self.close()
         if self._pool is None:
-            while _CLOSING:  # no fork while an earlier pool's threads may still run (a child could deadlock)
-                _CLOSING.pop().shutdown(wait=True)
+            _join_closing()  # no fork while an earlier pool's threads may still run (a child could deadlock)
             robot, path, task = self.context
             self._folder = shared_folder()
             folder = None if self._folder is None else self._folder.path
@@ -180,9 +208,10 @@ class Workers:
         if stop:  # (the executor's own table of its processes: it has no public way to stop them)
             for process in list((getattr(self._pool, "_processes", None) or {}).values()):
                 process.terminate()
-        self._pool.shutdown(wait=stop, cancel_futures=True)
-        if not stop:
-            _CLOSING.append(self._pool)
+        if stop:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        else:
+            _close_later(self._pool)
         if self._folder is not None:
             self._folder.remove()
         self._pool, self._size, self._folder, self._ahead = None, 0, None, None

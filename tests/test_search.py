@@ -5,6 +5,7 @@ import concurrent.futures as cf
 import importlib.metadata
 import io
 import json
+import multiprocessing
 import os
 import re
 import signal
@@ -16,6 +17,7 @@ import yourdfpy
 from conftest import PAPER_PATH, PLANAR3R, ROOT
 from scipy.optimize import minimize
 
+import kinsmooth.workers as workers_module
 from kinsmooth import Path, Robot, TrackStatus, load_robot
 from kinsmooth.barrier_map import barrier_map
 from kinsmooth.cli import main
@@ -401,6 +403,18 @@ def test_workers_share_the_pieces_and_report_each_once(planar3r, paper_path):
         assert len({pid for _, pid in wide.map(_pid_of_piece, list(range(6)))}) == 3
     with pytest.raises(ValueError, match="another robot, path or task"):
         run_trials(planar3r, Path.from_csv(PAPER_PATH), [np.zeros(3)], workers=wide)
+
+
+def test_closed_workers_are_gone_once_joined(planar3r, paper_path):
+    # close() lets this process go on while the workers exit; the join (before the next pool's fork, and at
+    # the interpreter's exit before concurrent.futures wakes its pools' threads) waits for their processes
+    # and threads, where a second shutdown of the pool would return at once: it forgot them in the first
+    with Workers(planar3r, paper_path, make_task(planar3r, paper_path, None), jobs=2) as workers:
+        workers.map(_pid_of_piece, [0, 1])
+        processes = multiprocessing.active_children()
+    assert processes and workers_module._CLOSING
+    workers_module._join_closing()
+    assert not workers_module._CLOSING and not any(process.is_alive() for process in processes)
 
 
 def _sleep(context, seconds):
