@@ -77,6 +77,7 @@ class BatchLobattoIIIA:
         self._At_inv = np.linalg.inv(self._At)
         self._c = tableau.c[1:][:, None]
         self._c_list = tableau.c[1:].tolist()
+        self._stages = len(self._c_list)  # the stages solved for (evaluated per Newton iteration)
         self.y = np.array(Y0, dtype=float)
         K = len(self.y)
         self.lanes = np.arange(K)
@@ -185,11 +186,13 @@ class BatchLobattoIIIA:
         # inv sets its own floating-point error handling: a singular matrix raises, a NaN one comes back NaN
         try:
             S_inv = np.linalg.inv(S)
-            bad = ~np.isfinite(S_inv).all(axis=(1, 2))
         except np.linalg.LinAlgError:
             S_inv, bad = self._invert_each(S)
-        if bad.any():
-            S_inv[bad] = np.nan
+        else:
+            if math.isfinite(S_inv.sum()):  # every entry finite (a NaN or inf one would make the sum so)
+                return S, S_inv, np.zeros(len(S), dtype=bool), f_z, g_y
+            bad = ~np.isfinite(S_inv).all(axis=(1, 2))
+        S_inv[bad] = np.nan
         return S, S_inv, bad, f_z, g_y
 
     @staticmethod
@@ -212,19 +215,18 @@ class BatchLobattoIIIA:
     def step(self) -> None:
         """Advance every lane one step; lanes whose Newton iteration fails leave the batch (``failed``)."""
         self.failed, self.failed_states = [], {}
-        counts = self.counts.copy()  # the work before this step, for the states of rows that fail it
         t_new = self.t0 + (self.n_steps + 1) * self.h
         if (self.t_bound - t_new) * math.copysign(1.0, self.h) <= T_BOUND_SNAP * abs(self.h):
             t_new = self.t_bound
         dY, Z, ok, iterations, evaluations, correction = self._newton(t_new)
-        if not ok.all():
-            self.failed_states = {int(self.lanes[k]): self.row_state(k, counts[k])
-                                  for k in np.flatnonzero(~ok)}
+        if not ok.all():  # their states before the step (its work not counted: they make it again alone)
+            self.failed_states = {int(self.lanes[k]): self.row_state(k) for k in np.flatnonzero(~ok)}
             self.drop(ok)
             dY, Z, iterations = dY[ok], Z[ok], iterations[ok]
             evaluations, correction = _kept(evaluations, ok), correction[ok]
         if not len(self.lanes):
             return
+        self.counts[:, 0] += self._stages * iterations  # the evaluations of the iterations it took part in
         self._accept(t_new, dY, Z, iterations, evaluations, correction)
 
     def _predict(self, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -248,39 +250,49 @@ class BatchLobattoIIIA:
         K = len(y)
         hf1 = (h * self._a1) * self.f[:, None, :]
         ok = ~self._singular
-        todo = ok.copy()
-        previous = np.full(K, np.inf)
+        rows = None if ok.all() else ok.nonzero()[0]  # the rows iterating (None: every row)
+        previous = None  # their last corrections (None: the first iteration)
         iterations = np.zeros(K, dtype=int)
         g_y_T, f_z_T, S_inv_T = (a.transpose(0, 2, 1) for a in (self._g_y, self._f_z, self._S_inv))
         evaluations, correction = [], np.empty((K, problem.n_v))
         for iteration in range(1, self.newton_maxiter + 1):
-            rows = todo.nonzero()[0]
-            if not len(rows):
+            if rows is not None and not len(rows):
                 break
-            sel = slice(None) if len(rows) == K else rows  # a view while every row iterates
+            sel = slice(None) if rows is None else rows  # views while every row iterates
             dY_s, Z_s, y_s = dY[sel], Z[sel], y[sel]
             F, G = np.empty_like(dY_s), np.empty_like(Z_s)
             for i, ti in enumerate(ts):
                 F[:, i], G[:, i] = problem.evaluate(ti, problem.integrate(y_s, dY_s[:, i]), Z_s[:, i])
-            evaluations.append((problem.evaluated(), None if len(rows) == K else rows, None))
+            evaluations.append((problem.evaluated(), rows, None))
             r = dY_s - hf1[sel] - h * (self._At @ F)
             X = (r @ g_y_T[sel] - G) @ S_inv_T[sel]
             dZ = (self._At_inv @ X) / h
             ddY = X @ f_z_T[sel] - r
-            dY[sel] = dY_s + ddY
+            dY_s += ddY
+            Z_s += dZ
+            if rows is not None:  # copies of the rows: back into the stacks
+                dY[rows], Z[rows] = dY_s, Z_s
             correction[sel] = ddY[:, -1]
-            Z[sel] = Z_s + dZ
             size = np.abs(ddY).max(axis=(1, 2))
             if not self.z_correction:
                 size = np.maximum(size, abs(h) * np.abs(dZ).max(axis=(1, 2)))
-            diverged = ~np.isfinite(size) | (size > NEWTON_DIVERGENCE * previous[sel])
-            done = size <= self.newton_tol
             iterations[sel] = iteration
-            ok[rows[diverged]] = False
-            todo[rows[diverged | done]] = False
-            previous[sel] = size
-        self.counts[:, 0] += len(ts) * iterations  # the evaluations of the iterations each row took part in
-        ok &= ~todo  # not converged within the iterations allowed
+            done = size <= self.newton_tol  # (a row within it has not diverged: it was above it before)
+            if done.all():  # the common case: every row iterating converged
+                rows = _NO_ROWS
+                break
+            diverged = ~np.isfinite(size)
+            if previous is not None:
+                diverged |= size > NEWTON_DIVERGENCE * previous
+            at = np.arange(K) if rows is None else rows
+            ok[at[diverged]] = False
+            going = ~(diverged | done)
+            if going.all():
+                previous = size
+            else:
+                rows, previous = at[going], size[going]
+        if rows is None or len(rows):  # not converged within the iterations allowed
+            ok[slice(None) if rows is None else rows] = False
         if not ok.all():
             self.failed.extend((int(self.lanes[k]), self._failure(t_new, k)) for k in np.flatnonzero(~ok))
         return dY, Z, ok, iterations, evaluations, correction
@@ -304,18 +316,22 @@ class BatchLobattoIIIA:
         self._linearize(evaluated=not carried)
         z_new = self._consistent_z() if self.z_correction else self.stage_z
         self.f, g = problem.evaluate(t_new, self.y, z_new)
-        self.counts[:, 0] += not carried
+        if not carried:
+            self.counts[:, 0] += 1
         if abs(h - self._last_h) > SAME_STEP * abs(h):
             self._n_increments = 0
-        self._dy_history[:, 1:] = self._dy_history[:, :-1]
-        self._dZ_history[:, 1:] = self._dZ_history[:, :-1]
-        self._dy_history[:, 0], self._dZ_history[:, 0] = dY[:, -1], dZ_s
+        # the latest increments first, the oldest dropped
+        self._dy_history = np.concatenate([dY[:, -1:], self._dy_history[:, :-1]], axis=1)
+        self._dZ_history = np.concatenate([dZ_s[:, None], self._dZ_history[:, :-1]], axis=1)
         self._n_increments = min(self._n_increments + 1, len(_EXTRAPOLATION))
         self._last_h = h
         self.z = z_new
         self.residual = _row_norms(g)
         self.n_steps += 1
         self.finished = self.t == self.t_bound
+
+
+_NO_ROWS = np.empty(0, dtype=int)
 
 
 def _row_norms(A: np.ndarray) -> np.ndarray:
