@@ -69,6 +69,17 @@ def check_step_count(t_start: float, t_end: float, step: float) -> int:
     return math.ceil(steps - 1e-9)
 
 
+def not_a_file(path: str | os.PathLike, kind: str) -> str | None:
+    """Why the input ``path`` cannot be read as a ``kind`` file (e.g. 'path', 'URDF'), as a message naming
+    it, or ``None`` for a regular file (a directory, device or pipe is no file to read)."""
+    if os.path.isfile(path):
+        return None
+    if not os.path.exists(path):
+        return f"{path}: no such {kind} file"
+    what = "a directory" if os.path.isdir(path) else "not a regular file (a device, pipe or socket)"
+    return f"{path}: {what}, not a {kind} file"
+
+
 def check_file_size(file: str | os.PathLike, limit: int, kind: str) -> None:
     """Refuse a file larger than ``limit`` bytes (``kind``: 'path' or 'URDF', for the message)."""
     size = os.path.getsize(file)

@@ -73,10 +73,21 @@ def one_of(names: Sequence[str], what: str) -> Callable[[str], str]:
 
 
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line and raise :class:`OptionError`."""
+    """An argument parser whose errors are one line and raise :class:`OptionError`, and that refuses an
+    option given an empty value (``--out ""`` would otherwise mean no output, ``--frame ""`` the default)."""
 
     def error(self, message: str):
         raise OptionError(re.sub(r"^argument ([^:]+): ", r"\1: ", message))
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        for action in self._actions:
+            value = getattr(namespace, action.dest, None)
+            given = value if isinstance(value, list) else [value]  # (an option given more than once)
+            if action.option_strings and value is not action.default and any(
+                    isinstance(v, str) and not v.strip() for v in given):
+                self.error(f"{action.option_strings[0]}: empty value")
+        return namespace, extras
 
 
 def floats(text: str, option: str) -> list[float]:

@@ -4,6 +4,7 @@ and where a path crosses it, as barriers.png, barriers.csv and barriers.json."""
 from __future__ import annotations
 
 import argparse
+import sys
 
 from .bounds import MAX_BARRIER_BUDGET
 from .cli_args import EXIT_OK, Parser, add_debug_argument, int_at_least
@@ -37,16 +38,20 @@ def run_barriers(args: argparse.Namespace) -> int:
     from .show.barrier_plot import render_barrier_map
     from .show.json_report import barriers_report
     from .show.outputs import write_outputs
+    from .show.plots import pyplot
     from .show.report import barriers_csv, to_json
     from .tasks import make_task
 
     check_destinations([("--out", args.out, BARRIER_FILES)])
+    pyplot()  # a missing matplotlib is reported before the map is computed, not after
     robot = load_robot(args)
     if args.path:
         path = Path.from_csv(args.path)
         task = make_task(robot, path, args.task)
     else:
         task = stationary_task(robot, args.task)
+    print(f"computing the barrier map of {robot.name} ({robot.nv} joints, {task.kind} task) ...",
+          file=sys.stderr, flush=True)
     samples = barrier_map(task, max_held=args.max_held, budget=args.budget)
     intersections = path_intersections(task, samples) if args.path else []
     path_points = None

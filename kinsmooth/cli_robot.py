@@ -39,6 +39,6 @@ def load_robot(args: argparse.Namespace) -> Robot:
     from .robot import Robot
 
     locked = _locks(args.lock) if args.lock else None
-    if args.robot:
+    if args.robot is not None:
         return load_robot(args.robot, frame=args.frame, locked=locked)
     return Robot.from_urdf(resolve_example(args.urdf), frame=args.frame, locked=locked)

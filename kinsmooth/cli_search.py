@@ -211,19 +211,20 @@ def _barrier_intersections(task: Task, mode: str, quiet: bool,
             return []
         from .barrier_map import barrier_map, closed_form_map
 
-        samples = barrier_map(task) if mode == "on" else closed_form_map(task)
-        if samples is None and task.robot.nv <= AUTO_SAMPLED_JOINTS:
-            samples = barrier_map(task)
-        if samples is None:  # the note even with --quiet: the verdicts below are without Eq. 15
+        samples = None if mode == "on" else closed_form_map(task)
+        sampled = samples is None and (mode == "on" or task.robot.nv <= AUTO_SAMPLED_JOINTS)
+        if samples is None and not sampled:  # the note even with --quiet: the verdicts below are without it
             print(f"kinsmooth: no Eq. 15 check: the barrier map of this {task.robot.nv}-joint arm has no "
                   "closed form, and sampling it can take minutes (--barrier-check on samples it)",
                   file=sys.stderr)
             return []
         from .intersections import path_intersections
 
-        if not quiet:
+        if not quiet:  # before the sampling, the slow part
             print("computing the barrier map and its intersections with the path ...", file=sys.stderr,
                   flush=True)
+        if sampled:
+            samples = barrier_map(task)
         intersections = path_intersections(task, samples)
         if not quiet:
             print_intersections(intersections, task.robot)

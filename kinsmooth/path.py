@@ -324,10 +324,18 @@ def _interpolant(kind, t: np.ndarray, values, source: str):
     except ValueError:
         spline = None
     poly = spline if kind is CubicSpline or spline is None else spline.interpolator
-    if poly is None or not np.all(np.isfinite(poly.c)):
+    if poly is None or not np.all(np.isfinite(poly.c)) or not _finite_between(poly, t):
         raise PathFileError(f"{source}: the path cannot be interpolated in floating point (values too large "
-                            "for their t steps); scale the values or spread t")
+                            "for their t steps, or t steps too long); scale the values or t")
     return spline
+
+
+def _finite_between(poly, t: np.ndarray) -> bool:
+    """Whether the piecewise polynomial ``poly`` and its slope are finite at the knots ``t`` and halfway
+    between them (with t steps of 1e200 its powers of t overflow, where its coefficients do not)."""
+    ts = np.concatenate([t, 0.5 * t[1:] + 0.5 * t[:-1]])
+    with np.errstate(all="ignore"):
+        return bool(np.all(np.isfinite(poly(ts))) and np.all(np.isfinite(poly(ts, 1))))
 
 
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:

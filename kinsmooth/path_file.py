@@ -8,7 +8,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from .bounds import MAX_PATH_BYTES, check_file_size
+from .bounds import MAX_PATH_BYTES, check_file_size, not_a_file
 from .errors import PathFileError, shortened
 
 
@@ -20,8 +20,9 @@ def read_path_file(file: str | FilePath) -> tuple[np.ndarray, np.ndarray, list[s
             wrong length, or a cell that is not a finite number.
     """
     path = FilePath(file)
-    if not path.is_file():
-        raise PathFileError(f"{path}: no such path file")
+    problem = not_a_file(path, "path")
+    if problem:
+        raise PathFileError(problem)
     check_file_size(path, MAX_PATH_BYTES, "path")
     try:
         rows = _csv_rows(path)
@@ -40,7 +41,7 @@ def read_path_file(file: str | FilePath) -> tuple[np.ndarray, np.ndarray, list[s
         if len(row) != len(header):
             raise PathFileError(f"{path}:{n}: {len(row)} values, the header has {len(header)} columns")
         try:
-            values = [float(c) for c in row]
+            values = [_number(c) for c in row]
         except ValueError:
             bad = next(i for i, c in enumerate(row) if not _is_number(c))
             raise PathFileError(f"{path}:{n}: column '{header[bad]}' is not a number: "
@@ -77,9 +78,17 @@ def _csv_rows(path: FilePath) -> list[tuple[int, list[str]]]:
     return rows
 
 
+def _number(cell: str) -> float:
+    """The number in a cell: as Python's ``float`` reads it, but without its digit groups (``1_0`` is 10
+    to Python, no number in a CSV file)."""
+    if "_" in cell:
+        raise ValueError(f"not a number: {cell!r}")
+    return float(cell)
+
+
 def _is_number(cell: str) -> bool:
     try:
-        float(cell)
+        _number(cell)
     except ValueError:
         return False
     return True

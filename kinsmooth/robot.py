@@ -16,6 +16,7 @@ from pathlib import Path as FilePath
 import numpy as np
 import pinocchio as pin
 
+from .bounds import not_a_file
 from .errors import (
     FrameNotFound,
     NotWithinConfigurationLimits,
@@ -118,8 +119,9 @@ class Robot:
             URDFError: the file is missing, is not well-formed XML, or Pinocchio rejects it.
         """
         path = FilePath(urdf)
-        if not path.is_file():
-            raise URDFError(f"{path}: no such URDF file")
+        problem = not_a_file(path, "URDF")
+        if problem:
+            raise URDFError(problem)
         root = parse_urdf(path)
         mimic = {joint.get("name") for joint in root.iter("joint") if joint.find("mimic") is not None}
         floating = [joint.get("name") for joint in root.iter("joint")
@@ -130,8 +132,11 @@ class Robot:
         model = load_model(path)
         if model.nv == 0:
             raise URDFError(f"{path}: the robot has no movable joint")
-        robot = cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
-                    package_dirs=package_dirs, locked=locked)
+        try:
+            robot = cls(model, frame=frame, name=root.get("name", path.stem), source=str(path),
+                        package_dirs=package_dirs, locked=locked)
+        except URDFError as exc:  # the model's own checks (limits, branches): the message names the file
+            raise URDFError(f"{path}: {exc}") from None
         on_chain = mimic.intersection(robot.joint_names)
         if on_chain:
             raise URDFError(f"{path}: joint '{sorted(on_chain)[0]}' on the chain to frame "
@@ -268,6 +273,15 @@ class Robot:
         pin.framesForwardKinematics(self.model, self.data, q)
         joints = [self.data.oMi[j].translation for j in range(1, self.model.njoints)]
         return np.array([*joints, self.data.oMf[self.frame_id].translation])
+
+    def largest_jacobian_rank(self, rows: slice, samples: int = 8) -> int:
+        """The largest rank of the ``rows`` of the world-aligned frame Jacobian (linear, then angular) at
+        ``samples`` configurations drawn in the sampling box (seeded: the same draw each time): below a
+        task's dimension, the end-effector cannot move along some of the task's directions anywhere."""
+        lo, hi = self.sampling_box()
+        X = np.random.default_rng(0).uniform(lo, hi, size=(samples, self.nv))
+        jacobians = self.placements_and_jacobians(self.to_q_rows(X))[2]
+        return max(int(np.linalg.matrix_rank(J[rows])) for J in jacobians)
 
     def is_planar(self) -> bool:
         """Whether every joint moves the arm in the world xy plane (revolute about z, prismatic in xy), so

@@ -23,7 +23,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from .bounds import MAX_OBSTACLES, MAX_SCENE_VALUE
+from .bounds import MAX_OBSTACLES, MAX_SCENE_VALUE, not_a_file
 from .errors import SceneFileError, cpp_reason, shortened
 
 #: Size keys of each obstacle type (all required, except a mesh's ``scale``).
@@ -96,8 +96,9 @@ def load_scene(file: str | FilePath) -> Scene:
     import yaml
 
     path = FilePath(file)
-    if not path.is_file():
-        raise SceneFileError(f"{path}: no such scene file")
+    problem = not_a_file(path, "scene")
+    if problem:
+        raise SceneFileError(problem)
     if path.stat().st_size > MAX_SCENE_BYTES:
         raise SceneFileError(f"{path}: scene file larger than {MAX_SCENE_BYTES} bytes")
     try:

@@ -47,6 +47,8 @@ class Task(ABC):
     dim: int
     #: How the accepted path columns are described in error messages (default: the required ones).
     accepted_columns: str = ""
+    #: The rows of the frame Jacobian (linear, then angular) the task's Jacobian is made of.
+    frame_rows: slice = slice(0, 6)
 
     def __init__(self, robot: Robot, path: Path):
         required = self.required_columns(path)
@@ -63,6 +65,12 @@ class Task(ABC):
             raise OptionError(f"task '{self.kind}' needs motion out of the xy plane, and robot "
                               f"'{robot.name}' moves in it only: every configuration is singular for it; "
                               "use the xy task (a path of columns t,x,y)")
+        rank = robot.largest_jacobian_rank(self.frame_rows)
+        if rank < self.dim:  # e.g. a planar arm whose plane is not the xy plane, on an x,y path
+            raise OptionError(f"task '{self.kind}' holds {self.dim} coordinates, and robot '{robot.name}' "
+                              f"moves its end-effector in only {rank} of them independently (its task "
+                              f"Jacobian has rank {rank} at most at every configuration tried): every "
+                              "configuration is singular for it; choose a task the arm can follow")
         self.robot, self.path = robot, path
         self._table: TargetTable | None = None
         self._near: TargetTable | None = None  # the last targets computed off the table
@@ -161,7 +169,7 @@ class PositionTask(Task):
         self.kind = kind
         self.components = tuple(kind)
         self.dim = len(kind)
-        self._rows = self._AXES[kind]
+        self._rows = self.frame_rows = self._AXES[kind]
         super().__init__(robot, path)
 
     def terms(self, kin, target):
@@ -350,6 +358,10 @@ def default_task_kind(path: Path) -> str:
         return "axis"
     if path.has(*POSITION):
         return "xyz"
+    if path.has("x", "y") and (path.has_rotation or path.has(*AXIS)):  # not dropped without a word
+        given, kind = ("an orientation", "pose") if path.has_rotation else ("a tool axis (ax,ay,az)", "axis")
+        raise PathFileError(f"{path.source}: the path gives {given} but no z: the {kind} task needs x,y,z; "
+                            "add a z column, or drop those columns (or ask for the xy task) for a planar one")
     if path.has("x", "y"):
         return "xy"
     raise PathFileError(f"{path.source}: cannot tell the task from columns {','.join(path.columns)}; "

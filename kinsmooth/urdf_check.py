@@ -2,7 +2,8 @@
 element, attribute and value, and the parser's own multi-line diagnostics are kept off the terminal.
 
 Checked: the file size and joint count (:mod:`kinsmooth.bounds`), well-formed XML with a ``<robot>`` root,
-names of links and joints, joint types, parent and child links that exist, every numeric attribute
+names of links and joints, joint types, parent and child links that exist (each link the child of one
+joint at most: no closed loop), every numeric attribute
 (the right count of finite numbers, lengths within :data:`MAX_COORDINATE`), and the axis of every moving
 joint (nonzero).
 """
@@ -97,6 +98,13 @@ def _first_problem(root: ET.Element) -> str | None:
         problem = _joint_problem(joint, links)
         if problem:
             return f"joint '{joint.get('name')}': {problem}"
+    parent_joint: dict[str, str] = {}  # each link's joint to its parent: a tree has at most one
+    for joint in root.findall("joint"):
+        child, name = joint.find("child").get("link"), joint.get("name")
+        if child in parent_joint:
+            return (f"link '{child}' is the child of joints '{parent_joint[child]}' and '{name}': a closed "
+                    "kinematic loop (a URDF describes a tree)")
+        parent_joint[child] = name
     return None
 
 

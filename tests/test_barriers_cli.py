@@ -95,3 +95,25 @@ def test_spatial_arm_map_is_sampled_points_of_rank_loss(tmp_path):
         s = np.linalg.svd(J[:3], compute_uv=False)
         assert s[-1] < 1e-4 * s[0]
         assert placement.translation == pytest.approx([float(r["p1"]), float(r["p2"]), float(r["p3"])])
+
+
+def test_the_barrier_map_is_announced_before_it_is_sampled(tmp_path, capsys, monkeypatch):
+    # sampling is the slow part (minutes for many joints): the user reads what runs before it does
+    import sys
+
+    import kinsmooth.barrier_map as maps
+
+    sample = maps.barrier_map
+
+    def announced(*args, **kwargs):
+        print("SAMPLING", file=sys.stderr)
+        return sample(*args, **kwargs)
+
+    monkeypatch.setattr(maps, "barrier_map", announced)
+    assert main(["barriers", "--urdf", URDF, "--budget", "500", "--out", str(tmp_path / "map")]) == 0
+    err = capsys.readouterr().err
+    assert err.index("computing the barrier map") < err.index("SAMPLING")
+    main(["--urdf", URDF, "--path", PATH, "--candidates", "2", "--refine-evaluations", "0", "--barrier-check",
+          "on"])
+    err = capsys.readouterr().err
+    assert err.index("computing the barrier map") < err.index("SAMPLING")

@@ -104,6 +104,30 @@ CASES = {
                   "unknown tool axis"),
     "barrier map of a pose task": (lambda d: ["barriers", "--robot", "ur5", "--task", "pose", "--out",
                                               str(d / "b")], "barrier maps are drawn for position tasks"),
+    # an empty value is no value (it meant: no output, the default frame, an internal error for --robot)
+    "empty robot name": (lambda d: ["--robot", "", "--path", str(PAPER_PATH), "--start", "0,0,0"],
+                         "--robot: empty value"),
+    "empty out": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--out", ""], "--out: empty value"),
+    "empty frame": (lambda d: BASE + ["--frame", " ", "--start", "0,0,0"], "--frame: empty value"),
+    "empty redundancy": (lambda d: BASE + ["--redundancy", "min-norm", "--redundancy", ""],
+                         "--redundancy: empty value"),
+    "urdf is a folder": (lambda d: ["--urdf", str(d), "--path", str(PAPER_PATH), "--start", "0,0,0"],
+                         "a directory, not a URDF file"),
+    "path is a folder": (lambda d: ["--urdf", str(PLANAR3R), "--path", str(d), "--start", "0,0,0"],
+                         "a directory, not a path file"),
+    "closed loop": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace("</robot>", (
+        '<joint name="loop" type="revolute"><parent link="base"/><child link="link3"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>'))), "--path", str(PAPER_PATH),
+        "--frame", "link2", "--start", "0,0,0"],
+        "link 'link3' is the child of joints 'joint3' and 'loop': a closed kinematic loop"),
+    "digit groups": (lambda d: arm(d, "t,x,y\n0,1,2\n1,1_0,3\n"), "column 'x' is not a number: '1_0'"),
+    "t steps too long": (lambda d: arm(d, "t,x,y\n0,1,2\n1e200,1,3\n"),
+                         "cannot be interpolated in floating point"),
+    "orientation without z": (lambda d: arm(d, "t,x,y,roll,pitch,yaw\n0,5,2,0,0,0\n1,5,3,0,0,0\n"),
+                              "the path gives an orientation but no z: the pose task needs x,y,z"),
+    "arm in another plane": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace(
+        '<axis xyz="0 0 1"/>', '<axis xyz="0 1 0"/>')), "--path", str(PAPER_PATH), "--start", "0,0,0"],
+        "moves its end-effector in only 1 of them independently"),
 }
 
 
@@ -120,6 +144,16 @@ def test_bad_input_one_line_exit_2_no_files(tmp_path, capsys, case):
     assert message in lines[0]
     assert "Traceback" not in captured.err
     assert not out.exists()
+
+
+def test_the_models_own_urdf_errors_name_the_file(tmp_path, capsys):
+    urdf = bad(tmp_path, "two_tips.urdf", PLANAR3R.read_text().replace("</robot>", (
+        '<link name="side"/><joint name="side_joint" type="revolute"><parent link="link1"/>'
+        '<child link="side"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
+        '</joint></robot>')))
+    assert main(["--urdf", urdf, "--path", str(PAPER_PATH), "--start", "0,0,0"]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f"kinsmooth: error: {urdf}: the robot's kinematic tree has several"), error
 
 
 def test_negative_start_values_need_no_equals_sign(capsys):

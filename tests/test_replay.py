@@ -282,8 +282,9 @@ def test_html_of_a_reduced_model_keeps_every_mesh(tmp_path):
     arm = Robot.from_urdf(robot.source, frame="forearm_link", package_dirs=robot.package_dirs)
     assert arm.nv == 3
     start = [0.3, -1.2, 1.5]
-    p0 = arm.placement(arm.to_q(start)).translation
-    line = Path([0.0, 1.0], [p0, p0 + [0.0, 0.05, 0.0]], ("x", "y", "z"))
+    # the frame sits on the elbow's axis, which moves it in x,y (and z) with the shoulder only: the xy task
+    p0 = arm.placement(arm.to_q(start)).translation[:2]
+    line = Path([0.0, 1.0], [p0, p0 + [0.0, 0.05]], ("x", "y"))
     result = track(arm, line, start, step=0.02)
     commands = _scene_commands(to_html(arm, result, tmp_path / "forearm.html"))
     meshes = [c for c in commands if c["type"] == "set_object" and "/robot/visuals/" in c["path"]]
