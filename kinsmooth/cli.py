@@ -38,7 +38,7 @@ from .cli_outputs import add_view_arguments
 from .cli_redundancy import add_redundancy_arguments
 from .cli_robot import add_robot_arguments
 from .cli_run import add_track_arguments, prepare, run_track
-from .cli_search import add_search_arguments, run_search
+from .cli_search import add_search_arguments, run_search, search_options_given
 from .cli_timing import add_timing_arguments
 from .defaults import TASK_KINDS, TOOL_AXES
 from .errors import InputError, OptionError
@@ -157,6 +157,10 @@ def _robots(argv: Sequence[str]) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     """The main command: track from ``--start``, else search for the start."""
+    given = search_options_given(args) if args.start is not None else []
+    if given:  # not left unused without a word
+        raise OptionError(f"{', '.join(given)} {'is an option' if len(given) == 1 else 'are options'} of the "
+                          "start search; with --start the run tracks from that start")
     robot, path, task = prepare(args)
     if args.start is None:
         return run_search(args, robot, path, task)

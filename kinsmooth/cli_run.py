@@ -73,8 +73,6 @@ def prepare(args: argparse.Namespace) -> tuple[Robot, Path, Task]:
 
     check_destinations([("--out", args.out, RUN_FILES), ("--plots", args.plots, PLOT_FILES)],
                        [("--html", args.html)])
-    if args.reconfigure and args.start is not None:
-        raise OptionError("--reconfigure plans from the start search; it does not apply with --start")
     if args.plots:
         from .show.plots import pyplot
         pyplot()  # a missing matplotlib is reported before the run, not after

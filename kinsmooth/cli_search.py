@@ -24,7 +24,15 @@ if TYPE_CHECKING:
     from .tasks import Task
 
 
-def add_search_arguments(g: argparse._ArgumentGroup) -> None:
+def search_options_given(args: argparse.Namespace) -> list[str]:
+    """The start-search options ``args`` sets to other than their defaults (they do not apply with
+    ``--start``), in the order of ``--help``."""
+    probe = argparse.ArgumentParser(add_help=False)
+    add_search_arguments(probe)
+    return [a.option_strings[0] for a in probe._actions if getattr(args, a.dest, a.default) != a.default]
+
+
+def add_search_arguments(g: argparse._ArgumentGroup | argparse.ArgumentParser) -> None:
     g.add_argument("--candidates", type=int_at_least(1, "candidate starts", MAX_CANDIDATES),
                    default=DEFAULT_CANDIDATES,
                    help=f"number of IK candidate starts (default {DEFAULT_CANDIDATES})")
@@ -85,10 +93,14 @@ def run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -
     if outside:
         raise OptionError(f"--compare-at {outside[0]:g} is outside the path's t = {path.t_start:g} to "
                           f"{path.t_end:g}")
+    announce = _header_once(args, robot, path, task)
+    if len(path.t) > ANNOUNCED_WAYPOINTS and not args.quiet:  # some 0.2 ms a waypoint
+        print(f"checking that each of the {len(path.t)} waypoints has an IK solution ...", file=sys.stderr,
+              flush=True)
     waypoint = check_reachability(robot, path, task, seed=args.seed)
     if waypoint is not None and waypoint.index > 0:  # the first point: the search's UnreachableStart
+        announce()
         return _unreachable(args, robot, path, waypoint)
-    announce = _header_once(args, robot, path, task)
     intersections = _barrier_intersections(task, args.barrier_check, args.quiet, announce)
     result = search(robot, path, task=task, cost=cost, candidates=args.candidates, seed=args.seed,
                     extra_starts=extra, jobs=args.jobs, refine_evaluations=args.refine_evaluations,
@@ -193,6 +205,9 @@ def _header_once(args: argparse.Namespace, robot: Robot, path: Path, task: Task)
 
     return once
 
+
+#: A path of more waypoints than this has its reachability check announced (a second or more).
+ANNOUNCED_WAYPOINTS = 5000
 
 #: With ``--barrier-check auto``, a barrier map without a closed form is sampled for arms of up to this
 #: many joints (about a second: 2 s for 4 joints, minutes for 20).

@@ -186,6 +186,10 @@ def _all_trials(robot: Robot, path: Path, task: Task, cost: Cost, starts: tuple[
     for spec in specs:
         add(spec)
     if fallback is not None and not any(tr.reached for tr in trials):
+        note = getattr(progress, "note", None)
+        if note is not None:
+            note(f"no trial reached the end: the starts tracked again with the '{DEFAULT_FALLBACK}' "
+                 "redundancy resolution")
         resolutions[DEFAULT_FALLBACK] = make_self_motion(DEFAULT_FALLBACK, robot, task.kind, fallback)
         add(DEFAULT_FALLBACK)
     return trials

@@ -29,7 +29,8 @@ POSTURE_TOL = 1e-8
 BATCH_LANES = 32
 
 Progress = Callable[[int, int, int], None]
-"""Called as ``progress(done, total, reached)`` while trials run."""
+"""Called as ``progress(done, total, reached)`` while trials run; one with a ``note(text)`` method is also
+told why another set of trials begins (a search's fallback resolution)."""
 
 
 def posture_groups(robot: Robot, starts: Sequence[np.ndarray], tol: float = POSTURE_TOL

@@ -289,6 +289,31 @@ def test_progress_lines_come_at_each_tenth_and_restart_with_the_next_trials():
     assert [line.split()[1] for line in lines] == first + ["1/3", "2/3", "3/3"]
 
 
+def test_a_search_says_why_it_tracks_the_starts_again_with_the_fallback_resolution():
+    # the tight 4R arm's sweep: no minimum-norm trial reaches the end, the joint-limit resolution's do; a
+    # progress with a note() is told between the two sets of trials (the CLI's bar prints it as a line)
+    class Recorder:
+        def __init__(self):
+            self.log = []
+
+        def __call__(self, done, total, reached):
+            self.log.append((done, total, reached))
+
+        def note(self, text):
+            self.log.append(text)
+
+    recorder = Recorder()
+    robot = Robot.from_urdf(ROOT / "robots" / "planar4r_tight.urdf")
+    result = search(robot, Path.from_csv(ROOT / "paths" / "planar4r_sweep.csv"), candidates=4, step=0.01,
+                    refine_evaluations=0, progress=recorder)
+    (first, note, second) = recorder.log
+    assert first == (4, 4, 0) and second[:2] == (4, 4) and second[2] == len(result.feasible) > 0
+    assert note.startswith("no trial reached the end") and "'limits' redundancy resolution" in note
+    pipe = io.StringIO()
+    ProgressBar(pipe).note(note)
+    assert pipe.getvalue() == note + "\n"
+
+
 def test_cli_says_when_nothing_is_smooth(tmp_path, capsys):
     # Both waypoints are reachable, but the chord between them passes within 4.6 of the base, where the
     # limits cannot bend the arm enough (below about 5.2).

@@ -109,6 +109,12 @@ class ProgressBar:
         elif self.lines:
             self._line(done, total, reached)
 
+    def note(self, text: str) -> None:
+        """Say why another set of trials begins (a line, where progress is shown)."""
+        if self.terminal or self.lines:
+            self.stream.write(f"{text}\n")
+            self.stream.flush()
+
     def _draw(self, done: int, total: int, reached: int) -> None:
         filled = int(self.width * done / max(total, 1))
         self.stream.write(f"\rtrials [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total}, "
