@@ -130,9 +130,10 @@ class LobattoIIIA:
         z_correction: re-solve ``z`` from the hidden constraint after every step.
         newton_tol: see :data:`NEWTON_TOL`.
         newton_maxiter: see :data:`NEWTON_MAXITER`.
-        max_halvings: a step whose Newton iteration fails is retried with half the size, up to this many
-            times; the halved steps then go on to the next grid point ``t0 + k h`` and the full step
-            resumes there.
+        max_halvings: a step whose Newton iteration fails is retried with half the size, down to the grid
+            step halved this many times; the halved steps then go on to the next grid point ``t0 + k h``
+            (halved again where one fails, down to that smallest step: the halvings between two grid
+            points add up) and the full step resumes there.
 
     Attributes:
         t, y, z: current point; ``f``: ``y'`` there; :meth:`dense_output` interpolates the last step.
@@ -200,7 +201,9 @@ class LobattoIIIA:
         t_new = t_grid if self._sub_h is None else self._towards(t_grid, self._sub_h)
         success, message = self._step_impl(t_new)
         halvings = 0
-        while not success and halvings < self.max_halvings and not self._singular:
+        # the steps from the last grid point to the next halve down to that interval halved max_halvings times
+        smallest = abs(t_grid - (self.t0 + self._grid * self.h)) / 2 ** self.max_halvings
+        while not success and not self._singular and abs(t_new - self.t) / 2 >= smallest * (1 - SAME_STEP):
             halvings += 1
             self._sub_h = (t_new - self.t) / 2
             t_new = self.t + self._sub_h
