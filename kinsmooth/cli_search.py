@@ -26,10 +26,12 @@ if TYPE_CHECKING:
 
 def search_options_given(args: argparse.Namespace) -> list[str]:
     """The start-search options ``args`` sets to other than their defaults (they do not apply with
-    ``--start``), in the order of ``--help``."""
+    ``--start``), in the order of ``--help``; ``--jobs`` is not one of them (it never changes a result, and
+    a run from a start takes one process)."""
     probe = argparse.ArgumentParser(add_help=False)
     add_search_arguments(probe)
-    return [a.option_strings[0] for a in probe._actions if getattr(args, a.dest, a.default) != a.default]
+    return [a.option_strings[0] for a in probe._actions
+            if a.dest != "jobs" and getattr(args, a.dest, a.default) != a.default]
 
 
 def add_search_arguments(g: argparse._ArgumentGroup | argparse.ArgumentParser) -> None:
@@ -95,6 +97,7 @@ def run_search(args: argparse.Namespace, robot: Robot, path: Path, task: Task) -
                           f"{path.t_end:g}")
     announce = _header_once(args, robot, path, task)
     if len(path.t) > ANNOUNCED_WAYPOINTS and not args.quiet:  # some 0.2 ms a waypoint
+        announce()
         print(f"checking that each of the {len(path.t)} waypoints has an IK solution ...", file=sys.stderr,
               flush=True)
     waypoint = check_reachability(robot, path, task, seed=args.seed)

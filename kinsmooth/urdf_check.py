@@ -2,8 +2,8 @@
 element, attribute and value, and the parser's own multi-line diagnostics are kept off the terminal.
 
 Checked: the file size and joint count (:mod:`kinsmooth.bounds`), well-formed XML with a ``<robot>`` root,
-names of links and joints, joint types, parent and child links that exist (each link the child of one
-joint at most: no closed loop), every numeric attribute
+names of links and joints, joint types, parent and child links that exist (no closed loop: each link the
+child of one joint at most, and one link the child of none), every numeric attribute
 (the right count of finite numbers, lengths within :data:`MAX_COORDINATE`), and the axis of every moving
 joint (nonzero).
 """
@@ -105,6 +105,8 @@ def _first_problem(root: ET.Element) -> str | None:
             return (f"link '{child}' is the child of joints '{parent_joint[child]}' and '{name}': a closed "
                     "kinematic loop (a URDF describes a tree)")
         parent_joint[child] = name
+    if all(link.get("name") in parent_joint for link in root.findall("link")):  # (two roots: urdfdom says so)
+        return "every link is the child of a joint: the joints close a loop (a URDF describes a tree)"
     return None
 
 

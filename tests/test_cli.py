@@ -121,8 +121,11 @@ CASES = {
         "--frame", "link2", "--start", "0,0,0"],
         "link 'link3' is the child of joints 'joint3' and 'loop': a closed kinematic loop"),
     "search options with a start": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--cost", "start",
-                                                      "--jobs", "2"],
-                                    "--cost, --jobs are options of the start search; with --start the run"),
+                                                      "--candidates", "8", "--jobs", "2"],
+                                    "--candidates, --cost are options of the start search; with --start"),
+    "a ring of links": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace("</robot>", (
+        '<joint name="back" type="fixed"><parent link="ee"/><child link="base"/></joint></robot>'))),
+        "--path", str(PAPER_PATH), "--start", "0,0,0"], "every link is the child of a joint"),
     "digit groups": (lambda d: arm(d, "t,x,y\n0,1,2\n1,1_0,3\n"), "column 'x' is not a number: '1_0'"),
     "t steps too long": (lambda d: arm(d, "t,x,y\n0,1,2\n1e200,1,3\n"),
                          "cannot be interpolated in floating point"),

@@ -125,11 +125,10 @@ class BatchLobattoIIIA:
             t_old, y_old, f_old = self._step_start
             self._step_start = t_old, y_old[keep], f_old[keep]
 
-    def row_state(self, row: int, counts: np.ndarray | None = None) -> SolverState:
+    def row_state(self, row: int) -> SolverState:
         """The state of row ``row``: a single-lane solver restored from it
-        (:meth:`kinsmooth.dae.LobattoIIIA.restore`) makes the row's next steps (``counts``: its work so
-        far, default the row's counts)."""
-        work = self.counts[row] if counts is None else counts
+        (:meth:`kinsmooth.dae.LobattoIIIA.restore`) makes the row's next steps (its work so far counted)."""
+        work = self.counts[row]
         return SolverState(self.t, self.y[row].copy(), self.z[row].copy(), self.f[row].copy(),
                            None if self.stage_z is None else self.stage_z[row].copy(),
                            float(self.residual[row]), int(self.newton_iterations[row]),
@@ -189,7 +188,7 @@ class BatchLobattoIIIA:
         except np.linalg.LinAlgError:
             S_inv, bad = self._invert_each(S)
         else:
-            if math.isfinite(S_inv.sum()):  # every entry finite (a NaN or inf one would make the sum so)
+            if np.isfinite(S_inv).all():  # the common case: no row to mark
                 return S, S_inv, np.zeros(len(S), dtype=bool), f_z, g_y
             bad = ~np.isfinite(S_inv).all(axis=(1, 2))
         S_inv[bad] = np.nan

@@ -110,8 +110,8 @@ class ProgressBar:
             self._line(done, total, reached)
 
     def note(self, text: str) -> None:
-        """Say why another set of trials begins (a line, where progress is shown)."""
-        if self.terminal or self.lines:
+        """Say why another set of trials begins (a line, unless the lines are off: ``--quiet``)."""
+        if self.lines:
             self.stream.write(f"{text}\n")
             self.stream.flush()
 
