@@ -278,8 +278,7 @@ class Robot:
         """The largest rank of the ``rows`` of the world-aligned frame Jacobian (linear, then angular) at
         ``samples`` configurations drawn in the sampling box (seeded: the same draw each time): below a
         task's dimension, the end-effector cannot move along some of the task's directions anywhere."""
-        lo, hi = self.sampling_box()
-        X = np.random.default_rng(0).uniform(lo, hi, size=(samples, self.nv))
+        X = np.random.default_rng(0).uniform(*self.sampling_box(), size=(samples, self.nv))
         jacobians = self.placements_and_jacobians(self.to_q_rows(X))[2]
         return max(int(np.linalg.matrix_rank(J[rows])) for J in jacobians)
 
@@ -324,6 +323,9 @@ def _joint_infos(model: pin.Model) -> list[JointInfo]:
             lo, up = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
             if not lo <= up:
                 raise URDFError(f"joint '{name}' has lower limit {lo:g} above its upper limit {up:g}")
+            if lo == up:  # e.g. a <limit> without lower and upper: both 0 by the URDF's defaults
+                raise URDFError(f"joint '{name}' on the chain has equal lower and upper limits ({lo:g}): it "
+                                "cannot move; make it a fixed joint, or lock it")
             infos.append(JointInfo(name, joint.idx_q, joint.idx_v, False, not kind.startswith("JointModelP"),
                                    float(lo), float(up)))
         elif kind in _CONTINUOUS:

@@ -123,6 +123,10 @@ CASES = {
     "search options with a start": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--cost", "start",
                                                       "--candidates", "8", "--jobs", "2"],
                                     "--candidates, --cost are options of the start search; with --start"),
+    "a joint that cannot move": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace(
+        '<limit lower="-1.0471975511965976" upper="1.0471975511965976" effort="100" velocity="1"/>',
+        '<limit effort="100" velocity="1"/>', 1)), "--path", str(PAPER_PATH), "--start", "0,0,0"],
+        "joint 'joint1' on the chain has equal lower and upper limits (0): it cannot move"),
     "a ring of links": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace("</robot>", (
         '<joint name="back" type="fixed"><parent link="ee"/><child link="base"/></joint></robot>'))),
         "--path", str(PAPER_PATH), "--start", "0,0,0"], "every link is the child of a joint"),
