@@ -57,16 +57,17 @@ class Task(ABC):
             raise PathFileError(f"{path.source}: task '{self.kind}' needs path columns "
                                 f"{self.accepted_columns or ','.join(required)}; the path has "
                                 f"{','.join(path.columns)} (missing {','.join(missing)})")
-        if self.dim > robot.nv:  # the task Jacobian is rank-deficient at every configuration
-            raise OptionError(f"task '{self.kind}' holds {self.dim} coordinates but the arm has {robot.nv} "
-                              f"joints ({', '.join(robot.joint_names)}): every configuration is singular for "
-                              f"it; choose a task of at most {robot.nv} coordinates")
-        if self.kind != "xy" and robot.is_planar():  # so is it for z, and for a tilt of the tool
-            raise OptionError(f"task '{self.kind}' needs motion out of the xy plane, and robot "
-                              f"'{robot.name}' moves in it only: every configuration is singular for it; "
-                              "use the xy task (a path of columns t,x,y)")
         rank = robot.largest_jacobian_rank(self.frame_rows)
-        if rank < self.dim:  # e.g. a planar arm whose plane is not the xy plane, on an x,y path
+        if rank < self.dim:  # every configuration is singular for the task; why, where it is plain:
+            if self.dim > robot.nv:
+                raise OptionError(f"task '{self.kind}' holds {self.dim} coordinates but the arm has "
+                                  f"{robot.nv} joints ({', '.join(robot.joint_names)}): every configuration "
+                                  f"is singular for it; choose a task of at most {robot.nv} coordinates")
+            if self.kind != "xy" and robot.is_planar():  # so is it for z, and for a tilt of the tool
+                raise OptionError(f"task '{self.kind}' needs motion out of the xy plane, and robot "
+                                  f"'{robot.name}' moves in it only: every configuration is singular for it; "
+                                  "use the xy task (a path of columns t,x,y)")
+            # e.g. a planar arm whose plane is not the xy plane, on an x,y path
             raise OptionError(f"task '{self.kind}' holds {self.dim} coordinates, and robot '{robot.name}' "
                               f"moves its end-effector in only {rank} of them independently (its task "
                               f"Jacobian has rank {rank} at most at every configuration tried): every "

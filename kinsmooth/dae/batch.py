@@ -188,9 +188,10 @@ class BatchLobattoIIIA:
         except np.linalg.LinAlgError:
             S_inv, bad = self._invert_each(S)
         else:
-            if np.isfinite(S_inv).all():  # the common case: no row to mark
+            finite = np.isfinite(S_inv)
+            if finite.all():  # the common case: no row to mark
                 return S, S_inv, np.zeros(len(S), dtype=bool), f_z, g_y
-            bad = ~np.isfinite(S_inv).all(axis=(1, 2))
+            bad = ~finite.all(axis=(1, 2))
         S_inv[bad] = np.nan
         return S, S_inv, bad, f_z, g_y
 
