@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from .robot import Robot
 from .search import SearchResult, search
 from .tasks import Task, make_task
 from .tracker import Event, TrackResult, track
+from .workers import check_jobs
 
 
 @dataclass
@@ -138,8 +139,9 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
             ``"limits"``); without a start a list of them may be given (every start is tried with each);
             ``None``: the paper's minimum-norm flow (the search falls back as documented in
             :func:`kinsmooth.search.search`).
-        **search_options: passed to the start search (:func:`kinsmooth.search.search`); none are accepted
-            with a ``start``.
+        **search_options: passed to the start search (:func:`kinsmooth.search.search`); with a ``start``
+            only its track options (``singular_tol``, ...: :class:`TrackOptions` fields) and ``jobs``
+            (which never changes a result) are accepted.
 
     Raises:
         InputError: bad robot, path, task, start or search option.
@@ -186,9 +188,18 @@ def _add_reconfiguration(result: PlanResult, task: Task, options: TrackOptions, 
 
 def _plan_from_start(robot: Robot, path: Path, task: Task, start: Sequence[float], redundancy: str | None,
                      options: TrackOptions, search_options: dict) -> PlanResult:
-    """:func:`plan` with a given start: one tracked run (one redundancy resolution, no search options)."""
+    """:func:`plan` with a given start: one tracked run (one redundancy resolution). Of the search's
+    options it takes the track options (:class:`TrackOptions` fields, as the search does) and ``jobs``
+    (checked: it never changes a result, and one run takes one process); any other is refused."""
+    search_options = dict(search_options)
+    jobs = search_options.pop("jobs", None)
+    if jobs is not None:
+        check_jobs(jobs)
+    track_fields = {f.name for f in fields(TrackOptions)}
+    overrides = {k: search_options.pop(k) for k in list(search_options) if k in track_fields}
     if search_options:
         raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")
+    options = TrackOptions.build(options, **overrides)
     if not (redundancy is None or isinstance(redundancy, str)):
         raise OptionError("with a start, redundancy is a single resolution (a spec string)")
     motion = make_self_motion(redundancy, robot, task.kind, abs(path.t_end - path.t_start))

@@ -40,7 +40,7 @@ from .cli_robot import add_robot_arguments
 from .cli_run import add_track_arguments, prepare, run_track
 from .cli_search import add_search_arguments, run_search, search_options_given
 from .cli_timing import add_timing_arguments
-from .defaults import TASK_KINDS, TOOL_AXES
+from .defaults import TASK_KINDS, TOOL_AXES, TRACE_EVERY
 from .errors import InputError, OptionError
 
 # The numerics (NumPy, SciPy, Pinocchio) and the outputs are imported by the commands that use them, so
@@ -67,12 +67,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", help="start joint coordinates, comma-separated [rad or m]; without it, "
                    "search for the best start")
     add_track_arguments(p)
-    p.add_argument("--every", type=int_at_least(1), default=50,
-                   help="show every N-th step in the trace table")
+    p.add_argument("--every", type=int_at_least(1), default=TRACE_EVERY,
+                   help=f"with --trace, show every N-th step in the trace table (default {TRACE_EVERY}; 1: "
+                   "every step)")
     p.add_argument("--out", help="folder for trajectory.csv and report.json (and timed.csv with a time law)")
     p.add_argument("--quiet", action="store_true", help="print only the verdict")
-    p.add_argument("--trace", action="store_true", help="also print the full trace table of the run (the "
-                   "paper's Tables 1-2) and, in a search, the trials and the Table-6 comparison")
+    p.add_argument("--trace", action="store_true", help="also print the trace table of the run (the "
+                   "paper's Tables 1-2: steps 0-3, every --every-th and the last two) and, in a search, the "
+                   "trials and the Table-6 comparison")
     add_collision_arguments(p.add_argument_group("collision (on with any of these options)"))
     add_search_arguments(p.add_argument_group("start search (without --start)"))
     add_redundancy_arguments(p.add_argument_group("redundancy resolution (redundant tasks)"))
@@ -145,6 +147,10 @@ def _attach_negative_values(argv: list[str]) -> list[str]:
 
 def _robots(argv: Sequence[str]) -> int:
     """``kinsmooth robots``: the registry arms with their DOF and default frame."""
+    if list(argv) in (["-h"], ["--help"]):
+        print("usage: kinsmooth robots\n\nList the example-robot-data arms of kinsmooth's registry (--robot "
+              "NAME): name, degrees of freedom, default end-effector frame, description.")
+        return EXIT_OK
     if argv:
         raise OptionError(f"'kinsmooth robots' takes no arguments, got {' '.join(argv)}")
     from .registry import registry
@@ -161,6 +167,8 @@ def _run(args: argparse.Namespace) -> int:
     if given:  # not left unused without a word
         raise OptionError(f"{', '.join(given)} {'is an option' if len(given) == 1 else 'are options'} of the "
                           "start search; with --start the run tracks from that start")
+    if args.every != TRACE_EVERY and not args.trace:
+        raise OptionError("--every sets the rows of the trace table: give --trace too")
     robot, path, task = prepare(args)
     if args.start is None:
         return run_search(args, robot, path, task)

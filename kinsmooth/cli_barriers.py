@@ -22,7 +22,7 @@ def build_barriers_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-held", type=int_at_least(0), help="most joints held at limits at once (default: "
                    "all for up to 3 joints, else 1)")
     p.add_argument("--budget", type=int_at_least(100, "Jacobians", MAX_BARRIER_BUDGET), default=20000,
-                   help="Jacobians evaluated per barrier set")
+                   help="Jacobians evaluated per barrier set (default 20000)")
     p.add_argument("--out", required=True, help="folder for barriers.png, barriers.csv, barriers.json")
     add_debug_argument(p)
     return p

@@ -4,7 +4,8 @@ The modules that use them re-export them (``kinsmooth.tracker.DEFAULT_STEP``, ..
 them from here to build its parser and ``--help`` without loading the numerics.
 """
 
-#: Default step in path-parameter units (the paper's |h|).
+#: The paper's step |h| in path-parameter units (its tables'); a run's default step is the path's own
+#: (:meth:`kinsmooth.path.Path.default_step`).
 DEFAULT_STEP = 0.0005
 #: The tracker stops when the smallest singular value of the (reduced) task Jacobian drops below this
 #: [task units per rad or m].
@@ -20,6 +21,8 @@ COSTS = ("start", "checkpoints", "path", "margin", "clearance")
 DEFAULT_COST = "checkpoints"
 #: Default number of checkpoints of the ``checkpoints`` cost (both ends of the path included).
 DEFAULT_CHECKPOINTS = 5
+#: Steps between the rows of a printed trace table (``--every``; steps 0-3 and the last two are shown too).
+TRACE_EVERY = 50
 #: Default number of candidate starts.
 DEFAULT_CANDIDATES = 64
 #: Default budget of tracked runs for the refinement.

@@ -135,6 +135,8 @@ CASES = {
                          "cannot be interpolated in floating point"),
     "orientation without z": (lambda d: arm(d, "t,x,y,roll,pitch,yaw\n0,5,2,0,0,0\n1,5,3,0,0,0\n"),
                               "the path gives an orientation but no z: the pose task needs x,y,z"),
+    "every without trace": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--every", "1"],
+                            "--every sets the rows of the trace table: give --trace too"),
     "arm in another plane": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace(
         '<axis xyz="0 0 1"/>', '<axis xyz="0 1 0"/>')), "--path", str(PAPER_PATH), "--start", "0,0,0"],
         "moves its end-effector in only 1 of them independently"),
@@ -192,3 +194,16 @@ def test_tolerance_flags_reach_the_tracker_and_the_report(tmp_path, capsys):
                         "--quiet", "--out", str(tmp_path)]) == 0
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["tolerances"]["singular_tol"] == 0.05 and report["tolerances"]["limit_tol"] == 0.002
+
+
+def test_robots_help_prints_its_usage(capsys):
+    assert main(["robots", "--help"]) == 0
+    assert capsys.readouterr().out.startswith("usage: kinsmooth robots")
+
+
+def test_trace_every_one_prints_the_paper_table_2_row_at_c(capsys):
+    # paper Table 2, step 355 (at C): q = (0.7556, 0.4152, 1.0037); the default --every 50 skips it
+    assert main(BASE + ["--start", "0.8516,0.2157,0.8078", "--trace", "--every", "1"]) == 1
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()]
+    row = next(r for r in rows if r[:1] == ["355"])
+    assert [round(float(v), 4) for v in row[2:5]] == [0.7556, 0.4152, 1.0037]

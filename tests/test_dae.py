@@ -44,7 +44,7 @@ def test_trapezoidal_rule_is_second_order_in_y(z_correction):
     hs = np.array([0.04, 0.02, 0.01, 0.005])
     errors = np.array([global_error(h, LOBATTO_IIIA_2, z_correction)[0] for h in hs])
     slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
-    # measured: 2.00 with and without z correction
+    # measured: 2.03 with z correction, 2.00 without
     assert 1.9 < slope < 2.1, slope
 
 
@@ -52,7 +52,7 @@ def test_three_stage_lobatto_iiia_is_fourth_order_in_y():
     hs = np.array([0.04, 0.02, 0.01])
     errors = np.array([global_error(h, LOBATTO_IIIA_3)[0] for h in hs])
     slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
-    assert 3.8 < slope < 4.3, slope
+    assert 3.8 < slope < 4.3, slope  # measured: 3.95
 
 
 def test_initial_z_solves_the_hidden_constraint_and_z_corrected_is_exact():

@@ -292,3 +292,14 @@ def test_a_missing_registry_is_a_clear_error_not_a_write_error(tmp_path, monkeyp
         assert "cannot read" in err and "cannot write" not in err and len(err.strip().splitlines()) == 1
     finally:
         reg.registry.cache_clear()
+
+
+def test_plan_from_a_start_takes_jobs_and_track_options_as_the_command_line_does():
+    # --start with --jobs or --singular-tol runs; so does plan(start=...) with jobs= and singular_tol=
+    paper = (ROOT / "robots" / "planar3r.urdf", ROOT / "paths" / "paper_line.csv")
+    result = plan(*paper, start=[0.7615, 0.5989, 0.2234], step=0.0005, jobs=2, singular_tol=0.05)
+    assert result.reached and result.trajectory.options.singular_tol == 0.05
+    with pytest.raises(OptionError, match="candidates do not apply with a start"):
+        plan(*paper, start=[0.7615, 0.5989, 0.2234], candidates=8)
+    with pytest.raises(OptionError, match="jobs must be"):
+        plan(*paper, start=[0.7615, 0.5989, 0.2234], jobs=0)

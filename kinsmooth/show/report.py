@@ -13,19 +13,20 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..barrier_map import BarrierSample
+from ..defaults import TRACE_EVERY
 from ..robot import Robot
 from ..tracker import TrackResult
 from .text import format_point
 
 
-def trace_rows(result: TrackResult, every: int = 50) -> list[int]:
+def trace_rows(result: TrackResult, every: int = TRACE_EVERY) -> list[int]:
     """Steps shown in a trace table: 0-3, every ``every``-th, and the last two (as in the paper)."""
     n = result.steps
     rows = {0, 1, 2, 3, n - 1, n} | set(range(0, n + 1, every))
     return sorted(k for k in rows if 0 <= k <= n)
 
 
-def trace_table(result: TrackResult, every: int = 50) -> str:
+def trace_table(result: TrackResult, every: int = TRACE_EVERY) -> str:
     """The run in the layout of the paper's Tables 1-2: step, t, q, Z2, z, real position, point on path."""
     m, nv, nz = len(result.components), len(result.joint_names), result.z.shape[1]
     head = (f"{'Step':>5} {'t':>8}  " + " ".join(f"{'q' + str(i + 1):>8}" for i in range(nv)) + "  "
