@@ -89,3 +89,9 @@ def test_a_scene_search_says_what_was_asked_found_left_out_and_tracked(tmp_path,
     report = json.loads((out / "report.json").read_text())
     assert report["rejected"] == 1 and report["sampling"]["found"] == 1 and report["sampling"]["asked"] == 4
     assert report["sampling"]["message"] == found
+
+
+def test_python_dash_m_kinsmooth_is_the_command_line():
+    done = subprocess.run([sys.executable, "-m", "kinsmooth", "--version"], capture_output=True, text=True,
+                          cwd=ROOT, timeout=60)
+    assert done.returncode == 0 and done.stdout.startswith("kinsmooth "), done.stderr
