@@ -102,7 +102,7 @@ def load_scene(file: str | FilePath) -> Scene:
     if path.stat().st_size > MAX_SCENE_BYTES:
         raise SceneFileError(f"{path}: scene file larger than {MAX_SCENE_BYTES} bytes")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_plain_loader(yaml))
     except OSError as exc:
         raise SceneFileError(f"{path}: cannot read the scene file ({exc.strerror or exc})") from None
     except RecursionError:
@@ -110,6 +110,8 @@ def load_scene(file: str | FilePath) -> Scene:
     except (yaml.YAMLError, UnicodeDecodeError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
+        if isinstance(exc, _Refused):
+            raise SceneFileError(f"{path}{where}: {exc.problem}") from None
         raise SceneFileError(f"{path}{where}: not a YAML file ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict) or set(data) != {"obstacles"} or not isinstance(data["obstacles"], list):
         raise SceneFileError(f"{path}: a scene file is a mapping with one key 'obstacles' (a list of "
@@ -122,6 +124,34 @@ def load_scene(file: str | FilePath) -> Scene:
         if name in names[:i]:
             raise SceneFileError(f"{path}: obstacle {i} ('{name}'): key 'name': the name is used twice")
     return Scene(tuple(obstacles), str(path))
+
+
+class _Refused(Exception):
+    """A YAML construct a scene file may not use (raised as a ``yaml.MarkedYAMLError`` subclass)."""
+
+
+def _plain_loader(yaml):
+    """PyYAML's safe loader, refusing aliases (``*name``: a few hundred bytes of nested aliases make a value
+    of 10^9 items) and a key given twice in a mapping (the last one would silently win)."""
+    refused = type("RefusedYAML", (_Refused, yaml.MarkedYAMLError), {})
+
+    class PlainLoader(yaml.SafeLoader):
+        def compose_node(self, parent, index):
+            if self.check_event(yaml.AliasEvent):
+                raise refused(None, None, "an alias (*name) is refused: a scene file spells every value out",
+                              self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+
+        def compose_mapping_node(self, anchor):
+            node = super().compose_mapping_node(anchor)
+            keys = [key.value for key, _ in node.value if isinstance(key, yaml.ScalarNode)]
+            for i, key in enumerate(keys):
+                if key in keys[:i]:
+                    raise refused(None, None, f"key '{shortened(key)}' is given twice in one mapping",
+                                  node.value[i][0].start_mark)
+            return node
+
+    return PlainLoader
 
 
 def _obstacle(path: FilePath, index: int, raw) -> Obstacle:
