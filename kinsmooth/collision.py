@@ -27,6 +27,7 @@ from pathlib import Path as FilePath
 import numpy as np
 import pinocchio as pin
 
+from .bounds import MAX_URDF_BYTES, not_a_file
 from .errors import CollisionModelError, cpp_reason
 from .robot import Robot, chain_lock, frame_id_of
 from .scene import Scene
@@ -67,8 +68,7 @@ def collision_geometry(robot: Robot, srdf: str | None = None) -> tuple[pin.Model
                                   f"{', '.join(dirs) or 'no folder'}") from None
     geom.addAllCollisionPairs()
     if srdf is not None:
-        if not FilePath(srdf).is_file():
-            raise CollisionModelError(f"{srdf}: no such SRDF file")
+        _srdf_root(srdf)  # a readable, well-formed XML file of a bounded size (no entity expansion)
         try:
             pin.removeCollisionPairs(full, geom, str(srdf))
         except (RuntimeError, ValueError) as exc:
@@ -211,12 +211,32 @@ class CollisionBarrier:
         return best, k_best
 
 
-def _srdf_unknown_links(srdf: str, model: pin.Model) -> list[str]:
-    """Links named by the SRDF's ``disable_collisions`` that are not frames of ``model`` (sorted)."""
+def _srdf_root(srdf: str):
+    """The XML root of the SRDF file ``srdf`` (:class:`CollisionModelError`: missing, larger than a URDF
+    may be, or not well-formed XML, which includes an entity expanded too far or an external one)."""
     import xml.etree.ElementTree as ET
 
+    problem = not_a_file(srdf, "SRDF")
+    if problem:
+        raise CollisionModelError(problem)
+    size = FilePath(srdf).stat().st_size
+    if size > MAX_URDF_BYTES:
+        raise CollisionModelError(f"{srdf}: SRDF file is {size} bytes; at most {MAX_URDF_BYTES} bytes are "
+                                  "accepted")
+    try:
+        return ET.parse(srdf).getroot()
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise CollisionModelError(f"{srdf}:{line}:{col}: malformed SRDF (not well-formed XML: "
+                                  f"{str(exc).split(':')[0]})") from None
+    except OSError as exc:
+        raise CollisionModelError(f"{srdf}: cannot read the SRDF file ({exc.strerror or exc})") from None
+
+
+def _srdf_unknown_links(srdf: str, model: pin.Model) -> list[str]:
+    """Links named by the SRDF's ``disable_collisions`` that are not frames of ``model`` (sorted)."""
     names = {f.name for f in model.frames}
-    root = ET.parse(srdf).getroot()  # well-formed: Pinocchio read it
+    root = _srdf_root(srdf)
     links = {e.get(k) for e in root.iter("disable_collisions") for k in ("link1", "link2")}
     return sorted(n for n in links if n and n not in names)
 
