@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .bounds import MAX_CANDIDATES
 from .errors import OptionError
 from .options import TrackOptions
 from .path import Path
@@ -158,6 +159,10 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         raise OptionError(f"reconfigure must be True, False, 'auto' or 'always', got {reconfigure!r}")
     if start is not None and reconfigure:
         raise OptionError("reconfigure plans from the start search; it does not apply with a start")
+    samples_ok = isinstance(reconfigure_samples, int) and 1 <= reconfigure_samples <= MAX_CANDIDATES
+    if reconfigure and not samples_ok:
+        raise OptionError(f"reconfigure_samples must be an integer from 1 to {MAX_CANDIDATES}, got "
+                          f"{reconfigure_samples!r}")
     if start is not None:
         return _plan_from_start(robot, path, task, start, redundancy, options, search_options)
     require_reachable(robot, path, task, seed=search_options.get("seed", 0))

@@ -35,6 +35,7 @@ def run_barriers(args: argparse.Namespace) -> int:
     from .barrier_map import barrier_map, stationary_task
     from .intersections import path_intersections
     from .path import Path
+    from .registry import resolve_example
     from .show.barrier_plot import render_barrier_map
     from .show.json_report import barriers_report
     from .show.outputs import write_outputs
@@ -46,6 +47,7 @@ def run_barriers(args: argparse.Namespace) -> int:
     pyplot()  # a missing matplotlib is reported before the map is computed, not after
     robot = load_robot(args)
     if args.path:
+        args.path = resolve_example(args.path)
         path = Path.from_csv(args.path)
         task = make_task(robot, path, args.task)
     else:

@@ -63,8 +63,8 @@ def add_search_arguments(g: argparse._ArgumentGroup | argparse.ArgumentParser) -
     g.add_argument("--reconfigure", nargs="?", const="auto", choices=("auto", "always"),
                    help="when no start is smooth (auto, the default of the flag) or always: plan the fewest "
                    "reconfigurations (stops to change posture) whose smooth segments cover the path")
-    g.add_argument("--reconfigure-samples", type=int_at_least(1, "IK samples"), default=8, metavar="N",
-                   help="IK samples per sample point of --reconfigure (default 8)")
+    g.add_argument("--reconfigure-samples", type=int_at_least(1, "IK samples", MAX_CANDIDATES), default=8,
+                   metavar="N", help="IK samples per sample point of --reconfigure (default 8)")
     g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
                    "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks "
