@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from .bounds import MAX_URDF_BYTES, not_a_file
-from .errors import CollisionModelError, cpp_reason
+from .errors import CollisionModelError, cpp_reason, shortened
 from .robot import Robot, chain_lock, frame_id_of
 from .scene import Scene
 
@@ -121,8 +121,9 @@ class CollisionBarrier:
             model, geom = robot.model, pin.GeometryModel()
         unknown = _srdf_unknown_links(srdf, model) if srdf and self_collision else []  # a user's SRDF
         if unknown:
-            self.notes.append(f"SRDF {self.srdf} names links the robot does not have: {', '.join(unknown)}"
-                              " (their pairs are ignored)")
+            named = ", ".join(shortened(name) for name in unknown[:10]) + (", ..." if len(unknown) > 10 else "")
+            self.notes.append(f"SRDF {self.srdf} names {len(unknown)} link{'s' * (len(unknown) > 1)} the robot does not have: {named} "
+                              "(their pairs are ignored)")
         if len(geom.geometryObjects) == 0 and self_collision:
             self.notes.append(f"robot {robot.name}: the URDF has no <collision> geometry: self-collision is "
                               "off" + (", obstacles are not checked" if scene and scene.obstacles else ""))

@@ -31,6 +31,14 @@ def test_barriers_command_writes_the_map_and_finds_c(tmp_path, capsys):
     assert not list(out.glob(".*.tmp"))
 
 
+def test_barriers_command_finds_the_shipped_examples_from_any_folder(tmp_path, monkeypatch):
+    # the README's barrier-map command, run outside the checkout: robots/... and paths/... are the shipped ones
+    monkeypatch.chdir(tmp_path)
+    assert main(["barriers", "--urdf", "robots/planar3r.urdf", "--path", "paths/paper_line.csv", "--budget",
+                 "3000", "--out", "map"]) == 0
+    assert json.loads((tmp_path / "map" / "barriers.json").read_text())["path"] == PATH
+
+
 def test_barriers_command_without_a_path_detects_the_plane(tmp_path):
     out = tmp_path / "map"
     assert main(["barriers", "--urdf", str(ROOT / "robots" / "planar2r.urdf"), "--out", str(out)]) == 0

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import PAPER_PATH, PLANAR3R
+from conftest import PAPER_PATH, PLANAR3R, ROOT
 
 from kinsmooth.cli import main
 
@@ -135,6 +135,21 @@ CASES = {
                          "cannot be interpolated in floating point"),
     "orientation without z": (lambda d: arm(d, "t,x,y,roll,pitch,yaw\n0,5,2,0,0,0\n1,5,3,0,0,0\n"),
                               "the path gives an orientation but no z: the pose task needs x,y,z"),
+    # a few hundred bytes of nested aliases made a value of 10^9 items (minutes, gigabytes, exit 3)
+    "scene alias bomb": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--scene", bad(d, "s.yaml", (
+        "a: &a [x, x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
+        "obstacles: [{type: sphere, radius: 0.1, name: [*b, *b, *b]}]\n"))],
+        "s.yaml:2: an alias (*name) is refused"),
+    "scene key twice": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--scene", bad(
+        d, "s.yaml", "obstacles:\n  - {type: sphere, radius: 0.1, radius: 0.2}\n")],
+        "s.yaml:2: key 'radius' is given twice in one mapping"),
+    "srdf external entity": (lambda d: ["--robot", "ur5", "--path", str(ROOT / "paths" / "ur5_line.csv"),
+                                    "--self-collision", "--srdf", bad(d, "a.srdf", (
+        '<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/hostname">]>\n'
+        '<robot name="ur5"><disable_collisions link1="&x;" link2="x"/></robot>\n')),
+        "--start", "0,0,0,0,0,0"], "a.srdf:3:"),
+    "reconfigure samples": (lambda d: BASE + ["--reconfigure", "--reconfigure-samples", "3000"],
+                            "IK samples"),
     "every without trace": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--every", "1"],
                             "--every sets the rows of the trace table: give --trace too"),
     "arm in another plane": (lambda d: ["--urdf", bad(d, "a.urdf", PLANAR3R.read_text().replace(

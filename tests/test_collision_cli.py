@@ -154,4 +154,17 @@ def test_an_srdf_for_another_robot_is_named(tmp_path, capsys):
     srdf.write_text('<robot name="x"><disable_collisions link1="nolink" link2="base_link"/></robot>')
     assert main(["--robot", "ur5", "--path", SEAM, "--task", "pose", "--start", CHOSEN, "--srdf", str(srdf),
                  "--quiet", "--step", "0.01"]) == 0
-    assert f"SRDF {srdf} names links the robot does not have: nolink" in capsys.readouterr().err
+    assert f"SRDF {srdf} names 1 link the robot does not have: nolink" in capsys.readouterr().err
+
+
+def test_obstacle_names_reach_the_replay_as_safe_node_names(tmp_path, capsys):
+    # scene node names show as HTML in the viewer's menu: an obstacle's name is reduced as link names are
+    scene = tmp_path / "cell.yaml"
+    scene.write_text(open(CELL).read().replace("name: clamp", "name: \"<img src=x onerror=alert(9)>/c\""))
+    html = tmp_path / "cell.html"
+    out = tmp_path / "out"
+    assert main(["--robot", "ur5", "--path", SEAM, "--task", "pose", "--scene", str(scene), "--start", CHOSEN,
+                 "--step", "0.002", "--out", str(out), "--quiet", "--html", str(html)]) == 0, capsys.readouterr()
+    drawn = [c["path"] for c in _commands(html) if c["type"] == "set_object" and "/obstacles/" in c["path"]]
+    assert "/meshcat/obstacles/2__img_src_x_onerror_alert_9___c" in drawn
+    assert not any(set(p) & set("<>\"'&= ") for p in drawn)
