@@ -45,11 +45,14 @@ def resolve(filename: str, urdf: FilePath, package_dirs: Sequence[str]) -> tuple
     """The real path of a URDF mesh ``filename`` and the root it must stay in.
 
     Raises:
-        Refused: the name is absolute, a ``file://`` URL, or escapes its root (the message says which).
+        Refused: the name is absolute, a ``file://`` URL, names no package folder (``package://../``), or
+            escapes its root (the message says which).
         ReplayError: the file does not exist inside its root.
     """
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://"):].partition("/")
+        if package in ("", ".", "..") or os.sep in package:
+            raise Refused(f"a package named '{package}' (a package:// name is a folder's own name)")
         for d in package_dirs:
             root = FilePath(os.path.realpath(FilePath(d) / package))
             if (root / rest).exists() or os.path.lexists(FilePath(d) / package / rest):

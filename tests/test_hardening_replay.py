@@ -15,6 +15,7 @@ import pytest
 from conftest import PAPER_PATH, PLANAR3R
 
 from kinsmooth.cli import main
+from kinsmooth.meshes import Refused, resolve
 from kinsmooth.path import Path
 from kinsmooth.robot import Robot
 from kinsmooth.show.replay import LiveReplay, html
@@ -179,3 +180,13 @@ def test_missing_mesh_is_found_before_the_run_and_nothing_is_written(tmp_path, c
     captured = capsys.readouterr()
     assert status == 2 and "meshes/tip.stl not found" in captured.err
     assert captured.out == "" and not out.exists() and not (tmp_path / "replay.html").exists()
+
+
+@pytest.mark.parametrize("package", ["..", ".", ""])
+def test_a_package_name_that_is_no_folder_name_is_refused(tmp_path, package):
+    # package://../x under a package folder d would be d/../x: anything beside every package
+    (tmp_path / "pkgs" / "arm").mkdir(parents=True)
+    (tmp_path / "outside.stl").write_bytes(STL.read_bytes())
+    with pytest.raises(Refused, match="a package:// name is a folder's own name"):
+        resolve(f"package://{package}/outside.stl", tmp_path / "pkgs" / "arm" / "arm.urdf",
+                [str(tmp_path / "pkgs")])

@@ -74,7 +74,7 @@ def _visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
         full, geom = pin.buildReducedModel(full, geom, locked, reference)
     seen: set[str] = set()
     for k, obj in enumerate(geom.geometryObjects):  # scene node names show as HTML in the viewer's menu
-        name = re.sub(r"[^A-Za-z0-9_.-]", "_", obj.name)
+        name = _node_name(obj.name)
         obj.name = name if name not in seen else f"{name}_{k}"  # still unique once made safe
         seen.add(obj.name)
     _LOADED.clear()
@@ -235,12 +235,18 @@ def _obstacle_geometry(obstacle) -> mg.Geometry:
     return loader.from_file(obstacle.file)
 
 
+def _node_name(name: str) -> str:
+    """``name`` safe as a MeshCat scene node: letters, digits, ``_.-`` kept, anything else ``_`` (node names
+    show as HTML in the viewer's menu, and ``/`` would nest them)."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+
+
 def _draw_collision(vis: meshcat.Visualizer, robot: Robot, barrier, result: TrackResult,
                     radius: float) -> None:
     """A collision barrier's obstacles, and its closest pair at the run's collision event."""
     scene = getattr(barrier, "scene", None)
     for k, obstacle in enumerate(scene.obstacles if scene else ()):
-        node = vis[f"obstacles/{k}_{obstacle.name.replace('/', '_')}"]
+        node = vis[f"obstacles/{k}_{_node_name(obstacle.name)}"]
         node.set_object(_obstacle_geometry(obstacle),
                         mg.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.6, transparent=True))
         T = obstacle.placement().homogeneous
