@@ -73,6 +73,7 @@ class _Batch:
     def run(self) -> None:
         solver, lanes, trace = self.solver, self.lanes, self.trace
         self._record()
+        self._drop_idle()  # rows whose lanes all stopped at the start (singular there)
         while solver.running:
             solver.step()
             for i, state in solver.failed_states.items():  # Newton failed: on alone, where a step is halved
@@ -99,12 +100,16 @@ class _Batch:
 
     def _cross(self) -> None:
         """Stop the lanes that met a barrier in the last step; drop the rows left without a lane."""
+        if self.lanes.cross(self._view, len(self.trace.t)):
+            self._drop_idle()
+
+    def _drop_idle(self) -> None:
+        """Drop the solver rows left without a lane (their work so far counted)."""
         solver, lanes = self.solver, self.lanes
-        if lanes.cross(self._view, len(self.trace.t)):
-            keep = np.isin(solver.lanes, lanes.row[lanes.active])  # rows with a lane still going
-            if not keep.all():
-                self.counts[solver.lanes[~keep]] = solver.counts[~keep]
-                solver.drop(keep)
+        keep = np.isin(solver.lanes, lanes.row[lanes.active])  # rows with a lane still going
+        if not keep.all():
+            self.counts[solver.lanes[~keep]] = solver.counts[~keep]
+            solver.drop(keep)
 
     def _view(self) -> StepView:
         solver = self.solver

@@ -52,7 +52,7 @@ def record_step(trace: RunTrace, lanes: Lanes, t: float, ids: np.ndarray, point,
     its inverse)."""
     trace.append(t, ids, point.kin, z, np.full_like(z, np.nan) if stage_z is None else stage_z, residual,
                  iterations)
-    lanes.record(ids, point.kin, point.G, gram, gram_inverse)
+    lanes.record(t, ids, point.kin, point.G, gram, gram_inverse)
 
 
 class StepView:
@@ -124,7 +124,7 @@ class Lanes:
         return back
 
     # -- monitors -----------------------------------------------------------------------------------------
-    def record(self, ids: np.ndarray, kin: FrameKinematics, G: np.ndarray, gram: np.ndarray,
+    def record(self, t: float, ids: np.ndarray, kin: FrameKinematics, G: np.ndarray, gram: np.ndarray,
                gram_inverse: np.ndarray) -> None:
         """Store the monitors of an accepted step of the solver rows ``ids`` (sorted; their snapshot ``kin``,
         task Jacobians ``G``, ``G G^T`` and its inverse) for every active lane."""
@@ -165,6 +165,7 @@ class Lanes:
             self.series.append(lanes, distance, step.gaps, gram, step.coupled)
             if not self._started:  # the first record: the start
                 self._sigma_first[lanes] = sigma
+                self._stop_singular_starts(t, kin, lanes, at, sigma)
             self._sigma_last[lanes], self._coupled_last[lanes] = sigma, step.coupled
             if near or self._held_any:
                 self._held_last[lanes], self._held_any = step.held, near
@@ -172,6 +173,20 @@ class Lanes:
             self.series.append(lanes, distance, step.gaps)
         step.quiet = quiet
         self._step, self._started = step, True
+
+    def _stop_singular_starts(self, t: float, kin: FrameKinematics, lanes: np.ndarray, at: np.ndarray,
+                              sigma: np.ndarray) -> None:
+        """Stop at once the lanes whose start is already below the singular tolerance (a run stops where the
+        task Jacobian's smallest singular value ``sigma`` is below it: there it is from the start)."""
+        low = np.flatnonzero(~(sigma >= self.options.singular_tol))
+        for k in low:
+            lane, q = int(lanes[k]), self.q(int(lanes[k]), kin.q[at[k]])
+            coordinates = tuple(float(v) for v in self.robot.coordinates(q))
+            self.events[lane] = Event(BarrierKind.SINGULARITY, None, None, 0, t, coordinates, t_star=t,
+                                      q_star=coordinates, point=tuple(float(v) for v in self.task.achieved(q)))
+            self.stop[lane] = 1
+        if len(low):
+            self.active = np.delete(self.active, low)
 
     def _sigma_or_bound(self, G: np.ndarray, gram_inverse: np.ndarray) -> np.ndarray:
         """Per row, the smallest singular value of ``G``, or a lower bound of it where that is at least the

@@ -294,3 +294,17 @@ def test_a_row_of_the_batched_solver_does_not_depend_on_how_many_rows_it_steps_w
     assert len(starts) == 5 and sum(len(steps) for steps in together.values()) > 100
     for k in range(len(starts)):
         assert np.array_equal(rows(starts[k:k + 1])[0], together[k])
+
+
+def test_a_start_already_below_the_singular_tolerance_stops_there_alone_or_in_a_batch(planar3r, paper_path):
+    # a run stops where sigma_min is below the tolerance: the Table 1 start (0.899) is there from the start
+    options = TrackOptions(step=0.0005, singular_tol=1.0)
+    single = track(planar3r, paper_path, TABLE1_START, options=options)
+    assert single.status is TrackStatus.SINGULARITY and single.steps == 0 and single.event.step == 0
+    assert single.event.t_star == paper_path.t_start and len(single.t) == 1
+    assert single.sigma_min[0] == pytest.approx(0.8993578, abs=1e-6)
+    (low,), (going,) = track_batch(planar3r, paper_path, [TABLE1_START, CHOSEN], [np.zeros(3)] * 2,
+                                   options=options)
+    assert_same_run(low, single)
+    assert_same_run(going, track(planar3r, paper_path, CHOSEN, options=options))
+    assert going.reached

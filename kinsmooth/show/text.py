@@ -27,6 +27,10 @@ def describe(result: TrackResult, robot: Robot) -> str:
         side, bound = ("upper", j.upper) if value > j.upper else ("lower", j.lower)
         return (f"stopped at step {e.step}, t = {e.t:.4f}: joint {e.joint_index + 1} ('{e.joint}') = "
                 f"{value:.4f} passed its {side} limit {bound:.4f} at t* = {e.t_star:.6f} after {covered}")
+    if result.status is TrackStatus.SINGULARITY and e.step == 0:
+        return (f"stopped at the start: the task Jacobian's smallest singular value there, "
+                f"{result.sigma_min[0]:.3g}, is already below the tolerance {result.options.singular_tol:g} "
+                "(a start of a smooth run keeps above it)")
     if result.status is TrackStatus.SINGULARITY:
         return (f"stopped at step {e.step}: the task Jacobian became singular (smallest singular value "
                 f"below the tolerance) at t* = {e.t_star:.6f}, point {format_point(e.point, ', ')}, "
