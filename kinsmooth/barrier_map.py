@@ -260,10 +260,15 @@ def _rank_drops(G_free: _FreeJacobian, lo: np.ndarray, up: np.ndarray, budget: i
     """Configurations where a wide ``G_F`` loses rank, refined from the most nearly singular candidates.
 
     The refinement drives ``w^T G_F / s_max`` to zero by bounded least squares, ``w`` the left singular
-    vector of the smallest singular value (its norm is ``s_min / s_max``).
+    vector of the smallest singular value (its norm is ``s_min / s_max``). The grid takes ``budget``
+    Jacobians and the refinements as many at most in all (their finite differences included): each is
+    allowed what is left, and none starts once too little is left for one iteration.
     """
     grid = _candidates(lo, up, budget, rng)[0]
+    calls = [0]
+
     def residual(u: np.ndarray) -> np.ndarray:
+        calls[0] += 1
         G = G_free(u)
         W, s, _ = np.linalg.svd(G)
         return W[:, -1] @ G / max(s[0], 1e-300)
@@ -271,9 +276,12 @@ def _rank_drops(G_free: _FreeJacobian, lo: np.ndarray, up: np.ndarray, budget: i
     G = G_free.batch(grid)
     ev = np.linalg.eigvalsh(G @ np.swapaxes(G, 1, 2))
     r = np.maximum(ev[:, 0], 0.0) / np.maximum(ev[:, -1], 1e-300)
-    found = []
+    found, per_iteration = [], len(lo) + 1  # a residual and its finite-difference Jacobian
     for u0 in grid[np.argsort(r)[:keep]]:
-        res = least_squares(residual, u0, bounds=(lo, up))
+        left = budget - calls[0]
+        if left < per_iteration:
+            break
+        res = least_squares(residual, u0, bounds=(lo, up), max_nfev=max(1, left // per_iteration))
         if float(res.fun @ res.fun) < RANK_DROP:
             found.append(res.x)
     return np.array(found).reshape(-1, len(lo))

@@ -198,3 +198,18 @@ def test_a_run_leaving_q_s_against_the_path_crosses_and_along_it_stops(planar3r)
                 q_s)
     assert run.status.value == "joint_limit" and run.steps == 1 and run.event.joint == "joint2"
     assert run.event.t_star == pytest.approx(t_c, abs=1e-6)
+
+
+def test_a_sampled_barrier_evaluates_at_most_twice_its_budget_of_jacobians(monkeypatch):
+    # the grid takes the budget and the refinements as much again (their finite differences included):
+    # unbounded, an 8-joint arm's map took 22 s at the smallest budget (1200 least-squares runs)
+    from kinsmooth import load_robot
+    from kinsmooth.barrier_map import _FreeJacobian, stationary_task
+
+    task = stationary_task(load_robot("panda"), "xyz")
+    barrier = barrier_sets(task.robot, 0)[0]  # no joint held: G_F is 3 x 7, wide
+    evaluated = []
+    batch = _FreeJacobian.batch
+    monkeypatch.setattr(_FreeJacobian, "batch", lambda self, us: evaluated.append(len(us)) or batch(self, us))
+    sample = sample_barrier(task, barrier, budget=100)
+    assert 100 < sum(evaluated) <= 200 and len(sample.points)
