@@ -8,8 +8,9 @@ import sys
 from typing import TYPE_CHECKING
 
 from .cli_args import EXIT_NOT_SMOOTH, EXIT_OK
-from .cli_outputs import show, write_run
+from .cli_outputs import show, show_timing, write_run
 from .cli_run import settings
+from .cli_timing import time_run, timing_asked
 
 if TYPE_CHECKING:
     from .path import Path
@@ -34,11 +35,23 @@ def run_reconfigure(args: argparse.Namespace, robot: Robot, path: Path, task: Ta
               f"({plan.tracked_runs} tracked runs)")
         print(plan.table())
     print(("OK: " if plan.covered else "NOT SMOOTH: ") + plan.verdict)
+    timed = None
+    if plan.covered and not plan.reconfigurations:  # one smooth run: timed as the search's would be
+        timed = time_run(args, robot, path, run)
+    elif timing_asked(args) and not args.quiet:
+        print("no time law: a time law is made for one smooth run, and this plan "
+              + (f"stops {_times(len(plan.reconfigurations))} to change posture" if plan.covered
+                 else "does not cover the path"))
     if args.out:
         report = reconfigure_report(robot, path, found, plan, settings(args, path), args.seed)
-        write_run(args, run, report, segment=plan.segment_of_row if plan.segments else None)
+        write_run(args, run, report, timed, segment=plan.segment_of_row if plan.segments else None)
+    show_timing(args, timed)
     show(args, robot, path, run, segments=plan.segment_of_row if plan.segments else None)
     return EXIT_OK if plan.covered else EXIT_NOT_SMOOTH
+
+
+def _times(n: int) -> str:
+    return "once" if n == 1 else f"{n} times"
 
 
 def to_stderr(message: str) -> None:

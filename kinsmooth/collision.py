@@ -121,9 +121,10 @@ class CollisionBarrier:
             model, geom = robot.model, pin.GeometryModel()
         unknown = _srdf_unknown_links(srdf, model) if srdf and self_collision else []  # a user's SRDF
         if unknown:
-            named = ", ".join(shortened(name) for name in unknown[:10]) + (", ..." if len(unknown) > 10 else "")
-            self.notes.append(f"SRDF {self.srdf} names {len(unknown)} link{'s' * (len(unknown) > 1)} the robot does not have: {named} "
-                              "(their pairs are ignored)")
+            named = ", ".join(shortened(n) for n in unknown[:10]) + (", ..." if len(unknown) > 10 else "")
+            links = f"{len(unknown)} link{'s' * (len(unknown) > 1)}"
+            self.notes.append(f"SRDF {self.srdf} names {links} the robot does not have: {named} (their pairs "
+                              "are ignored)")
         if len(geom.geometryObjects) == 0 and self_collision:
             self.notes.append(f"robot {robot.name}: the URDF has no <collision> geometry: self-collision is "
                               "off" + (", obstacles are not checked" if scene and scene.obstacles else ""))

@@ -182,8 +182,9 @@ class Lanes:
         for k in low:
             lane, q = int(lanes[k]), self.q(int(lanes[k]), kin.q[at[k]])
             coordinates = tuple(float(v) for v in self.robot.coordinates(q))
+            point = tuple(float(v) for v in self.task.achieved(q))
             self.events[lane] = Event(BarrierKind.SINGULARITY, None, None, 0, t, coordinates, t_star=t,
-                                      q_star=coordinates, point=tuple(float(v) for v in self.task.achieved(q)))
+                                      q_star=coordinates, point=point)
             self.stop[lane] = 1
         if len(low):
             self.active = np.delete(self.active, low)

@@ -32,7 +32,7 @@ def test_barriers_command_writes_the_map_and_finds_c(tmp_path, capsys):
 
 
 def test_barriers_command_finds_the_shipped_examples_from_any_folder(tmp_path, monkeypatch):
-    # the README's barrier-map command, run outside the checkout: robots/... and paths/... are the shipped ones
+    # the README's barrier-map command outside the checkout: robots/... and paths/... are the shipped ones
     monkeypatch.chdir(tmp_path)
     assert main(["barriers", "--urdf", "robots/planar3r.urdf", "--path", "paths/paper_line.csv", "--budget",
                  "3000", "--out", "map"]) == 0

@@ -163,8 +163,9 @@ def test_obstacle_names_reach_the_replay_as_safe_node_names(tmp_path, capsys):
     scene.write_text(open(CELL).read().replace("name: clamp", "name: \"<img src=x onerror=alert(9)>/c\""))
     html = tmp_path / "cell.html"
     out = tmp_path / "out"
-    assert main(["--robot", "ur5", "--path", SEAM, "--task", "pose", "--scene", str(scene), "--start", CHOSEN,
-                 "--step", "0.002", "--out", str(out), "--quiet", "--html", str(html)]) == 0, capsys.readouterr()
+    status = main(["--robot", "ur5", "--path", SEAM, "--task", "pose", "--scene", str(scene), "--start",
+                   CHOSEN, "--step", "0.002", "--out", str(out), "--quiet", "--html", str(html)])
+    assert status == 0, capsys.readouterr()
     drawn = [c["path"] for c in _commands(html) if c["type"] == "set_object" and "/obstacles/" in c["path"]]
     assert "/meshcat/obstacles/2__img_src_x_onerror_alert_9___c" in drawn
     assert not any(set(p) & set("<>\"'&= ") for p in drawn)

@@ -93,7 +93,7 @@ def _minimum_cover(intervals, t0, t1, h):
 def spin_plan(tmp_path_factory):
     out = tmp_path_factory.mktemp("spin")
     status = main(["--robot", "ur5", "--path", SPIN, *FAST, "--reconfigure", "--out", str(out), "--quiet",
-                   "--plots", str(out / "plots"), "--html", str(out / "replay.html")])
+                   "--plots", str(out / "plots"), "--html", str(out / "replay.html"), "--rate", "100"])
     assert (out / "plots" / "joints.png").stat().st_size > 0  # segments coloured, transitions drawn
     return status, json.loads((out / "report.json").read_text()), _rows(out), out
 
@@ -148,14 +148,23 @@ def test_spin_segments_are_smooth_inside_the_limits_and_join_at_their_transition
         assert before["barrier"]["joint"] == "wrist_3_joint"
 
 
+def test_a_plan_with_reconfigurations_gets_no_time_law_and_says_so(spin_plan):
+    # a time law is made for one smooth run: the spin plan stops to change posture (asked with --rate)
+    _, report, _, out = spin_plan
+    assert report["reconfigurations"] and report["timing"] is None and not (out / "timed.csv").exists()
+
+
 def test_reconfigure_always_on_the_paper_path_is_the_search_run(tmp_path):
     common = ["--urdf", "robots/planar3r.urdf", "--path", "paths/paper_line.csv", "--candidates", "8",
               "--barrier-check", "off", "--step", "0.002",
               "--refine-evaluations", "0", "--quiet"]
+    common += ["--max-joint-acc", "5"]  # asks for a time law
     assert main([*common, "--out", str(tmp_path / "search")]) == 0
     assert main([*common, "--reconfigure", "always", "--out", str(tmp_path / "plan")]) == 0
     report = json.loads((tmp_path / "plan" / "report.json").read_text())
     assert report["reconfigurations"] == [] and len(report["segments"]) == 1
+    # no reconfiguration: the one smooth run is timed as the search's is
+    assert (tmp_path / "plan" / "timed.csv").read_text() == (tmp_path / "search" / "timed.csv").read_text()
     plan, search = _rows(tmp_path / "plan"), _rows(tmp_path / "search")
     assert [r.pop("segment") for r in plan] == ["0"] * len(plan)
     assert plan == search
