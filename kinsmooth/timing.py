@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .bounds import MAX_TIME_SAMPLES, MIN_JOINT_ACC
+from .csv_text import header_line
 from .defaults import DEFAULT_RATE
 from .errors import OptionError, TimingError
 from .path import Path
@@ -119,7 +120,7 @@ class TimedTrajectory:
         header = (["time"] + self.joint_names + [f"{n}_vel" for n in self.joint_names]
                   + [f"{n}_acc" for n in self.joint_names])
         out = io.StringIO()
-        out.write(",".join(header) + "\n")
+        out.write(header_line(header))
         for row in np.column_stack([self.time, self.q, self.qd, self.qdd]) + 0.0:  # no "-0"
             out.write(",".join(f"{v:.12g}" for v in row) + "\n")
         return out.getvalue()

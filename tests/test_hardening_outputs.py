@@ -305,3 +305,19 @@ def test_an_output_set_never_keeps_files_of_an_earlier_set(tmp_path):
         (folder / "notes.txt").write_text("mine")
         write_outputs(folder, {"report.json": "new"}, replaces=names)
         assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "report.json"]
+
+
+def test_joint_names_with_a_comma_or_a_quote_keep_the_csv_columns(tmp_path):
+    # a URDF joint may be named 'j,1' or 'say "hi"': the CSV headers quote such names (csv module rules)
+    import csv
+
+    text = PLANAR3R.read_text().replace('"joint1"', '"j,1"').replace('"joint2"', '"say &quot;hi&quot;"')
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(text)
+    out = tmp_path / "out"
+    assert main(["--urdf", str(urdf), "--path", str(PAPER_PATH), "--start", "0.7615,0.5989,0.2234",
+                 "--max-joint-acc", "5", "--out", str(out), "--quiet"]) == 0
+    for name in ("trajectory.csv", "timed.csv"):
+        rows = list(csv.reader((out / name).open()))
+        assert {len(r) for r in rows} == {len(rows[0])}, name
+        assert "j,1" in rows[0] and 'say "hi"' in rows[0]

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..barrier_map import BarrierSample
+from ..csv_text import header_line
 from ..defaults import TRACE_EVERY
 from ..robot import Robot
 from ..tracker import TrackResult
@@ -80,7 +81,7 @@ def trajectory_csv(result: TrackResult, segment: np.ndarray | None = None) -> st
         columns.append(values)
     table = np.column_stack(columns)
     out = io.StringIO()
-    out.write(",".join(header) + "\n")
+    out.write(header_line(header))
     for row in table:
         lead = 2 if segment is not None else 1
         out.write(",".join(str(int(v)) for v in row[:lead]) + "," + ",".join(f"{v:.12g}" for v in row[lead:])
@@ -110,7 +111,7 @@ def barriers_csv(robot: Robot, samples: Sequence[BarrierSample]) -> str:
     coordinates it maps to, the joint coordinates [rad or m]."""
     m = samples[0].points.shape[1] if samples else 0
     out = io.StringIO()
-    out.write(",".join(["kind", "barrier"] + [f"p{i + 1}" for i in range(m)] + robot.joint_names) + "\n")
+    out.write(header_line(["kind", "barrier"] + [f"p{i + 1}" for i in range(m)] + robot.joint_names))
     for sample in samples:
         label = sample.barrier.label(robot)
         for p, x in zip(sample.points, sample.joints, strict=True):
