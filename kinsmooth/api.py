@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .bounds import MAX_CANDIDATES
+from .defaults import DEFAULT_RECONFIGURE_SAMPLES
 from .errors import OptionError
 from .options import TrackOptions
 from .path import Path
@@ -115,7 +116,8 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
          start: Sequence[float] | None = None, *, frame: str | None = None, tool_axis: str = "z",
          step: float | None = None, z_correction: bool | None = None, interp: str = "spline",
          redundancy: str | Sequence[str] | None = None, reconfigure: bool | str = False,
-         reconfigure_samples: int = 8, options: TrackOptions | None = None, **search_options) -> PlanResult:
+         reconfigure_samples: int = DEFAULT_RECONFIGURE_SAMPLES, options: TrackOptions | None = None,
+         **search_options) -> PlanResult:
     """Plan a smooth tracking of ``path`` by ``robot``.
 
     Args:

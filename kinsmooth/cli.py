@@ -40,7 +40,7 @@ from .cli_robot import add_robot_arguments
 from .cli_run import add_track_arguments, prepare, run_track
 from .cli_search import add_search_arguments, run_search, search_options_given
 from .cli_timing import add_timing_arguments
-from .defaults import TASK_KINDS, TOOL_AXES, TRACE_EVERY
+from .defaults import DEFAULT_HOST, DEFAULT_RECONFIGURE_SAMPLES, TASK_KINDS, TOOL_AXES, TRACE_EVERY
 from .errors import InputError, OptionError
 
 # The numerics (NumPy, SciPy, Pinocchio) and the outputs are imported by the commands that use them, so
@@ -161,14 +161,27 @@ def _robots(argv: Sequence[str]) -> int:
     return EXIT_OK
 
 
+def _needing(args: argparse.Namespace) -> list[tuple[str, str]]:
+    """The options given whose effect needs another option that is not: ``(option, what it needs)``."""
+    views = args.replay or args.html or args.plots
+    given = [("--every", args.every != TRACE_EVERY, args.trace, "--trace"),
+             ("--reconfigure-samples", args.reconfigure_samples != DEFAULT_RECONFIGURE_SAMPLES,
+              args.reconfigure, "--reconfigure"),
+             ("--port", args.port is not None, args.replay, "--replay"),
+             ("--host", args.host != DEFAULT_HOST, args.replay, "--replay"),
+             ("--replay-trials", args.replay_trials, views and args.start is None,
+              "a start search (no --start) and --replay, --html or --plots")]
+    return [(option, needs) for option, set_, met, needs in given if set_ and not met]
+
+
 def _run(args: argparse.Namespace) -> int:
     """The main command: track from ``--start``, else search for the start."""
     given = search_options_given(args) if args.start is not None else []
     if given:  # not left unused without a word
         raise OptionError(f"{', '.join(given)} {'is an option' if len(given) == 1 else 'are options'} of the "
                           "start search; with --start the run tracks from that start")
-    if args.every != TRACE_EVERY and not args.trace:
-        raise OptionError("--every sets the rows of the trace table: give --trace too")
+    for option, needs in _needing(args):  # not left unused without a word
+        raise OptionError(f"{option} applies with {needs} only: give {needs} too, or leave {option} out")
     robot, path, task = prepare(args)
     if args.start is None:
         return run_search(args, robot, path, task)

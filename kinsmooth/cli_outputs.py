@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from .cli_args import port
 from .cli_timing import timing_asked
+from .defaults import DEFAULT_HOST
 
 if TYPE_CHECKING:
     import numpy as np
@@ -36,7 +37,7 @@ def add_view_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--replay-trials", action="store_true",
                    help="also show the failed trials of the start search in the replay and plots")
     p.add_argument("--port", type=port, help="HTTP port of the live replay (default: first free from 7000)")
-    p.add_argument("--host", default="127.0.0.1", help="address the live replay's servers listen on "
+    p.add_argument("--host", default=DEFAULT_HOST, help="address the live replay's servers listen on "
                    "(default 127.0.0.1, this machine only; 0.0.0.0 opens them to the network)")
 
 

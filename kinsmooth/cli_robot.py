@@ -29,6 +29,8 @@ def _locks(text: str) -> dict[str, float]:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
             raise OptionError(f"--lock takes NAME=VALUE pairs separated by commas, got '{item}'")
+        if name.strip() in locks:
+            raise OptionError(f"--lock gives joint '{name.strip()}' twice")
         locks[name.strip()] = floats(value, f"--lock {name.strip()}")[0]
     return locks
 

@@ -15,7 +15,14 @@ from .cli_outputs import RUN_FILES, print_intersections, print_written, show, sh
 from .cli_reconfigure import run_reconfigure
 from .cli_run import header, print_run, rounded, settings, track_options
 from .cli_timing import time_run
-from .defaults import COSTS, DEFAULT_CANDIDATES, DEFAULT_CHECKPOINTS, DEFAULT_COST, DEFAULT_REFINE_EVALUATIONS
+from .defaults import (
+    COSTS,
+    DEFAULT_CANDIDATES,
+    DEFAULT_CHECKPOINTS,
+    DEFAULT_COST,
+    DEFAULT_RECONFIGURE_SAMPLES,
+    DEFAULT_REFINE_EVALUATIONS,
+)
 from .errors import OptionError
 
 if TYPE_CHECKING:
@@ -63,8 +70,10 @@ def add_search_arguments(g: argparse._ArgumentGroup | argparse.ArgumentParser) -
     g.add_argument("--reconfigure", nargs="?", const="auto", choices=("auto", "always"),
                    help="when no start is smooth (auto, the default of the flag) or always: plan the fewest "
                    "reconfigurations (stops to change posture) whose smooth segments cover the path")
-    g.add_argument("--reconfigure-samples", type=int_at_least(1, "IK samples", MAX_CANDIDATES), default=8,
-                   metavar="N", help="IK samples per sample point of --reconfigure (default 8)")
+    g.add_argument("--reconfigure-samples", type=int_at_least(1, "IK samples", MAX_CANDIDATES),
+                   default=DEFAULT_RECONFIGURE_SAMPLES, metavar="N",
+                   help=f"IK samples per sample point of --reconfigure (default "
+                   f"{DEFAULT_RECONFIGURE_SAMPLES})")
     g.add_argument("--barrier-check", choices=("auto", "on", "off"), default="auto",
                    help="find where the path crosses non-crossable barriers and reject trials arriving there "
                    "in the barrier's singular configuration (paper Eq. 15); auto: on for planar (xy) tasks "

@@ -23,6 +23,10 @@ DEFAULT_COST = "checkpoints"
 DEFAULT_CHECKPOINTS = 5
 #: Steps between the rows of a printed trace table (``--every``; steps 0-3 and the last two are shown too).
 TRACE_EVERY = 50
+#: Address the live replay's servers listen on by default: this machine only.
+DEFAULT_HOST = "127.0.0.1"
+#: Default number of IK samples per sample point of a reconfiguration plan (``--reconfigure-samples``).
+DEFAULT_RECONFIGURE_SAMPLES = 8
 #: Default number of candidate starts.
 DEFAULT_CANDIDATES = 64
 #: Default budget of tracked runs for the refinement.
