@@ -17,6 +17,9 @@ MAX_STEPS = 200_000
 #: Most movable joints in a URDF file (the largest registry arm, baxter, has 19). Pinocchio's data grows
 #: with the cube of the joint count: a 100-joint chain loads in about 240 MB, 200 joints take 900 MB.
 MAX_JOINTS = 100
+#: Most links in a URDF file, fixed ones included (Pinocchio's model build grows with their square: 15,000
+#: fixed links load in 3 s, 60,000 in a minute; Talos has 100 or so).
+MAX_LINKS = 2000
 #: Largest path file [bytes] (about a million waypoints of t,x,y,z).
 MAX_PATH_BYTES = 64 * 2**20
 #: Largest URDF file [bytes].
@@ -42,6 +45,9 @@ MAX_REDUNDANCY_WEIGHT = 1e6
 #: those before: 1000 obstacles take about 2 s) and largest |number| in it [m or rad].
 MAX_OBSTACLES = 1000
 MAX_SCENE_VALUE = 1e6
+#: Largest mesh file of a scene [bytes]: coal builds its model in memory (50 MB of STL, a million triangles,
+#: took 15 s and 1.3 GB).
+MAX_MESH_BYTES = 16 * 2**20
 #: Most Jacobians evaluated per barrier set by ``kinsmooth barriers --budget`` (the default is 20,000).
 MAX_BARRIER_BUDGET = 1_000_000
 
@@ -88,7 +94,9 @@ def check_file_size(file: str | os.PathLike, limit: int, kind: str) -> None:
         raise error(f"{file}: {kind} file is {size} bytes; at most {limit} bytes are accepted")
 
 
-def check_joint_count(file: str | os.PathLike, count: int) -> None:
-    """Refuse a URDF with more than :data:`MAX_JOINTS` movable joints."""
+def check_joint_count(file: str | os.PathLike, count: int, links: int = 0) -> None:
+    """Refuse a URDF with more than :data:`MAX_JOINTS` movable joints or :data:`MAX_LINKS` links."""
     if count > MAX_JOINTS:
         raise URDFError(f"{file}: the robot has {count} movable joints; at most {MAX_JOINTS} are accepted")
+    if links > MAX_LINKS:
+        raise URDFError(f"{file}: the robot has {links} links; at most {MAX_LINKS} are accepted")

@@ -23,7 +23,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from .bounds import MAX_OBSTACLES, MAX_SCENE_VALUE, not_a_file
+from .bounds import MAX_MESH_BYTES, MAX_OBSTACLES, MAX_SCENE_VALUE, not_a_file
 from .errors import SceneFileError, cpp_reason, shortened
 
 #: Size keys of each obstacle type (all required, except a mesh's ``scale``).
@@ -218,4 +218,7 @@ def _mesh_file(scene: FilePath, value, fail) -> str:
         raise fail("file", f"no such mesh file {mesh}")
     if mesh.suffix.lower() not in (".stl", ".obj", ".dae", ".ply"):
         raise fail("file", f"'{value}' is not a mesh file (.stl, .obj, .dae, .ply)")
+    if mesh.stat().st_size > MAX_MESH_BYTES:
+        raise fail("file", f"'{value}' is {mesh.stat().st_size} bytes; a mesh of at most {MAX_MESH_BYTES} "
+                   "bytes is accepted")
     return str(mesh)

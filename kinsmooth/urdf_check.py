@@ -53,7 +53,8 @@ def parse_urdf(path: FilePath) -> ET.Element:
         raise URDFError(f"{path}: cannot read the URDF file ({exc.strerror or exc})") from None
     if root.tag != "robot":
         raise URDFError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
-    check_joint_count(path, sum(j.get("type") != "fixed" for j in root.iter("joint")))
+    check_joint_count(path, sum(j.get("type") != "fixed" for j in root.iter("joint")),
+                      sum(1 for _ in root.iter("link")))
     problem = _first_problem(root)
     if problem:
         raise URDFError(f"{path}: malformed URDF: {problem}")

@@ -105,6 +105,15 @@ def test_bad_scene_files_are_one_line_errors(tmp_path, capsys, text, message):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_mesh_larger_than_the_bound_is_refused_before_coal_reads_it(tmp_path, monkeypatch):
+    monkeypatch.setattr("kinsmooth.scene.MAX_MESH_BYTES", 1000)
+    (tmp_path / "part.stl").write_bytes(b"solid a\n" + b" " * 1000 + b"endsolid a\n")
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("obstacles: [{type: mesh, file: part.stl}]")
+    with pytest.raises(SceneFileError, match="'part.stl' is 1019 bytes; a mesh of at most 1000 bytes"):
+        load_scene(scene)
+
+
 @pytest.mark.parametrize("content", [b"", b"\x00garbage" * 100, b"solid a\nfacet normal 0 0 1\nendsolid a\n"])
 def test_unusable_mesh_obstacle_is_a_one_line_error(tmp_path, capsys, content):
     (tmp_path / "part.stl").write_bytes(content)

@@ -6,7 +6,7 @@ import pytest
 from conftest import PAPER_PATH, PLANAR3R
 
 from kinsmooth import urdf_check
-from kinsmooth.bounds import MAX_JOINTS
+from kinsmooth.bounds import MAX_JOINTS, MAX_LINKS
 from kinsmooth.cli import main
 from kinsmooth.errors import URDFError
 from kinsmooth.robot import Robot
@@ -77,6 +77,15 @@ def test_joint_count_bound(tmp_path):
     assert Robot.from_urdf(_chain(tmp_path, 20)).nv == 20
     with pytest.raises(URDFError, match=f"{MAX_JOINTS + 1} movable joints; at most {MAX_JOINTS}"):
         Robot.from_urdf(_chain(tmp_path, MAX_JOINTS + 1))
+
+
+def test_link_count_bound(tmp_path):
+    # fixed links count too: Pinocchio's model build grows with their square (60,000 took a minute)
+    extra = "".join(f'<link name="f{i}"/><joint name="fj{i}" type="fixed"><parent link="ee"/>'
+                    f'<child link="f{i}"/></joint>' for i in range(MAX_LINKS))
+    urdf = _mutated(tmp_path, "</robot>", extra + "</robot>")
+    with pytest.raises(URDFError, match=f"robot has {MAX_LINKS + 5} links; at most {MAX_LINKS}"):
+        Robot.from_urdf(urdf)
 
 
 def test_urdf_file_size_bound(tmp_path, monkeypatch):
