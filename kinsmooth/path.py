@@ -45,6 +45,10 @@ DEFAULT_MAX_ROTATION = float(np.radians(DEFAULT_MAX_ROTATION_DEG))
 SPEED_SAMPLES = 16
 #: Rows whose orientation columns have a smaller norm than this are rejected.
 MIN_NORM = 1e-9
+#: Between two waypoints the spline of the unit tool axes may shrink to this norm at least before it is
+#: renormalised (two unit vectors 157 degrees apart, joined straight, shrink to 0.2 halfway): an axis that
+#: reverses between waypoints passes through the zero vector, which is no direction.
+MIN_AXIS_SPLINE_NORM = 0.2
 
 
 class Path:
@@ -95,6 +99,8 @@ class Path:
             self._spline = _interpolant(CubicSpline, t[order], values[order], source)
             self._dspline = self._spline.derivative()
             self._rotations: RotationSpline | None = None
+            if self.has(*AXIS):
+                self._check_axis_turns(order)
             sorted_values = values[order]
             if self.has(*QUATERNION):
                 rotations = Rotation.from_quat(sorted_values[:, self.index(QUATERNION)])
@@ -112,6 +118,22 @@ class Path:
             raise PathFileError(f"{self.source}:{self._lines[row]}: column '{self.columns[col]}' is "
                                 f"{values[row, col]:g}; path positions [m] and angles [rad] are at most "
                                 f"{MAX_PATH_VALUE:g} in magnitude")
+
+    def _check_axis_turns(self, order: np.ndarray) -> None:
+        """Refuse a tool axis whose spline passes near the zero vector between two waypoints (``order``: the
+        rows by increasing ``t``), sampled 15 times in each interval."""
+        t = self.t[order]
+        ts = (t[:-1, None] + np.diff(t)[:, None] * np.linspace(0, 1, 17)[1:-1]).ravel()
+        norms = np.linalg.norm(self._spline(ts)[:, self.index(AXIS)], axis=1).reshape(len(t) - 1, -1)
+        bad = np.flatnonzero(~(norms.min(axis=1) >= MIN_AXIS_SPLINE_NORM))
+        if bad.size:
+            k = int(bad[0])
+            a, b = self.values[order[k], self.index(AXIS)], self.values[order[k + 1], self.index(AXIS)]
+            angle = np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+            lines = sorted((self._lines[order[k]], self._lines[order[k + 1]]))
+            raise PathFileError(f"{self.source}: the tool axis turns by {angle:.0f} deg between lines "
+                                f"{lines[0]} and {lines[1]}: its interpolation passes near the zero vector, "
+                                "which is no direction; add waypoints between them")
 
     def _unit_rows(self, rows: np.ndarray, names: Sequence[str]) -> np.ndarray:
         # scaled by the largest component first, so that the norm of huge components does not overflow

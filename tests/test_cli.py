@@ -152,6 +152,8 @@ CASES = {
                             "IK samples"),
     "every without trace": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--every", "1"],
                             "--every applies with --trace only: give --trace too, or leave --every out"),
+    "axis reverses": (lambda d: arm(d, "t,x,y,z,ax,ay,az\n0,1,2,0,0,0,-1\n0.5,1,2,0,0,0,1\n1,1,3,0,0,0,-1\n"),
+                      "the tool axis turns by 180 deg between lines 2 and 3"),
     "port without replay": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--port", "7100"],
                             "--port applies with --replay only"),
     "host without replay": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--host", "0.0.0.0"],
