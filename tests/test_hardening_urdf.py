@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from conftest import PAPER_PATH, PLANAR3R
 
@@ -9,7 +10,7 @@ from kinsmooth import urdf_check
 from kinsmooth.bounds import MAX_JOINTS, MAX_LINKS
 from kinsmooth.cli import main
 from kinsmooth.errors import URDFError
-from kinsmooth.robot import Robot
+from kinsmooth.robot import SAMPLING_TURNS, Robot
 
 TABLE1 = "0.8030,0.7816,-0.5946"
 
@@ -92,3 +93,16 @@ def test_urdf_file_size_bound(tmp_path, monkeypatch):
     monkeypatch.setattr(urdf_check, "MAX_URDF_BYTES", 1000)
     with pytest.raises(URDFError, match="at most 1000 bytes"):
         Robot.from_urdf(PLANAR3R)
+
+
+def test_ik_seeds_of_a_revolute_joint_with_vast_limits_are_drawn_within_a_few_turns(tmp_path):
+    # +-1e9 rad: an angle keeps 1e-7 rad of precision there, and every posture lies within a turn modulo 2 pi
+    urdf = _mutated(tmp_path, 'lower="-1.0471975511965976" upper="1.0471975511965976"',
+                    'lower="-1e9" upper="1e9"')
+    robot = Robot.from_urdf(urdf)
+    lo, up = robot.sampling_box()
+    window = 2 * np.pi * SAMPLING_TURNS
+    assert lo[0] == -window and up[0] == window and robot.lower[0] == -1e9
+    assert np.array_equal(lo[1:], robot.lower[1:]) and np.array_equal(up[1:], robot.upper[1:])
+    status = main(["--urdf", str(urdf), "--path", str(PAPER_PATH), "--candidates", "8", "--quiet"])
+    assert status == 0
