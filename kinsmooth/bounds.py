@@ -52,8 +52,9 @@ MAX_MESH_BYTES = 16 * 2**20
 MAX_BARRIER_BUDGET = 1_000_000
 
 
-def check_step_count(t_start: float, t_end: float, step: float) -> int:
-    """The number of steps of size ``step`` from ``t_start`` to ``t_end``.
+def check_step_count(t_start: float, t_end: float, step: float, source: str | None = None) -> int:
+    """The number of steps of size ``step`` from ``t_start`` to ``t_end`` (of the path file ``source``, which
+    the messages name when given).
 
     Raises:
         OptionError: ``step`` is not a positive number, the grid would have more than :data:`MAX_STEPS`
@@ -61,16 +62,17 @@ def check_step_count(t_start: float, t_end: float, step: float) -> int:
     """
     if not (math.isfinite(step) and step > 0):
         raise OptionError(f"step must be a positive number, got {step}")
+    of = "" if source is None else f"{source}: "
     span = abs(float(t_end) - float(t_start))
     if not math.isfinite(span):
-        raise OptionError(f"the path's t range {t_start:g} to {t_end:g} is too wide for floating point")
+        raise OptionError(f"{of}the path's t range {t_start:g} to {t_end:g} is too wide for floating point")
     steps = span / step
     if not steps <= MAX_STEPS:
-        raise OptionError(f"step {step:g} over t = {t_start:g} to {t_end:g} is {steps:.4g} steps; at most "
-                          f"{MAX_STEPS} steps per run are allowed (use a larger step or a shorter path)")
+        raise OptionError(f"{of}step {step:g} over t = {t_start:g} to {t_end:g} is {steps:.4g} steps; at "
+                          f"most {MAX_STEPS} steps per run are allowed (use a larger step or a shorter path)")
     ulp = math.ulp(max(abs(float(t_start)), abs(float(t_end))))
     if step < MIN_STEP_ULPS * ulp:
-        raise OptionError(f"step {step:g} is below the floating-point resolution of t near {t_start:g} "
+        raise OptionError(f"{of}step {step:g} is below the floating-point resolution of t near {t_start:g} "
                           f"(spacing {ulp:.3g}); shift the path's t to start near 0 or use a larger step")
     return math.ceil(steps - 1e-9)
 

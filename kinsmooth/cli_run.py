@@ -95,7 +95,7 @@ def prepare(args: argparse.Namespace) -> tuple[Robot, Path, Task]:
     args.barriers = collision_barriers(args, robot)
     args.step_given = args.step is not None
     args.step = args.step if args.step_given else path.default_step()
-    check_step_count(path.t_start, path.t_end, args.step)
+    check_step_count(path.t_start, path.t_end, args.step, path.source)
     return robot, path, task
 
 
@@ -150,7 +150,7 @@ def rounded(values: np.ndarray, digits: int) -> list[float]:
 def header(args: argparse.Namespace, robot: Robot, path: Path, task_kind: str) -> str:
     """The first lines of a run's printout: arm, path, task (its kind), step (and how it was chosen),
     interpolation."""
-    steps = check_step_count(path.t_start, path.t_end, args.step)
+    steps = check_step_count(path.t_start, path.t_end, args.step, path.source)
     how = "--step"
     if not args.step_given:
         linear, angular = path.speeds()

@@ -69,7 +69,7 @@ class Grid:
 
     def __init__(self, path: Path, step: float):
         self.path, self.h = path, step * path.direction
-        self.n = check_step_count(path.t_start, path.t_end, step)
+        self.n = check_step_count(path.t_start, path.t_end, step, path.source)
 
     def t(self, k: int) -> float:
         return self.path.t_end if k >= self.n else self.path.t_start + self.h * k

@@ -39,7 +39,9 @@ def read_path_file(file: str | FilePath) -> tuple[np.ndarray, np.ndarray, list[s
     data = []
     for n, row in rows[1:]:
         if len(row) != len(header):
-            raise PathFileError(f"{path}:{n}: {len(row)} values, the header has {len(header)} columns")
+            spans = " (a quoted cell runs on to the next lines: a quote not closed?)" if any(
+                "\n" in cell for cell in row) else ""
+            raise PathFileError(f"{path}:{n}: {len(row)} values, the header has {len(header)} columns{spans}")
         try:
             values = [_number(c) for c in row]
         except ValueError:
@@ -66,10 +68,11 @@ def _csv_rows(path: FilePath) -> list[tuple[int, list[str]]]:
     rows = []
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
-            for row in reader:
+            reader, read = csv.reader(fh), 0
+            for row in reader:  # a quoted cell may span lines: a row is named by its first line
                 if row and not row[0].lstrip().startswith("#"):
-                    rows.append((reader.line_num, row))
+                    rows.append((read + 1, row))
+                read = reader.line_num
     except UnicodeDecodeError as exc:
         raise PathFileError(f"{path}: not a UTF-8 text file (byte {exc.start}); expected CSV "
                             "text") from None

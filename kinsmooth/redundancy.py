@@ -189,6 +189,8 @@ def parse_spec(spec: str | None) -> list[tuple[float, str]]:
     terms, seen = [], set()
     for part in text.split(","):
         name, _, value = part.strip().partition("=")
+        if name == MIN_NORM:
+            raise ValueError(f"{MIN_NORM} is alone and takes no weight (no self-motion term), got {text!r}")
         if name not in TERMS:
             raise ValueError(f"unknown term {name!r} in {text!r}; choose {MIN_NORM} or a comma-separated "
                              f"list of {', '.join(TERMS)} (each optionally =WEIGHT)")

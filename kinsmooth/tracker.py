@@ -77,7 +77,7 @@ def step_grid(path: Path, step: float) -> np.ndarray:
     """
     if not (np.isfinite(step) and step > 0):
         raise OptionError(f"step must be a positive number, got {step}")
-    n = check_step_count(path.t_start, path.t_end, step)
+    n = check_step_count(path.t_start, path.t_end, step, path.source)
     grid = path.t_start + step * path.direction * np.arange(n + 1)
     grid[-1] = path.t_end
     return grid

@@ -121,8 +121,13 @@ def _joint_problem(joint: ET.Element, links: set) -> str | None:
             return f"has no <{end} link=...>"
         if element.get("link") not in links:
             return f"<{end}> names link '{element.get('link')}', which is not defined"
-    if kind in ("revolute", "prismatic") and joint.find("limit") is None:
+    limit = joint.find("limit")
+    if kind in ("revolute", "prismatic") and limit is None:
         return f"a {kind} joint needs a <limit> element"
+    for attribute in ("velocity", "effort"):  # Pinocchio's message names no joint
+        value = None if limit is None else _numbers(limit.get(attribute) or "0")
+        if value is not None and value[0] < 0:
+            return f"<limit {attribute}='{limit.get(attribute)}'> is negative (a bound on its magnitude)"
     axis = joint.find("axis")
     if kind in ("revolute", "continuous", "prismatic") and axis is not None and axis.get("xyz") is not None:
         if not np.any(_numbers(axis.get("xyz"))):

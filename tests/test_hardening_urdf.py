@@ -66,6 +66,7 @@ def test_urdfdom_rejection_is_one_line_with_its_reason(tmp_path, capfd):
     ('<child link="link2"/>', '<child link="nolink"/>', "joint 'joint2': <child> names link 'nolink'"),
     ('<robot name="planar3r">', "<robot>", "<robot> has no name attribute"),
     ('<box size="4 0.24 0.12"/>', '<box size="4 x 0.12"/>', "<box> of link 'link1': attribute size"),
+    ('velocity="1"/>', 'velocity="-1"/>', "joint 'joint1': <limit velocity='-1'> is negative"),
 ])
 def test_malformed_elements_are_named(tmp_path, capfd, old, new, expected):
     urdf = _mutated(tmp_path, old, new)
