@@ -147,3 +147,14 @@ def test_result_api(paper, tmp_path):
     assert [w.name for w in written] == ["joints.png", "monitors.png", "snapshots.png"]
     page = chosen.to_html(tmp_path / "replay.html", trials=[table1])
     assert page.stat().st_size > 500_000  # the inlined viewer and the scene
+
+
+def test_a_figure_of_many_trials_names_eight_and_counts_the_rest(planar3r, paper_path):
+    # a legend of hundreds of trials outgrew the figure (matplotlib's 'Tight layout not applied' warnings)
+    from kinsmooth.show.plots import LEGEND_TRIALS, joints_figure, pyplot
+
+    run = track(planar3r, paper_path, [0.7615, 0.5989, 0.2234], step=0.002)
+    fig = joints_figure(planar3r, run, trials=[run] * 30)
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    pyplot().close(fig)
+    assert labels == ["run"] + [f"trial {k + 1}" for k in range(LEGEND_TRIALS)] + ["22 more trials"]

@@ -38,6 +38,8 @@ EXTRA_TITLES = {"min_distance": "smallest distance between checked bodies, minus
 SNAPSHOTS = 9
 RUN_COLOR, EVENT_COLOR, LIMIT_COLOR = "#1e9e3a", "#d62728", "#d62728"
 TRIAL_COLORS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
+#: Trials named one by one in a figure's legend; the others share one entry.
+LEGEND_TRIALS = 8
 
 
 def pyplot():
@@ -63,6 +65,14 @@ def _along_path(ax, result: TrackResult) -> None:
     ax.set_xlabel(f"path parameter t (A = {result.t_start:g}, B = {result.t_end_path:g})")
 
 
+def _trial_label(k: int, count: int) -> str:
+    """The legend entry of trial ``k`` of ``count``: the first :data:`LEGEND_TRIALS` by number, then one
+    for the rest (a legend of hundreds of trials outgrows the figure)."""
+    if k < LEGEND_TRIALS or count == LEGEND_TRIALS + 1:
+        return f"trial {k + 1}"
+    return f"{count - LEGEND_TRIALS} more trials" if k == LEGEND_TRIALS else "_nolegend_"
+
+
 def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), title: str = "",
                   segments: np.ndarray | None = None):
     """Each joint [rad or m] against the path parameter, limit bands shaded, events marked; with
@@ -76,8 +86,8 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
     n = robot.nv
     fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7.5, 1.7 * n + 1.0), squeeze=False)
     axes = axes[:, 0]
-    runs = [(result, RUN_COLOR, "run")] + [(t, TRIAL_COLORS[k % len(TRIAL_COLORS)], f"trial {k + 1}")
-                                           for k, t in enumerate(trials)]
+    runs = [(result, RUN_COLOR, "run")] + [(t, TRIAL_COLORS[k % len(TRIAL_COLORS)],
+                                            _trial_label(k, len(trials))) for k, t in enumerate(trials)]
     for i, ax in enumerate(axes):
         j = robot.joints[i]
         for run, color, label in runs[1 if segments is not None else 0:]:
@@ -94,9 +104,9 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
             ax.axhline(j.lower, color=LIMIT_COLOR, lw=0.8, ls="--")
             ax.axhline(j.upper, color=LIMIT_COLOR, lw=0.8, ls="--")
             ax.set_ylim(lo, hi)
-        for run, color, _ in runs:
+        for n, (run, color, _) in enumerate(runs[:LEGEND_TRIALS + 1]):  # the run, the trials named
             for e in run_events(run):
-                ax.axvline(e.t, color=EVENT_COLOR if run is result else color, lw=0.8, ls=":")
+                ax.axvline(e.t, color=EVENT_COLOR if n == 0 else color, lw=0.8, ls=":")
                 if e.joint_index == i:
                     ax.plot([e.t], [e.q[i]], "o", color=EVENT_COLOR, ms=6, zorder=5)
                     ax.annotate(f"{e.kind.replace('_', ' ')}\nt = {e.t:.4f}", (e.t, e.q[i]),
@@ -209,7 +219,7 @@ def snapshots_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackRe
     for k, trial in enumerate(trials):
         color = TRIAL_COLORS[k % len(TRIAL_COLORS)]
         ax.plot(trial.achieved[:, 0], trial.achieved[:, 1], color=color, lw=2.0, zorder=5,
-                label=f"trial {k + 1}")
+                label=_trial_label(k, len(trials)))
     for e in run_events(result):
         pts = arm_points(robot, robot.to_q(e.q))
         ax.plot(pts[:, 0], pts[:, 1], "-o", color=EVENT_COLOR, lw=2.0, ms=3.5,
