@@ -6,6 +6,7 @@ With a start, :func:`plan` tracks the path from it; without one it runs the star
 
 from __future__ import annotations
 
+import numbers
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
@@ -161,7 +162,9 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         raise OptionError(f"reconfigure must be True, False, 'auto' or 'always', got {reconfigure!r}")
     if start is not None and reconfigure:
         raise OptionError("reconfigure plans from the start search; it does not apply with a start")
-    samples_ok = isinstance(reconfigure_samples, int) and 1 <= reconfigure_samples <= MAX_CANDIDATES
+    samples = reconfigure_samples
+    samples_ok = (isinstance(samples, numbers.Integral) and not isinstance(samples, bool)
+                  and 1 <= samples <= MAX_CANDIDATES)
     if reconfigure and not samples_ok:
         raise OptionError(f"reconfigure_samples must be an integer from 1 to {MAX_CANDIDATES}, got "
                           f"{reconfigure_samples!r}")
@@ -202,7 +205,7 @@ def _plan_from_start(robot: Robot, path: Path, task: Task, start: Sequence[float
     jobs = search_options.pop("jobs", None)
     if jobs is not None:
         check_jobs(jobs)
-    track_fields = {f.name for f in fields(TrackOptions)}
+    track_fields = {f.name for f in fields(TrackOptions)} - {"self_motion"}  # that one is ``redundancy``
     overrides = {k: search_options.pop(k) for k in list(search_options) if k in track_fields}
     if search_options:
         raise OptionError(f"search options {', '.join(sorted(search_options))} do not apply with a start")

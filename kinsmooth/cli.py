@@ -169,8 +169,7 @@ def _needing(args: argparse.Namespace) -> list[tuple[str, str]]:
               args.reconfigure, "--reconfigure"),
              ("--port", args.port is not None, args.replay, "--replay"),
              ("--host", args.host != DEFAULT_HOST, args.replay, "--replay"),
-             ("--replay-trials", args.replay_trials, views and args.start is None,
-              "a start search (no --start) and --replay, --html or --plots")]
+             ("--replay-trials", args.replay_trials, views, "--replay, --html or --plots")]
     return [(option, needs) for option, set_, met, needs in given if set_ and not met]
 
 
@@ -182,6 +181,8 @@ def _run(args: argparse.Namespace) -> int:
                           "start search; with --start the run tracks from that start")
     for option, needs in _needing(args):  # not left unused without a word
         raise OptionError(f"{option} applies with {needs} only: give {needs} too, or leave {option} out")
+    if args.replay_trials and args.start is not None:
+        raise OptionError("--replay-trials shows a start search's failed trials; with --start there are none")
     robot, path, task = prepare(args)
     if args.start is None:
         return run_search(args, robot, path, task)

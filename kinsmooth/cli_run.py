@@ -137,7 +137,8 @@ def print_run(args: argparse.Namespace, run: TrackResult) -> None:
     from .show.report import run_summary, trace_table
 
     print(trace_table(run, every=args.every) if args.trace else run_summary(run))
-    print(f"max constraint residual after a step: {run.max_residual:.3g}")
+    print(f"max constraint residual after a step: {run.max_residual:.3g}" if run.steps
+          else "no step taken")
 
 
 def rounded(values: np.ndarray, digits: int) -> list[float]:

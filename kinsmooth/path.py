@@ -45,10 +45,13 @@ DEFAULT_MAX_ROTATION = float(np.radians(DEFAULT_MAX_ROTATION_DEG))
 SPEED_SAMPLES = 16
 #: Rows whose orientation columns have a smaller norm than this are rejected.
 MIN_NORM = 1e-9
-#: Between two waypoints the spline of the unit tool axes may shrink to this norm at least before it is
-#: renormalised (two unit vectors 157 degrees apart, joined straight, shrink to 0.2 halfway): an axis that
-#: reverses between waypoints passes through the zero vector, which is no direction.
-MIN_AXIS_SPLINE_NORM = 0.2
+#: Between two waypoints the interpolated unit tool axes may shrink to this norm at least before they are
+#: renormalised (two unit vectors 178.9 degrees apart, joined straight, shrink to 0.01 halfway): an axis
+#: that reverses between waypoints passes through the zero vector, which is no direction.
+MIN_AXIS_SPLINE_NORM = 0.01
+#: Points per waypoint interval at which that is checked, and intervals checked at a time (memory); an
+#: interval where the axes shrink below a quarter there is checked again at many points.
+AXIS_CHECK_POINTS, AXIS_CHECK_CHUNK, AXIS_CHECK_CLOSER = 15, 1 << 15, 1024
 
 
 class Path:
@@ -99,8 +102,6 @@ class Path:
             self._spline = _interpolant(CubicSpline, t[order], values[order], source)
             self._dspline = self._spline.derivative()
             self._rotations: RotationSpline | None = None
-            if self.has(*AXIS):
-                self._check_axis_turns(order)
             sorted_values = values[order]
             if self.has(*QUATERNION):
                 rotations = Rotation.from_quat(sorted_values[:, self.index(QUATERNION)])
@@ -108,6 +109,7 @@ class Path:
             elif self.has(*EULER):
                 rotations = Rotation.from_euler("xyz", sorted_values[:, self.index(EULER)])
                 self._rotations = _interpolant(RotationSpline, t[order], rotations, source)
+            self._check_axis_turns()
 
     def _check_magnitudes(self, values: np.ndarray) -> None:
         """Positions and Euler angles beyond :data:`~kinsmooth.bounds.MAX_PATH_VALUE` are refused."""
@@ -119,21 +121,37 @@ class Path:
                                 f"{values[row, col]:g}; path positions [m] and angles [rad] are at most "
                                 f"{MAX_PATH_VALUE:g} in magnitude")
 
-    def _check_axis_turns(self, order: np.ndarray) -> None:
-        """Refuse a tool axis whose spline passes near the zero vector between two waypoints (``order``: the
-        rows by increasing ``t``), sampled 15 times in each interval."""
+    def _check_axis_turns(self) -> None:
+        """Refuse a tool axis whose interpolation passes near the zero vector between two waypoints, sampled
+        :data:`AXIS_CHECK_POINTS` times in each interval, and :data:`AXIS_CHECK_CLOSER` times where it
+        shrinks below 0.25 (a path without an axis passes)."""
+        if not self.has(*AXIS):
+            return
+        order = np.argsort(self.t)
         t = self.t[order]
-        ts = (t[:-1, None] + np.diff(t)[:, None] * np.linspace(0, 1, 17)[1:-1]).ravel()
-        norms = np.linalg.norm(self._spline(ts)[:, self.index(AXIS)], axis=1).reshape(len(t) - 1, -1)
-        bad = np.flatnonzero(~(norms.min(axis=1) >= MIN_AXIS_SPLINE_NORM))
-        if bad.size:
-            k = int(bad[0])
-            a, b = self.values[order[k], self.index(AXIS)], self.values[order[k + 1], self.index(AXIS)]
-            angle = np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0)))
-            lines = sorted((self._lines[order[k]], self._lines[order[k + 1]]))
-            raise PathFileError(f"{self.source}: the tool axis turns by {angle:.0f} deg between lines "
-                                f"{lines[0]} and {lines[1]}: its interpolation passes near the zero vector, "
-                                "which is no direction; add waypoints between them")
+        for first in range(0, len(t) - 1, AXIS_CHECK_CHUNK):
+            t0, t1 = t[first:first + AXIS_CHECK_CHUNK], t[first + 1:first + 1 + AXIS_CHECK_CHUNK]
+            norms = self._axis_norms(t0[:len(t1)], t1, AXIS_CHECK_POINTS)
+            for k in np.flatnonzero(~(norms >= 0.25)):
+                closer = self._axis_norms(t0[k:k + 1], t1[k:k + 1], AXIS_CHECK_CLOSER)[0]
+                if not closer >= MIN_AXIS_SPLINE_NORM:
+                    self._refuse_axis_turn(order, first + int(k))
+
+    def _axis_norms(self, t0: np.ndarray, t1: np.ndarray, points: int) -> np.ndarray:
+        """Per interval ``[t0, t1]``, the smallest norm of the interpolated axis at ``points`` inner
+        points."""
+        ts = (t0[:, None] + (t1 - t0)[:, None] * np.linspace(0, 1, points + 2)[1:-1]).ravel()
+        return np.linalg.norm(self._spline(ts)[:, self.index(AXIS)], axis=1).reshape(len(t0), -1).min(axis=1)
+
+    def _refuse_axis_turn(self, order: np.ndarray, k: int) -> None:
+        """Raise :class:`PathFileError` for the axis turn between waypoints ``order[k]`` and
+        ``order[k + 1]``."""
+        a, b = self.values[order[k], self.index(AXIS)], self.values[order[k + 1], self.index(AXIS)]
+        angle = np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+        lines = sorted((self._lines[order[k]], self._lines[order[k + 1]]))
+        raise PathFileError(f"{self.source}: the tool axis turns by {angle:.1f} deg between lines {lines[0]} "
+                            f"and {lines[1]}: its {self.interp} interpolation passes near the zero vector, "
+                            "which is no direction; add waypoints between them")
 
     def _unit_rows(self, rows: np.ndarray, names: Sequence[str]) -> np.ndarray:
         # scaled by the largest component first, so that the norm of huge components does not overflow
@@ -266,6 +284,7 @@ class Path:
 
         Raises:
             OptionError: an unknown ``interp`` or a ``blend`` that is not positive.
+            PathFileError: the tool axis interpolated so passes near the zero vector between two waypoints.
         """
         if interp not in INTERPOLATIONS:
             raise OptionError(f"interp must be one of {', '.join(INTERPOLATIONS)}, got '{interp}'")
@@ -280,6 +299,7 @@ class Path:
         else:
             path._spline = CubicSpline(self.t[order], self.values[order], axis=0)
         path._dspline = path._spline.derivative()
+        path._check_axis_turns()
         return path
 
     def polyline_deviation(self) -> float:

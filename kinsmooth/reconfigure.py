@@ -269,7 +269,7 @@ def _trajectory(path: Path, segments: list[Segment], covered: bool, message: str
 
 def _assemble(planner: _Planner, chain: list[Interval], switches: list[int], cost: float,
               covered: bool) -> ReconfigurationPlan:
-    bounds = [0, *switches, chain[-1].b if chain else 0]
+    bounds = [0, *switches, chain[-1].b] if chain else [0]  # no chain: no run from the start moves
     segments = [Segment(iv, k0, k1) for iv, k0, k1 in zip(chain, bounds[:-1], bounds[1:], strict=True)]
     pairs = zip(segments[:-1], segments[1:], strict=True)
     reconfigurations = [transition(planner.robot, a.column("joints")[-1], b.column("joints")[0],

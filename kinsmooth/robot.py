@@ -32,8 +32,8 @@ _BOUNDED = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteU
             "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 #: Continuous joints: stored as (cos, sin), one velocity, no limits.
 _CONTINUOUS = {"JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned"}
-#: Turns either way from 0 that IK seeds of a revolute joint are sampled within where its limits reach
-#: farther (every shipped and registry arm's limits lie inside: the UR arms' +-2 pi is one turn).
+#: Turns either way from their centre that IK seeds of a revolute joint of a wider range are sampled within
+#: (every shipped and registry arm's range is narrower: the UR arms' +-2 pi is one turn either way).
 SAMPLING_TURNS = 4
 
 
@@ -217,14 +217,16 @@ class Robot:
 
     def sampling_box(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper joint coordinates to sample from [rad or m]: the limits, [-pi, pi] for continuous
-        joints, and for a revolute joint whose limits reach beyond +-:data:`SAMPLING_TURNS` turns their part
-        within them (every posture is there modulo 2 pi; at 1e9 rad an angle keeps only 1e-7 rad of
-        precision, too little for the IK's tolerance)."""
+        joints, and for a revolute joint whose range is wider than 2 :data:`SAMPLING_TURNS` turns, that many
+        turns inside it, centred as near 0 as the limits allow (every posture is there modulo 2 pi; at 1e9
+        rad an angle keeps only 1e-7 rad of precision, too little for the IK's tolerance)."""
         bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
         lo, up = np.where(bounded, self.lower, -np.pi), np.where(bounded, self.upper, np.pi)
-        window = 2 * np.pi * SAMPLING_TURNS
-        angular = np.array([j.angular for j in self.joints]) & (lo < window) & (up > -window)
-        return np.where(angular, np.maximum(lo, -window), lo), np.where(angular, np.minimum(up, window), up)
+        half = 2 * np.pi * SAMPLING_TURNS
+        wide = np.array([j.angular for j in self.joints]) & (up - lo > 2 * half)
+        with np.errstate(invalid="ignore"):  # lo + half > up - half only where the range is not wide
+            centre = np.clip(0.0, lo + half, up - half)
+        return np.where(wide, centre - half, lo), np.where(wide, centre + half, up)
 
     def limit_violation(self, q: np.ndarray, tol: float = 0.0) -> int | None:
         """Index (in joint coordinates) of the first joint outside its limits by more than ``tol``."""

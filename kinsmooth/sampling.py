@@ -53,11 +53,14 @@ def inverse_kinematics(robot: Robot, task: Task, t: float, seed: np.ndarray,
 
     Returns:
         The coordinates [rad or m] and the final residual norm ``||g||`` [m] (at most ``tol`` when it
-        converged).
+        converged; infinite where the residual is not a number, e.g. a tool axis exactly opposite the
+        target's, where the axis task's error is infinite).
     """
     x = np.clip(np.asarray(seed, dtype=float), robot.lower, robot.upper)
     g, G = task.evaluate(robot.to_q(x), t)
     err, damping = float(g @ g), 1e-3
+    if not np.isfinite(err):  # no step can be taken from there
+        return x, np.inf
     eye = np.eye(task.dim)
     for _ in range(maxiter):
         if err <= tol * tol:

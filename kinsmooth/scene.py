@@ -144,11 +144,13 @@ def _plain_loader(yaml):
 
         def compose_mapping_node(self, anchor):
             node = super().compose_mapping_node(anchor)
-            keys = [key.value for key, _ in node.value if isinstance(key, yaml.ScalarNode)]
-            for i, key in enumerate(keys):
-                if key in keys[:i]:
-                    raise refused(None, None, f"key '{shortened(key)}' is given twice in one mapping",
-                                  node.value[i][0].start_mark)
+            seen: set[str] = set()
+            for key, _ in node.value:
+                if isinstance(key, yaml.ScalarNode):
+                    if key.value in seen:
+                        raise refused(None, None, f"key '{shortened(key.value)}' is given twice in one "
+                                      "mapping", key.start_mark)
+                    seen.add(key.value)
             return node
 
     return PlainLoader

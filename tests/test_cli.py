@@ -153,7 +153,7 @@ CASES = {
     "every without trace": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--every", "1"],
                             "--every applies with --trace only: give --trace too, or leave --every out"),
     "axis reverses": (lambda d: arm(d, "t,x,y,z,ax,ay,az\n0,1,2,0,0,0,-1\n0.5,1,2,0,0,0,1\n1,1,3,0,0,0,-1\n"),
-                      "the tool axis turns by 180 deg between lines 2 and 3"),
+                      "the tool axis turns by 180.0 deg between lines 2 and 3: its spline"),
     "path quote not closed": (lambda d: arm(d, 't,x,y\n3.3,"3.3,5.7\n3.2,3.2,5.5\n'),
                               'p.csv:2: 2 values, the header has 3 columns (a quoted cell runs on'),
     "t too far from 0": (lambda d: arm(d, "t,x,y\n1e17,3.3,5.7\n1.0000000000000002e17,3.2,5.5\n"),
@@ -166,7 +166,7 @@ CASES = {
                             "--host applies with --replay only"),
     "replay trials of a start": (lambda d: BASE + ["--start", "0.8030,0.7816,-0.5946", "--replay-trials",
                                                    "--html", str(d / "r.html")],
-                                 "--replay-trials applies with a start search (no --start) and --replay"),
+                                 "--replay-trials shows a start search's failed trials; with --start"),
     "reconfigure samples without reconfigure": (lambda d: BASE + ["--reconfigure-samples", "4"],
                                                 "--reconfigure-samples applies with --reconfigure only"),
     "lock twice": (lambda d: ["--robot", "ur5", "--path", str(ROOT / "paths" / "ur5_line.csv"), "--lock",
@@ -242,3 +242,18 @@ def test_trace_every_one_prints_the_paper_table_2_row_at_c(capsys):
     rows = [line.split() for line in capsys.readouterr().out.splitlines()]
     row = next(r for r in rows if r[:1] == ["355"])
     assert [round(float(v), 4) for v in row[2:5]] == [0.7556, 0.4152, 1.0037]
+
+
+def test_a_tool_axis_reversed_by_the_linear_interpolation_only_is_refused_with_it(tmp_path):
+    # the spline through (1,0,0), (0,0,1), (0,0,-1), (1,0,0) stays a direction; straight blends pass 0
+    from kinsmooth import Path
+    from kinsmooth.errors import PathFileError
+
+    file = tmp_path / "p.csv"
+    file.write_text("t,x,y,z,ax,ay,az\n0,0.40,0.3,0.3,1,0,0\n1,0.41,0.3,0.3,0,0,1\n4,0.44,0.3,0.3,0,0,-1\n"
+                    "5,0.45,0.3,0.3,1,0,0\n")
+    path = Path.from_csv(file)
+    assert np.all(np.isfinite(path.axis(np.linspace(0, 5, 501))[0]))
+    with pytest.raises(PathFileError, match="p.csv: the tool axis turns by 180.0 deg between lines 3 and 4: "
+                                            "its linear interpolation"):
+        path.with_interpolation("linear")

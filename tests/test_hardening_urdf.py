@@ -107,3 +107,7 @@ def test_ik_seeds_of_a_revolute_joint_with_vast_limits_are_drawn_within_a_few_tu
     assert np.array_equal(lo[1:], robot.lower[1:]) and np.array_equal(up[1:], robot.upper[1:])
     status = main(["--urdf", str(urdf), "--path", str(PAPER_PATH), "--candidates", "8", "--quiet"])
     assert status == 0
+    # both limits far from 0: the window starts at the lower one (and spans 8 turns: every posture)
+    far = Robot.from_urdf(_mutated(tmp_path, 'lower="-1.0471975511965976" upper="1.0471975511965976"',
+                                   'lower="100" upper="1e9"'))
+    assert far.sampling_box()[0][0] == 100 and far.sampling_box()[1][0] == 100 + 2 * window

@@ -148,10 +148,13 @@ def test_spin_segments_are_smooth_inside_the_limits_and_join_at_their_transition
         assert before["barrier"]["joint"] == "wrist_3_joint"
 
 
-def test_a_plan_with_reconfigurations_gets_no_time_law_and_says_so(spin_plan):
+def test_a_plan_with_reconfigurations_gets_no_time_law_and_says_so(spin_plan, tmp_path, capsys):
     # a time law is made for one smooth run: the spin plan stops to change posture (asked with --rate)
     _, report, _, out = spin_plan
     assert report["reconfigurations"] and report["timing"] is None and not (out / "timed.csv").exists()
+    assert main(["--robot", "ur5", "--path", SPIN, *FAST, "--reconfigure", "--rate", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "no time law: a time law is made for one smooth run, and this plan stops " in out
 
 
 def test_reconfigure_always_on_the_paper_path_is_the_search_run(tmp_path):
@@ -196,3 +199,12 @@ def test_api_reconfigure_always_on_the_paper_path_keeps_the_search_run():
     assert planned.reconfiguration.covered and planned.reconfiguration.reconfigurations == []
     assert planned.reached and np.array_equal(planned.joints, found.joints)
     assert np.array_equal(planned.reconfiguration.segment_of_row, np.zeros(len(found.t)))
+
+
+def test_no_start_that_moves_is_a_plan_that_covers_nothing(capsys):
+    # every start below the singular tolerance (the paper's line: sigma_min 1.13 at A) stops at step 0
+    status = main(["--urdf", "robots/planar3r.urdf", "--path", "paths/paper_line.csv", "--singular-tol",
+                   "1.2", "--candidates", "8", "--reconfigure", "--step", "0.002", "--refine-evaluations",
+                   "0", "--quiet"])
+    out = capsys.readouterr().out
+    assert status == 1 and out.startswith("NOT SMOOTH: ") and "only up to t = 3.3000" in out

@@ -68,9 +68,10 @@ def _along_path(ax, result: TrackResult) -> None:
 def _trial_label(k: int, count: int) -> str:
     """The legend entry of trial ``k`` of ``count``: the first :data:`LEGEND_TRIALS` by number, then one
     for the rest (a legend of hundreds of trials outgrows the figure)."""
-    if k < LEGEND_TRIALS or count == LEGEND_TRIALS + 1:
+    if k < LEGEND_TRIALS:
         return f"trial {k + 1}"
-    return f"{count - LEGEND_TRIALS} more trials" if k == LEGEND_TRIALS else "_nolegend_"
+    more = count - LEGEND_TRIALS
+    return f"{more} more trial{'s' * (more > 1)}" if k == LEGEND_TRIALS else "_nolegend_"
 
 
 def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResult] = (), title: str = "",
@@ -104,9 +105,9 @@ def joints_figure(robot: Robot, result: TrackResult, trials: Sequence[TrackResul
             ax.axhline(j.lower, color=LIMIT_COLOR, lw=0.8, ls="--")
             ax.axhline(j.upper, color=LIMIT_COLOR, lw=0.8, ls="--")
             ax.set_ylim(lo, hi)
-        for n, (run, color, _) in enumerate(runs[:LEGEND_TRIALS + 1]):  # the run, the trials named
+        for run, color, _ in runs[:LEGEND_TRIALS + 1]:  # the run and the trials named
             for e in run_events(run):
-                ax.axvline(e.t, color=EVENT_COLOR if n == 0 else color, lw=0.8, ls=":")
+                ax.axvline(e.t, color=EVENT_COLOR if run is result else color, lw=0.8, ls=":")
                 if e.joint_index == i:
                     ax.plot([e.t], [e.q[i]], "o", color=EVENT_COLOR, ms=6, zorder=5)
                     ax.annotate(f"{e.kind.replace('_', ' ')}\nt = {e.t:.4f}", (e.t, e.q[i]),
