@@ -179,7 +179,9 @@ def _run(args: argparse.Namespace) -> int:
     if given:  # not left unused without a word
         raise OptionError(f"{', '.join(given)} {'is an option' if len(given) == 1 else 'are options'} of the "
                           "start search; with --start the run tracks from that start")
-    for option, needs in _needing(args):  # not left unused without a word
+    needing = _needing(args)
+    if needing:  # not left unused without a word either
+        option, needs = needing[0]
         raise OptionError(f"{option} applies with {needs} only: give {needs} too, or leave {option} out")
     if args.replay_trials and args.start is not None:
         raise OptionError("--replay-trials shows a start search's failed trials; with --start there are none")

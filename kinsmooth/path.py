@@ -48,10 +48,10 @@ MIN_NORM = 1e-9
 #: Between two waypoints the interpolated unit tool axes may shrink to this norm at least before they are
 #: renormalised (two unit vectors 178.9 degrees apart, joined straight, shrink to 0.01 halfway): an axis
 #: that reverses between waypoints passes through the zero vector, which is no direction.
-MIN_AXIS_SPLINE_NORM = 0.01
+MIN_AXIS_NORM = 0.01
 #: Points per waypoint interval at which that is checked, and intervals checked at a time (memory); an
-#: interval where the axes shrink below a quarter there is checked again at many points.
-AXIS_CHECK_POINTS, AXIS_CHECK_CHUNK, AXIS_CHECK_CLOSER = 15, 1 << 15, 1024
+#: interval where the axes shrink below AXIS_RECHECK_NORM there is checked again at AXIS_CHECK_CLOSER points.
+AXIS_CHECK_POINTS, AXIS_CHECK_CHUNK, AXIS_RECHECK_NORM, AXIS_CHECK_CLOSER = 15, 1 << 15, 0.25, 1024
 
 
 class Path:
@@ -124,7 +124,7 @@ class Path:
     def _check_axis_turns(self) -> None:
         """Refuse a tool axis whose interpolation passes near the zero vector between two waypoints, sampled
         :data:`AXIS_CHECK_POINTS` times in each interval, and :data:`AXIS_CHECK_CLOSER` times where it
-        shrinks below 0.25 (a path without an axis passes)."""
+        shrinks below :data:`AXIS_RECHECK_NORM` (a path without an axis passes)."""
         if not self.has(*AXIS):
             return
         order = np.argsort(self.t)
@@ -132,9 +132,9 @@ class Path:
         for first in range(0, len(t) - 1, AXIS_CHECK_CHUNK):
             t0, t1 = t[first:first + AXIS_CHECK_CHUNK], t[first + 1:first + 1 + AXIS_CHECK_CHUNK]
             norms = self._axis_norms(t0[:len(t1)], t1, AXIS_CHECK_POINTS)
-            for k in np.flatnonzero(~(norms >= 0.25)):
+            for k in np.flatnonzero(~(norms >= AXIS_RECHECK_NORM)):
                 closer = self._axis_norms(t0[k:k + 1], t1[k:k + 1], AXIS_CHECK_CLOSER)[0]
-                if not closer >= MIN_AXIS_SPLINE_NORM:
+                if not closer >= MIN_AXIS_NORM:
                     self._refuse_axis_turn(order, first + int(k))
 
     def _axis_norms(self, t0: np.ndarray, t1: np.ndarray, points: int) -> np.ndarray:
