@@ -158,16 +158,7 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
         path = path.with_interpolation(interp)
     if not isinstance(task, Task):
         task = make_task(robot, path, task, tool_axis=tool_axis)
-    if reconfigure not in (False, True, "auto", "always"):
-        raise OptionError(f"reconfigure must be True, False, 'auto' or 'always', got {reconfigure!r}")
-    if start is not None and reconfigure:
-        raise OptionError("reconfigure plans from the start search; it does not apply with a start")
-    samples = reconfigure_samples
-    samples_ok = (isinstance(samples, numbers.Integral) and not isinstance(samples, bool)
-                  and 1 <= samples <= MAX_CANDIDATES)
-    if reconfigure and not samples_ok:
-        raise OptionError(f"reconfigure_samples must be an integer from 1 to {MAX_CANDIDATES}, got "
-                          f"{reconfigure_samples!r}")
+    _check_reconfigure(reconfigure, reconfigure_samples, start)
     if start is not None:
         return _plan_from_start(robot, path, task, start, redundancy, options, search_options)
     require_reachable(robot, path, task, seed=search_options.get("seed", 0))
@@ -179,6 +170,19 @@ def plan(robot: Robot | str | os.PathLike, path: Path | str | os.PathLike, task:
     if reconfigure and (found.chosen is None or reconfigure == "always"):
         _add_reconfiguration(result, task, options, reconfigure_samples, search_options)
     return result
+
+
+def _check_reconfigure(reconfigure: bool | str, samples: int, start: Sequence[float] | None) -> None:
+    """Refuse a ``reconfigure`` that is none of its values, or asked with a start, or with ``samples`` that
+    are not an integer from 1 to :data:`~kinsmooth.bounds.MAX_CANDIDATES` (:class:`OptionError`)."""
+    if reconfigure not in (False, True, "auto", "always"):
+        raise OptionError(f"reconfigure must be True, False, 'auto' or 'always', got {reconfigure!r}")
+    if start is not None and reconfigure:
+        raise OptionError("reconfigure plans from the start search; it does not apply with a start")
+    integer = isinstance(samples, numbers.Integral) and not isinstance(samples, bool)
+    if reconfigure and not (integer and 1 <= samples <= MAX_CANDIDATES):
+        raise OptionError(f"reconfigure_samples must be an integer from 1 to {MAX_CANDIDATES}, got "
+                          f"{samples!r}")
 
 
 def _add_reconfiguration(result: PlanResult, task: Task, options: TrackOptions, samples: int,
