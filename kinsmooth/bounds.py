@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import os
 
-from .errors import OptionError, PathFileError, URDFError
+from .errors import InputError, OptionError, PathFileError, URDFError
 
 #: Most steps of one tracked run (the paper's path takes 800 steps at its step of 0.0005).
 MAX_STEPS = 200_000
@@ -88,11 +88,13 @@ def not_a_file(path: str | os.PathLike, kind: str) -> str | None:
     return f"{path}: {what}, not a {kind} file"
 
 
-def check_file_size(file: str | os.PathLike, limit: int, kind: str) -> None:
-    """Refuse a file larger than ``limit`` bytes (``kind``: 'path' or 'URDF', for the message)."""
+def check_file_size(file: str | os.PathLike, limit: int, kind: str, error: type[InputError] | None = None
+                    ) -> None:
+    """Refuse a file larger than ``limit`` bytes (``kind``: 'path', 'URDF', ..., for the message) with
+    ``error`` (default: :class:`PathFileError` for a path file, else :class:`URDFError`)."""
     size = os.path.getsize(file)
     if size > limit:
-        error = PathFileError if kind == "path" else URDFError
+        error = error or (PathFileError if kind == "path" else URDFError)
         raise error(f"{file}: {kind} file is {size} bytes; at most {limit} bytes are accepted")
 
 

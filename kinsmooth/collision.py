@@ -27,10 +27,11 @@ from pathlib import Path as FilePath
 import numpy as np
 import pinocchio as pin
 
-from .bounds import MAX_URDF_BYTES, not_a_file
+from .bounds import not_a_file
 from .errors import CollisionModelError, cpp_reason, shortened
 from .robot import Robot, chain_lock, frame_id_of
 from .scene import Scene
+from .urdf_check import parse_xml
 
 #: Tolerance of coal's GJK and EPA [m]: distances (and so located events) are this accurate.
 GJK_TOL = 1e-9
@@ -214,25 +215,12 @@ class CollisionBarrier:
 
 
 def _srdf_root(srdf: str):
-    """The XML root of the SRDF file ``srdf`` (:class:`CollisionModelError`: missing, larger than a URDF
-    may be, or not well-formed XML, which includes an entity expanded too far or an external one)."""
-    import xml.etree.ElementTree as ET
-
+    """The XML root of the SRDF file ``srdf`` (:class:`CollisionModelError`: missing, or refused as a URDF
+    would be, :func:`~kinsmooth.urdf_check.parse_xml`)."""
     problem = not_a_file(srdf, "SRDF")
     if problem:
         raise CollisionModelError(problem)
-    size = FilePath(srdf).stat().st_size
-    if size > MAX_URDF_BYTES:
-        raise CollisionModelError(f"{srdf}: SRDF file is {size} bytes; at most {MAX_URDF_BYTES} bytes are "
-                                  "accepted")
-    try:
-        return ET.parse(srdf).getroot()
-    except ET.ParseError as exc:
-        line, col = exc.position
-        raise CollisionModelError(f"{srdf}:{line}:{col}: malformed SRDF (not well-formed XML: "
-                                  f"{str(exc).split(':')[0]})") from None
-    except OSError as exc:
-        raise CollisionModelError(f"{srdf}: cannot read the SRDF file ({exc.strerror or exc})") from None
+    return parse_xml(srdf, "SRDF", CollisionModelError)
 
 
 def _srdf_unknown_links(srdf: str, model: pin.Model) -> list[str]:

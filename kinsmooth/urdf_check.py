@@ -21,7 +21,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from .bounds import MAX_URDF_BYTES, check_file_size, check_joint_count
-from .errors import URDFError
+from .errors import InputError, URDFError
 
 #: Largest accepted |coordinate| of an origin [m or rad]: beyond it a URDF is taken as corrupt.
 MAX_COORDINATE = 1e6
@@ -37,20 +37,28 @@ _NUMBERS = {
 }
 
 
+def parse_xml(path: str | FilePath, kind: str, error: type[InputError]) -> ET.Element:
+    """The XML root of the ``kind`` file ``path`` (a URDF, an SRDF: at most :data:`MAX_URDF_BYTES`), else
+    ``error`` naming the file, and the line and column where it is not well-formed XML (an entity expanded
+    too far, or an external one, is not)."""
+    check_file_size(path, MAX_URDF_BYTES, kind, error)
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise error(f"{path}:{line}:{col}: malformed {kind} (not well-formed XML: "
+                    f"{str(exc).split(':')[0]})") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {kind} file ({exc.strerror or exc})") from None
+
+
 def parse_urdf(path: FilePath) -> ET.Element:
     """The checked XML root of the URDF file ``path``.
 
     Raises:
         URDFError: the first problem found, naming the element, attribute and value.
     """
-    check_file_size(path, MAX_URDF_BYTES, "URDF")
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        line, col = exc.position
-        raise URDFError(f"{path}:{line}:{col}: malformed URDF (not well-formed XML)") from None
-    except OSError as exc:
-        raise URDFError(f"{path}: cannot read the URDF file ({exc.strerror or exc})") from None
+    root = parse_xml(path, "URDF", URDFError)
     if root.tag != "robot":
         raise URDFError(f"{path}: malformed URDF: root element is <{root.tag}>, expected <robot>")
     check_joint_count(path, sum(j.get("type") != "fixed" for j in root.iter("joint")),
